@@ -1,0 +1,131 @@
+"""Adapter to pycddlib (the only importer of ``cdd``).
+
+cddlib stores an H-representation ``{x : A x ≤ b}`` as rows ``[b | -A]`` (meaning
+``b - A x ≥ 0``) and a V-representation as rows ``[1 | v]`` for vertices and ``[0 | r]`` for
+rays.  Nothing outside this module knows that layout.
+
+We use the float build (``pycddlib-standalone``): exact GMP arithmetic would need the system
+cddlib and GMP, and every result here is re-verified in floating point anyway.
+
+Notes
+-----
+Fukuda & Prodon, "Double description method revisited", 1996 (cddlib).
+"""
+
+import numpy as np
+import cdd
+
+from .exceptions import SolverError
+
+_INEQ = cdd.RepType.INEQUALITY
+_GEN = cdd.RepType.GENERATOR
+
+
+def _h_matrix(A, b, A_eq=None, b_eq=None):
+    rows = [np.hstack([b[:, None], -A])]
+    if A_eq is not None and len(b_eq):
+        rows.append(np.hstack([b_eq[:, None], -A_eq]))
+    arr = np.vstack(rows)
+    mat = cdd.matrix_from_array(arr, rep_type=_INEQ)
+    if A_eq is not None and len(b_eq):
+        mat.lin_set = set(range(len(b), len(b) + len(b_eq)))
+    return mat
+
+
+def solve_lp(c, A, b, A_eq=None, b_eq=None):
+    """Minimize ``cᵀx`` over ``{A x ≤ b, A_eq x = b_eq}`` with cddlib's dual simplex.
+
+    Returns ``(x, fun)`` when cddlib reports an optimum, else ``None`` (the caller decides
+    infeasible versus unbounded with another solver: cddlib's structural statuses conflate
+    the two).
+    """
+    rows = [np.hstack([b[:, None], -A])]
+    if A_eq is not None and len(b_eq):
+        rows += [np.hstack([b_eq[:, None], -A_eq]), np.hstack([-b_eq[:, None], A_eq])]
+    rows.append(np.hstack([[0.0], c])[None, :])
+    lp = cdd.linprog_from_array(np.vstack(rows), obj_type=cdd.LPObjType.MIN)
+    try:
+        cdd.linprog_solve(lp)
+    except RuntimeError:  # cddlib numerical trouble: let the caller fall back
+        return None
+    if lp.status != cdd.LPStatusType.OPTIMAL:
+        return None
+    return np.array(lp.primal_solution, dtype=float), float(lp.obj_value)
+
+
+def vertices(A, b, A_eq=None, b_eq=None):
+    """Vertices of the bounded polyhedron ``{A x ≤ b, A_eq x = b_eq}``.
+
+    Returns
+    -------
+    V : ndarray, shape (nv, n)
+        The vertices (an empty ``(0, n)`` array for an empty set).
+    bounded : bool
+        False if the polyhedron has rays or lines.
+    """
+    n = A.shape[1]
+    try:
+        poly = cdd.polyhedron_from_matrix(_h_matrix(A, b, A_eq, b_eq))
+        gen = cdd.copy_generators(poly)
+    except RuntimeError as exc:
+        raise SolverError(f"cddlib failed to enumerate vertices: {exc}") from exc
+    arr = np.array(gen.array, dtype=float).reshape(-1, n + 1)
+    if len(gen.lin_set):
+        return arr[arr[:, 0] == 1, 1:], False
+    is_vertex = arr[:, 0] != 0
+    V = arr[is_vertex, 1:] / arr[is_vertex, :1]
+    return V, bool(np.all(is_vertex))
+
+
+def hull(V):
+    """H-representation of the convex hull of points ``V`` of shape ``(nv, n)``.
+
+    Returns
+    -------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+    A_eq, b_eq : ndarray
+        Implicit equalities (empty when the hull is full-dimensional).
+    """
+    n = V.shape[1]
+    mat = cdd.matrix_from_array(np.hstack([np.ones((len(V), 1)), V]), rep_type=_GEN)
+    try:
+        poly = cdd.polyhedron_from_matrix(mat)
+        ineq = cdd.copy_inequalities(poly)
+    except RuntimeError as exc:
+        raise SolverError(f"cddlib failed to compute a convex hull: {exc}") from exc
+    arr = np.array(ineq.array, dtype=float).reshape(-1, n + 1)
+    lin = np.zeros(len(arr), dtype=bool)
+    lin[list(ineq.lin_set)] = True
+    return -arr[~lin, 1:], arr[~lin, 0], -arr[lin, 1:], arr[lin, 0]
+
+
+def eliminate(A, b, columns):
+    """Project ``{A y ≤ b}`` onto the variables *not* listed in ``columns``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+    columns : sequence of int
+        0-based indices of the variables to eliminate.
+
+    Returns
+    -------
+    A_p : ndarray, shape (mp, n - len(columns))
+    b_p : ndarray, shape (mp,)
+        A (possibly redundant) H-representation of the projection.
+
+    Notes
+    -----
+    Uses cddlib's block elimination (generators of the dual cone), which is far more robust
+    than repeated Fourier-Motzkin steps.
+    """
+    keep = A.shape[1] - len(columns)
+    mat = _h_matrix(A, b)
+    try:
+        out = cdd.block_elimination(mat, {int(c) + 1 for c in columns})
+    except RuntimeError as exc:
+        raise SolverError(f"cddlib failed to project a polyhedron: {exc}") from exc
+    arr = np.array(out.array, dtype=float).reshape(-1, keep + 1)
+    return -arr[:, 1:], arr[:, 0]

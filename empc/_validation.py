@@ -1,0 +1,105 @@
+"""The one place where user input is coerced to float64 arrays and checked.
+
+Every public function validates its arguments here, once, and then trusts them.
+"""
+
+import numpy as np
+
+from .exceptions import DimensionError
+
+
+def _as_float_array(x, name):
+    try:
+        arr = np.array(x, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"{name} must be numeric array-like, got {type(x).__name__}") from exc
+    return arr
+
+
+def _check_finite(arr, name):
+    if not np.all(np.isfinite(arr)):
+        raise DimensionError(f"{name} contains NaN or inf")
+
+
+def as_matrix(x, name, rows=None, cols=None, allow_empty_rows=False):
+    """Return ``x`` as a read-only finite float64 matrix of shape ``(rows, cols)``.
+
+    Scalars are not promoted; a 1-D input is rejected (no silent column/row guessing),
+    except that ``rows=1`` or ``cols=1`` allow a 0-D/1-D input of the matching length.
+    """
+    arr = _as_float_array(x, name)
+    if arr.ndim == 0 and rows in (1, None) and cols in (1, None):
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1 and cols == 1 and rows in (None, arr.shape[0]):
+        arr = arr.reshape(-1, 1)
+    elif arr.ndim == 1 and rows == 1 and cols in (None, arr.shape[0]):
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2:
+        raise DimensionError(f"{name} must be a 2-D matrix, got an array of shape {arr.shape}")
+    if rows is not None and arr.shape[0] != rows:
+        raise DimensionError(f"{name} must have {rows} rows, got shape {arr.shape}")
+    if cols is not None and arr.shape[1] != cols:
+        raise DimensionError(f"{name} must have {cols} columns, got shape {arr.shape}")
+    if arr.shape[0] == 0 and not allow_empty_rows:
+        raise DimensionError(f"{name} must not be empty, got shape {arr.shape}")
+    _check_finite(arr, name)
+    arr.setflags(write=False)
+    return arr
+
+
+def as_vector(x, name, size=None):
+    """Return ``x`` as a read-only finite float64 vector of shape ``(size,)``."""
+    arr = _as_float_array(x, name)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise DimensionError(f"{name} must be a 1-D vector, got an array of shape {arr.shape}")
+    if size is not None and arr.shape[0] != size:
+        raise DimensionError(f"{name} must have length {size}, got {arr.shape[0]}")
+    _check_finite(arr, name)
+    arr.setflags(write=False)
+    return arr
+
+
+def as_points(X, dim, name="points", allow_single=True):
+    """Return a batch of points as a float64 ``(N, dim)`` array.
+
+    A single point of shape ``(dim,)`` is accepted when ``allow_single`` and returned as
+    ``(1, dim)``; the caller decides whether to squeeze the result again.  Points must be
+    finite: NaN is not a valid state.
+    """
+    arr = _as_float_array(X, name)
+    if arr.ndim == 1 and allow_single and arr.shape[0] == dim:
+        arr = arr.reshape(1, dim)
+    if arr.ndim != 2 or arr.shape[1] != dim:
+        raise DimensionError(f"{name} must have shape (N, {dim}), got {arr.shape}")
+    _check_finite(arr, name)
+    return arr
+
+
+def as_positive(x, name, strict=True):
+    """Return ``x`` as a float that is positive (or non-negative when ``strict=False``)."""
+    try:
+        val = float(x)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"{name} must be a real number, got {x!r}") from exc
+    if not np.isfinite(val) or (val <= 0 if strict else val < 0):
+        kind = "positive" if strict else "non-negative"
+        raise DimensionError(f"{name} must be a finite {kind} number, got {x!r}")
+    return val
+
+
+def as_count(x, name, minimum=0):
+    """Return ``x`` as an ``int`` that is at least ``minimum`` (booleans are rejected)."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
+        raise DimensionError(f"{name} must be an integer, got {x!r}")
+    if x < minimum:
+        raise DimensionError(f"{name} must be >= {minimum}, got {x}")
+    return int(x)
+
+
+def readonly(arr):
+    """Return a read-only float64 copy of ``arr``."""
+    out = np.array(arr, dtype=np.float64, copy=True)
+    out.setflags(write=False)
+    return out

@@ -1,0 +1,505 @@
+"""Explicit solution of strictly convex mpQPs by a walk over neighbouring critical regions.
+
+The enumerator starts from a critical region around an interior point of the feasible set and
+crosses each facet of each region found.  Across a facet the neighbour's active set is first
+*guessed* (the facet's constraint enters or leaves, Tøndel, Johansen & Bemporad 2003); the
+guess is accepted when its region contains the point just across the facet.  When the guess
+fails, or when degeneracy may break the facet-to-facet property, the facet is *covered*: the
+part not yet covered by found neighbours is split into disjoint polytopic pieces and a point
+across each piece is located (in the regions found so far, else by solving the QP there and
+reading its active set), until no full-dimensional piece remains.  Degenerate active sets
+(violating LICQ) get their exact critical region as the projection of the dual cone.
+
+Notes
+-----
+P. Tøndel, T. A. Johansen, A. Bemporad, "An algorithm for multi-parametric quadratic
+programming and explicit MPC solutions", Automatica 39(3), 2003.
+J. Spjøtvold, E. C. Kerrigan, C. N. Jones, P. Tøndel, T. A. Johansen, "On the facet-to-facet
+property of solutions to convex parametric quadratic programs", Automatica 42(12), 2006.
+F. Borrelli, A. Bemporad, M. Morari, *Predictive Control for Linear and Hybrid Systems*, 2017,
+Ch. 6-7.
+"""
+
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from . import _cdd
+from ._validation import as_count, as_positive
+from .exceptions import DimensionError, InfeasibleError, SolverError, UnboundedError
+from .mpqp import MPQP
+from .partition import EnumerationStatus, FacetSource, Partition, Region
+from .polytope import Polytope, chebyshev_ball, minimal_rows
+from .solvers import LPStatus, solve_lp, solve_qp
+
+__all__ = ["solve_explicit"]
+
+
+@dataclass
+class _Prepared:
+    """The mpQP with rows scaled, parameter-only rows and exact duplicates split off."""
+
+    H: np.ndarray
+    Hinv: np.ndarray
+    F: np.ndarray
+    c: np.ndarray
+    G: np.ndarray  # (m', nz) rows that involve z, unit ‖[G_i S_i]‖
+    w: np.ndarray
+    S: np.ndarray
+    origin: np.ndarray  # (m',) mpQP row of each kept row
+    Px: np.ndarray  # parameter set rows Px x ≤ px (domain + x-only rows)
+    px: np.ndarray
+    psource: tuple  # FacetSource of each parameter row
+    nu: int
+
+
+def _prepare(mpqp, tol):
+    G, w, S = mpqp.G, mpqp.w, mpqp.S
+    norms = np.linalg.norm(np.hstack([G, S]), axis=1)
+    zero = norms <= tol
+    if np.any(w[zero] < -tol):
+        raise InfeasibleError(f"constraint row {np.flatnonzero(zero & (w < -tol))[0]} reads 0 ≤ w with w < 0")
+    scale = np.where(zero, 1.0, norms)
+    Gn, wn, Sn = G / scale[:, None], w / scale, S / scale[:, None]
+    x_only = ~zero & (np.linalg.norm(Gn, axis=1) <= tol)
+    z_rows = np.flatnonzero(~zero & ~x_only)
+    # Among rows with the same direction [G_i S_i], only the tightest (smallest w) can bind.
+    key = np.round(np.hstack([Gn[z_rows], Sn[z_rows]]) / tol).astype(np.int64)
+    order = np.lexsort((wn[z_rows], *key.T[::-1]))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = np.any(key[order][1:] != key[order][:-1], axis=1)
+    z_rows = np.sort(z_rows[order[first]])
+
+    Px, px, psrc = [], [], []
+    if mpqp.domain is not None:
+        Px.append(mpqp.domain.A)
+        px.append(mpqp.domain.b)
+        psrc += [FacetSource("domain", i) for i in range(mpqp.domain.n_constraints)]
+    xr = np.flatnonzero(x_only)
+    Px.append(-Sn[xr])
+    px.append(wn[xr])
+    psrc += [FacetSource("parameter", int(i)) for i in xr]
+    nx = mpqp.nx
+    Hinv = np.linalg.inv(mpqp.H)
+    return _Prepared(mpqp.H, 0.5 * (Hinv + Hinv.T), mpqp.F, mpqp.c, Gn[z_rows], wn[z_rows], Sn[z_rows],
+                     z_rows, np.vstack(Px).reshape(-1, nx), np.concatenate(px), tuple(psrc), mpqp.nu)
+
+
+def _interior_point(prep, nx):
+    """A parameter deep inside the feasible set: max t s.t. all rows hold with margin t."""
+    m, nz = prep.G.shape
+    mp = len(prep.px)
+    A = np.block([[prep.G, -prep.S, np.ones((m, 1))],
+                  [np.zeros((mp, nz)), prep.Px, np.linalg.norm(prep.Px, axis=1)[:, None]],
+                  [np.zeros((1, nz + nx)), np.ones((1, 1))]])
+    b = np.concatenate([prep.w, prep.px, [1.0]])
+    c = np.zeros(nz + nx + 1)
+    c[-1] = -1.0
+    res = solve_lp(c, A, b)
+    if res.status is LPStatus.UNBOUNDED:
+        raise UnboundedError("the feasible parameter set is unbounded: give the MPQP a bounded domain")
+    if not res.optimal or -res.fun <= 0:
+        raise InfeasibleError("the mpQP's feasible parameter set has an empty interior")
+    return res.x[nz:nz + nx]
+
+
+def _bounding_scale(prep, nx):
+    """Largest side of the feasible parameter set's bounding box (2·nx LPs in (z, x))."""
+    m, nz = prep.G.shape
+    A = np.block([[prep.G, -prep.S], [np.zeros((len(prep.px), nz)), prep.Px]])
+    b = np.concatenate([prep.w, prep.px])
+    sides = []
+    for j in range(nx):
+        e = np.zeros(nz + nx)
+        e[nz + j] = 1.0
+        lo, hi = solve_lp(e, A, b), solve_lp(-e, A, b)
+        if lo.status is LPStatus.UNBOUNDED or hi.status is LPStatus.UNBOUNDED:
+            raise UnboundedError("the feasible parameter set is unbounded: give the MPQP a bounded domain")
+        sides.append(-hi.fun - lo.fun)
+    return max(max(sides), 1e-12)
+
+
+class _Enumerator:
+    def __init__(self, mpqp, prep, *, scale, region_tol, step, active_tol, max_regions, time_limit):
+        self.mpqp, self.prep, self.scale = mpqp, prep, scale
+        self.nx, self.nz = mpqp.nx, mpqp.nz
+        self.region_tol, self.step, self.active_tol = region_tol, step, active_tol
+        self.max_regions, self.time_limit = max_regions, time_limit
+        self.regions = []  # list of Region
+        self.by_key = {}  # active set (prepared rows) -> region index, or None if not full-dim
+        self.keys = []  # prepared-row active set of each region
+        self.rows_A = np.zeros((0, self.nx))
+        self.rows_b = np.zeros(0)
+        self.rows_region = np.zeros(0, dtype=np.int64)
+        self.stats = dict(regions_tried=0, qp_fallbacks=0, degenerate_regions=0, facets=0,
+                          facets_certified=0, pieces=0, unresolved_pieces=0)
+
+    # ------------------------------------------------------------------ one region
+    def _laws(self, A):
+        """Affine optimizer and multiplier laws of active set ``A`` (prepared rows) or None."""
+        p = self.prep
+        A = np.asarray(A, dtype=np.int64)
+        GA = p.G[A]
+        degenerate = False
+        basis = A
+        if len(A):
+            if len(A) > self.nz or np.linalg.matrix_rank(GA, tol=1e-10) < len(A):
+                degenerate = True
+                _, _, piv = scipy.linalg.qr(GA.T, pivoting=True, mode="economic")
+                rank = np.linalg.matrix_rank(GA, tol=1e-10)
+                basis = A[np.sort(piv[:rank])]
+        GB = p.G[basis]
+        if len(basis):
+            M = GB @ p.Hinv @ GB.T
+            LB = -np.linalg.solve(M, p.S[basis] + GB @ p.Hinv @ p.F)
+            lB = -np.linalg.solve(M, p.w[basis] + GB @ p.Hinv @ p.c)
+        else:
+            LB, lB = np.zeros((0, self.nx)), np.zeros(0)
+        Z = -p.Hinv @ (p.F + GB.T @ LB)
+        z0 = -p.Hinv @ (p.c + GB.T @ lB)
+        return Z, z0, LB, lB, degenerate, basis
+
+    def _region(self, A):
+        """Critical region of active set ``A`` (sorted tuple of prepared rows), or None."""
+        if A in self.by_key:
+            return self.by_key[A]
+        self.stats["regions_tried"] += 1
+        p = self.prep
+        Z, z0, L, l, degenerate, basis = self._laws(A)
+        Aarr = np.asarray(A, dtype=np.int64)
+        inactive = np.setdiff1d(np.arange(len(p.w)), Aarr)
+        rows_A = [p.G[inactive] @ Z - p.S[inactive], p.Px]
+        rows_b = [p.w[inactive] - p.G[inactive] @ z0, p.px]
+        sources = [FacetSource("primal", int(p.origin[i])) for i in inactive] + list(p.psource)
+        if degenerate:
+            # rows of A outside the basis must hold with equality identically, else the
+            # region is lower-dimensional
+            rest = np.setdiff1d(Aarr, basis)
+            if (np.abs(p.G[rest] @ Z - p.S[rest]).max() > 1e-8
+                    or np.abs(p.w[rest] - p.G[rest] @ z0).max() > 1e-8):
+                self.by_key[A] = None
+                return None
+            DA, Db = self._dual_cone(Aarr, Z, z0)
+            rows_A.append(DA)
+            rows_b.append(Db)
+            sources += [FacetSource("degenerate", -1)] * len(Db)
+            pinv = np.linalg.pinv(p.G[Aarr].T)
+            L = pinv @ -(p.H @ Z + p.F)
+            l = pinv @ -(p.H @ z0 + p.c)
+        else:
+            rows_A.append(-L)
+            rows_b.append(l)
+            sources += [FacetSource("dual", int(p.origin[i])) for i in Aarr]
+        RA, Rb = np.vstack(rows_A), np.concatenate(rows_b)
+        norms = np.linalg.norm(RA, axis=1)
+        nonzero = norms > 1e-12
+        if np.any(Rb[~nonzero] < -1e-9):
+            self.by_key[A] = None
+            return None
+        RA, Rb = RA[nonzero] / norms[nonzero, None], Rb[nonzero] / norms[nonzero]
+        sources = [s for s, keep in zip(sources, nonzero) if keep]
+        center, radius = chebyshev_ball(RA, Rb)
+        if center is None or radius <= self.region_tol:
+            self.by_key[A] = None
+            return None
+        keep = minimal_rows(RA, Rb)
+        # a kept row may coincide with dropped rows of other origins: keep every source
+        facet_sources = []
+        for i in keep:
+            same = np.flatnonzero((np.abs(RA @ RA[i] - 1.0) < 1e-9) & (np.abs(Rb - Rb[i]) < 1e-9))
+            facet_sources.append(tuple(sorted({sources[j] for j in same})))
+        F, Y, c, H = self.mpqp.F, self.mpqp.Y, self.mpqp.c, self.mpqp.H
+        Pv = Z.T @ H @ Z + F.T @ Z + Z.T @ F + Y
+        region = Region(
+            polytope=Polytope(RA[keep], Rb[keep]),
+            active_set=tuple(int(p.origin[i]) for i in A),
+            Z=_ro(Z), z0=_ro(z0), L=_ro(L), l=_ro(l),
+            P=_ro(0.5 * (Pv + Pv.T)), q=_ro(Z.T @ H @ z0 + F.T @ z0 + Z.T @ c),
+            r=float(0.5 * z0 @ H @ z0 + c @ z0),
+            interior_point=_ro(center), radius=float(radius),
+            facet_sources=tuple(facet_sources), degenerate=degenerate, nu=self.prep.nu)
+        index = len(self.regions)
+        self.regions.append(region)
+        self.keys.append(A)
+        self.by_key[A] = index
+        self.stats["degenerate_regions"] += degenerate
+        self.rows_A = np.vstack([self.rows_A, region.polytope.A])
+        self.rows_b = np.concatenate([self.rows_b, region.polytope.b])
+        self.rows_region = np.concatenate([self.rows_region, np.full(len(keep), index)])
+        return index
+
+    def _dual_cone(self, A, Z, z0):
+        """``{x : ∃λ ≥ 0, G_Aᵀλ = -(H z(x) + F x + c)}`` projected onto x (cddlib)."""
+        p = self.prep
+        E = -(p.H @ Z + p.F)
+        e = -(p.H @ z0 + p.c)
+        k = len(A)
+        GT = p.G[A].T
+        # variables (x, λ): -λ ≤ 0 and ±(G_Aᵀλ - E x) ≤ ±e
+        Ay = np.vstack([np.hstack([np.zeros((k, self.nx)), -np.eye(k)]),
+                        np.hstack([-E, GT]), np.hstack([E, -GT])])
+        by = np.concatenate([np.zeros(k), e, -e])
+        DA, Db = _cdd.eliminate(Ay, by, range(self.nx, self.nx + k))
+        return DA, Db
+
+    # ------------------------------------------------------------------ locating a point
+    def _known_region_at(self, x):
+        if not len(self.rows_b):
+            return None
+        viol = self.rows_A @ x - self.rows_b
+        worst = np.full(len(self.regions), -np.inf)
+        np.maximum.at(worst, self.rows_region, viol)
+        j = int(np.argmin(worst))
+        return j if worst[j] <= 1e-3 * self.step else None
+
+    def _contains(self, index, x):
+        P = self.regions[index].polytope
+        return bool(np.all(P.A @ x - P.b <= 1e-3 * self.step))
+
+    def _region_at(self, x, guesses=()):
+        """Index of a critical region containing ``x``, or None if ``x`` is infeasible.
+
+        Tries the guessed active sets, then the regions found so far, then the online QP.
+        """
+        for guess in guesses:
+            j = self._region(guess)
+            if j is not None and self._contains(j, x):
+                return j
+        j = self._known_region_at(x)
+        if j is not None:
+            return j
+        return self._region_from_qp(x)
+
+    def _region_from_qp(self, x):
+        p = self.prep
+        self.stats["qp_fallbacks"] += 1
+        if len(p.px) and np.any(p.Px @ x - p.px > 1e-3 * self.step):
+            return None
+        h = p.w + p.S @ x
+        if not solve_lp(np.zeros(self.nz), p.G, h).optimal:
+            return None
+        res = None
+        for tol in (1e-12, 1e-10, 1e-8):  # near the feasible set's boundary tight tolerances can stall
+            try:
+                res = solve_qp(p.H, p.F @ x + p.c, p.G, h, tol=tol)
+                break
+            except SolverError:
+                continue
+        if res is None or res.status is LPStatus.INFEASIBLE:
+            return None
+        slack = p.w + p.S @ x - p.G @ res.z
+        active = np.flatnonzero(slack <= self.active_tol)
+        strong = active[res.multipliers[active] > self.active_tol]
+        for cand in (active, strong):
+            j = self._region(tuple(int(i) for i in cand))
+            if j is not None and self._contains(j, x):
+                return j
+        return None
+
+    # ------------------------------------------------------------------ facets
+    def _facet_center(self, A, b, a, beta):
+        """Chebyshev center and radius of ``{A x ≤ b, aᵀx = β}`` measured in the hyperplane."""
+        tangent = A - np.outer(A @ a, a)
+        tn = np.linalg.norm(tangent, axis=1)
+        n = self.nx
+        A_lp = np.vstack([np.hstack([A, tn[:, None]]), np.r_[np.zeros(n), 1.0]])
+        b_lp = np.concatenate([b, [1e9]])
+        c = np.zeros(n + 1)
+        c[-1] = -1.0
+        res = solve_lp(c, A_lp, b_lp, np.r_[a, 0.0][None, :], np.array([beta]))
+        if not res.optimal:
+            return None, -np.inf
+        return res.x[:n], -res.fun
+
+    def _certified(self, region, f, neighbour, guesses):
+        """Facet-to-facet holds across a nondegenerate single-source facet (Tøndel et al. 2003).
+
+        The neighbour must be the plain guess (the facet's constraint entered or left), satisfy
+        LICQ, and own the mirror facet with the complementary single source.
+        """
+        nb = self.regions[neighbour]
+        if not guesses or nb.degenerate or self.keys[neighbour] != guesses[0]:
+            return False
+        a, beta = region.polytope.A[f], region.polytope.b[f]
+        src = region.facet_sources[f][0]
+        mirror = {"primal": "dual", "dual": "primal"}[src.kind]
+        match = np.flatnonzero((np.abs(nb.polytope.A @ a + 1.0) < 1e-8) & (np.abs(nb.polytope.b + beta) < 1e-8))
+        return any(nb.facet_sources[j] == (FacetSource(mirror, src.index),) for j in match)
+
+    def _guesses(self, key, sources):
+        """Likely neighbour active sets across a facet with one primal or dual source.
+
+        The facet's constraint enters (primal) or leaves (dual).  When entering makes the set
+        violate LICQ (e.g. a first-step state bound parallel to an input bound), the neighbour
+        usually trades it for one of the current constraints, so those swaps are tried next.
+        """
+        if len(sources) != 1 or sources[0].kind not in ("primal", "dual"):
+            return []
+        i = int(np.flatnonzero(self.prep.origin == sources[0].index)[0])
+        if sources[0].kind == "dual":
+            return [tuple(j for j in key if j != i)]
+        grown = tuple(sorted(set(key) | {i}))
+        G = self.prep.G
+        if len(grown) <= self.nz and np.linalg.matrix_rank(G[list(grown)], tol=1e-10) == len(grown):
+            return [grown]
+        return [grown] + [tuple(j for j in grown if j != drop) for drop in key]
+
+    def _facet_covered(self, region, f, neighbour):
+        """True when every vertex of facet ``f`` of ``region`` lies in region ``neighbour``."""
+        P = region.polytope
+        others = np.arange(P.n_constraints) != f
+        V, bounded = _cdd.vertices(P.A[others], P.b[others], P.A[f][None, :], P.b[f:f + 1])
+        if not bounded or not len(V):
+            return False
+        Q = self.regions[neighbour].polytope
+        return bool(np.all(V @ Q.A.T - Q.b <= 1e-7 * self.scale))
+
+    def _explore(self, index):
+        """Find every region across every interior facet of region ``index``."""
+        region = self.regions[index]
+        key = self.keys[index]
+        PA, Pb = region.polytope.A, region.polytope.b
+        for f, sources in enumerate(region.facet_sources):
+            if any(s.kind in ("domain", "parameter") for s in sources):
+                continue  # boundary of the feasible set
+            self.stats["facets"] += 1
+            guesses = [] if region.degenerate else self._guesses(key, sources)
+            a, beta = PA[f], Pb[f]
+            others = np.arange(len(Pb)) != f
+            pieces = [(PA[others], Pb[others])]
+            first = True
+            budget = 10_000
+            while pieces:
+                budget -= 1
+                if budget < 0:
+                    self.stats["unresolved_pieces"] += len(pieces)
+                    break
+                QA, Qb = pieces.pop()
+                center, r = self._facet_center(QA, Qb, a, beta)
+                if center is None or r <= self.region_tol:
+                    continue
+                self.stats["pieces"] += 1
+                x_out = center + self.step * a
+                j = self._region_at(x_out, guesses if first else ())
+                if j is None:
+                    if first:
+                        break  # beyond the feasible set: by convexity the whole facet is
+                    continue
+                if not self._contains(j, x_out):
+                    self.stats["unresolved_pieces"] += 1
+                    continue
+                if first:
+                    first = False
+                    if self._certified(region, f, j, guesses) or self._facet_covered(region, f, j):
+                        self.stats["facets_certified"] += 1
+                        break
+                # the piece minus the neighbour, as disjoint pieces Q ∩ {g₁ ≤ h₁, …, g_k ≥ h_k}
+                nb = self.regions[j]
+                acc_A, acc_b = QA, Qb
+                for g, h in zip(nb.polytope.A, nb.polytope.b):
+                    if abs(g @ a + 1.0) < 1e-8 and abs(h + beta) < 1e-8:
+                        continue  # the neighbour's copy of this facet
+                    pieces.append((np.vstack([acc_A, -g]), np.concatenate([acc_b, [-h]])))
+                    acc_A, acc_b = np.vstack([acc_A, g]), np.concatenate([acc_b, [h]])
+
+    # ------------------------------------------------------------------ the walk
+    def run(self, x_start):
+        t0 = time.perf_counter()
+        rng = np.random.default_rng(0)  # fixed: the result must not depend on global state
+        start = None
+        for attempt in range(50):
+            x = x_start if attempt == 0 else x_start + 1e3 * self.step * rng.standard_normal(self.nx)
+            start = self._region_from_qp(x)
+            if start is not None:
+                break
+        if start is None:
+            raise InfeasibleError("could not find a full-dimensional critical region near the interior point")
+        queue = deque([start])
+        explored = set()
+        status = EnumerationStatus.COMPLETE
+        while queue:
+            if len(self.regions) >= self.max_regions:
+                status = EnumerationStatus.REGION_LIMIT
+                break
+            if time.perf_counter() - t0 > self.time_limit:
+                status = EnumerationStatus.TIME_LIMIT
+                break
+            index = queue.popleft()
+            if index in explored:
+                continue
+            explored.add(index)
+            before = len(self.regions)
+            self._explore(index)
+            queue.extend(range(before, len(self.regions)))
+            queue.extend(i for i in range(before) if i not in explored and i not in queue)
+        self.stats["seconds"] = time.perf_counter() - t0
+        return status
+
+
+def _ro(a):
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def solve_explicit(mpqp, *, region_tol=1e-8, step=1e-6, active_tol=None, max_regions=100_000,
+                   time_limit=np.inf):
+    r"""Compute the explicit (piecewise-affine) solution of a strictly convex mpQP.
+
+    Parameters
+    ----------
+    mpqp : MPQP
+        With ``H ≻ 0`` and a bounded feasible parameter set (give it a ``domain`` otherwise).
+    region_tol : float
+        A region (or facet piece) counts as full-dimensional when its Chebyshev radius exceeds
+        ``region_tol`` times the side of the feasible set's bounding box.
+    step : float
+        Distance, relative to the same scale, of the point placed across a facet.
+    active_tol : float, optional
+        Slack (on unit-scaled rows) below which a constraint counts as active when an active
+        set is read off an online QP solution; defaults to ``step / 100`` (absolute).
+    max_regions : int
+        Stop with ``status = REGION_LIMIT`` after this many regions.
+    time_limit : float
+        Stop with ``status = TIME_LIMIT`` after this many seconds.
+
+    Returns
+    -------
+    Partition
+
+    Raises
+    ------
+    DimensionError
+        If ``mpqp`` is not an :class:`MPQP` or an option is malformed.
+    InfeasibleError
+        If the feasible parameter set has an empty interior.
+    UnboundedError
+        If the feasible parameter set is unbounded.
+
+    Notes
+    -----
+    Geometric exploration with facet crossing (Tøndel, Johansen & Bemporad, Automatica 39(3),
+    2003), complemented by facet covering for degenerate problems where the facet-to-facet
+    property fails (Spjøtvold et al., Automatica 42(12), 2006), and exact degenerate regions
+    as projections of the multiplier cone (Borrelli, Bemporad & Morari 2017, §6.3.3).
+    """
+    if not isinstance(mpqp, MPQP):
+        raise DimensionError(f"mpqp must be an MPQP, got {type(mpqp).__name__}")
+    region_tol = as_positive(region_tol, "region_tol")
+    step = as_positive(step, "step")
+    max_regions = as_count(max_regions, "max_regions", minimum=1)
+    if not (isinstance(time_limit, (int, float)) and time_limit > 0):
+        raise DimensionError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+    prep = _prepare(mpqp, 1e-12)
+    scale = _bounding_scale(prep, mpqp.nx)
+    x0 = _interior_point(prep, mpqp.nx)
+    abs_step = step * scale
+    active = abs_step / 100 if active_tol is None else as_positive(active_tol, "active_tol")
+    enum = _Enumerator(mpqp, prep, scale=scale, region_tol=region_tol * scale, step=abs_step, active_tol=active,
+                       max_regions=max_regions, time_limit=float(time_limit))
+    status = enum.run(x0)
+    enum.stats["scale"] = scale
+    return Partition(tuple(enum.regions), mpqp, status, dict(enum.stats))

@@ -1,0 +1,220 @@
+"""Linear MPC with polytopic constraints, condensed to an mpQP."""
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ._validation import as_count, as_matrix
+from .exceptions import DimensionError
+from .mpqp import MPQP, ConstraintLabel
+from .polytope import Polytope
+
+__all__ = ["LinearMPC"]
+
+
+def _check_psd(M, name, strict):
+    if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(M).max())):
+        raise DimensionError(f"{name} must be symmetric")
+    lo = np.linalg.eigvalsh(M).min()
+    thresh = 1e-12 * max(1.0, np.abs(M).max())
+    if (strict and lo <= thresh) or (not strict and lo < -thresh):
+        raise DimensionError(f"{name} must be positive {'definite' if strict else 'semidefinite'}, "
+                             f"smallest eigenvalue {lo:.3g}")
+
+
+def _check_set(P, name, dim, allow_none=False):
+    if P is None and allow_none:
+        return None
+    if not isinstance(P, Polytope):
+        raise DimensionError(f"{name} must be a Polytope, got {type(P).__name__}")
+    if P.dim != dim:
+        raise DimensionError(f"{name} has dimension {P.dim}, expected {dim}")
+    return P
+
+
+@dataclass(frozen=True, eq=False)
+class LinearMPC:
+    r"""Finite-horizon linear MPC (the paper's problem, eq. (3)).
+
+    .. math::
+
+        \min_{u_0,\dots,u_{N-1}} \; x_N^\top Q_N x_N + \sum_{k=0}^{N-1} x_k^\top Q x_k + u_k^\top R u_k
+        \quad\text{s.t.}\quad x_{k+1} = A x_k + B u_k,\; u_k \in \mathcal U\ (k<N),\;
+        x_k \in \mathcal X\ (k = 1..N),\; x_N \in \mathcal X_f,\; x_0 = x
+
+    Parameters
+    ----------
+    A : array_like, shape (nx, nx)
+    B : array_like, shape (nx, nu)
+    Q : array_like, shape (nx, nx)
+        Symmetric positive semidefinite.
+    R : array_like, shape (nu, nu)
+        Symmetric positive definite (a scalar is accepted when ``nu = 1``).
+    N : int
+        Horizon, at least 1.
+    X : Polytope
+        State constraint set, imposed on ``x_1 … x_N``.
+    U : Polytope
+        Input constraint set, imposed on ``u_0 … u_{N-1}``.
+    QN : array_like, shape (nx, nx), optional
+        Terminal weight, defaults to ``Q``.
+    terminal_set : Polytope, optional
+        Extra constraint ``x_N ∈ X_f``.
+    domain : Polytope, optional
+        The states of interest ``x_0``; defaults to ``X`` (a state must be admissible to be
+        controlled).  It becomes the mpQP's parameter domain.
+
+    Raises
+    ------
+    DimensionError
+        On mismatched dimensions, non-finite entries, ``Q``/``QN`` not PSD, ``R`` not PD, a
+        set of the wrong dimension or ``N < 1``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    N: int
+    X: Polytope
+    U: Polytope
+    QN: np.ndarray | None = None
+    terminal_set: Polytope | None = None
+    domain: Polytope | None = None
+
+    def __post_init__(self):
+        A = as_matrix(self.A, "A")
+        nx = A.shape[0]
+        A = as_matrix(A, "A", rows=nx, cols=nx)
+        B = as_matrix(self.B, "B", rows=nx)
+        nu = B.shape[1]
+        Q = as_matrix(self.Q, "Q", rows=nx, cols=nx)
+        R = as_matrix(self.R, "R", rows=nu, cols=nu)
+        QN = Q if self.QN is None else as_matrix(self.QN, "QN", rows=nx, cols=nx)
+        _check_psd(Q, "Q", strict=False)
+        _check_psd(QN, "QN", strict=False)
+        _check_psd(R, "R", strict=True)
+        N = as_count(self.N, "N", minimum=1)
+        X = _check_set(self.X, "X", nx)
+        U = _check_set(self.U, "U", nu)
+        Xf = _check_set(self.terminal_set, "terminal_set", nx, allow_none=True)
+        dom = X if self.domain is None else _check_set(self.domain, "domain", nx)
+        for name, val in dict(A=A, B=B, Q=Q, R=R, QN=QN, N=N, X=X, U=U, terminal_set=Xf, domain=dom).items():
+            object.__setattr__(self, name, val)
+
+    @property
+    def nx(self):
+        return self.A.shape[0]
+
+    @property
+    def nu(self):
+        return self.B.shape[1]
+
+    @cached_property
+    def prediction_matrices(self):
+        r"""``(Φ, Γ)`` with ``[x_1; …; x_N] = Φ x_0 + Γ [u_0; …; u_{N-1}]``.
+
+        Returns
+        -------
+        Phi : ndarray, shape (N·nx, nx)
+        Gamma : ndarray, shape (N·nx, N·nu)
+        """
+        nx, nu, N = self.nx, self.nu, self.N
+        Phi = np.zeros((N * nx, nx))
+        Gamma = np.zeros((N * nx, N * nu))
+        Ak = np.eye(nx)
+        powers = []
+        for k in range(N):
+            powers.append(Ak)  # A^k
+            Ak = self.A @ Ak
+            Phi[k * nx:(k + 1) * nx] = Ak
+        for k in range(N):  # block row k is x_{k+1}
+            for j in range(k + 1):
+                Gamma[k * nx:(k + 1) * nx, j * nu:(j + 1) * nu] = powers[k - j] @ self.B
+        return Phi, Gamma
+
+    def to_mpqp(self):
+        r"""Condense into the :class:`MPQP` ``min ½zᵀHz + xᵀFᵀz + ½xᵀYx  s.t.  Gz ≤ w + Sx``.
+
+        ``z = [u_0; …; u_{N-1}]``, and the mpQP's value function equals the MPC objective
+        (the factor 2 of the paper's cost is carried by ``H``, ``F`` and ``Y``).  Row labels say
+        which constraint (input / state / terminal), step and set row each mpQP row is.
+
+        Returns
+        -------
+        MPQP
+        """
+        nx, nu, N = self.nx, self.nu, self.N
+        Phi, Gamma = self.prediction_matrices
+        Qbar = np.kron(np.eye(N), self.Q)
+        Qbar[-nx:, -nx:] = self.QN
+        Rbar = np.kron(np.eye(N), self.R)
+        H = 2.0 * (Gamma.T @ Qbar @ Gamma + Rbar)
+        H = 0.5 * (H + H.T)
+        F = 2.0 * Gamma.T @ Qbar @ Phi
+        Y = 2.0 * (self.Q + Phi.T @ Qbar @ Phi)
+        G_rows, w_rows, S_rows, labels = [], [], [], []
+        for k in range(N):
+            Gk = np.zeros((self.U.n_constraints, N * nu))
+            Gk[:, k * nu:(k + 1) * nu] = self.U.A
+            G_rows.append(Gk)
+            w_rows.append(self.U.b)
+            S_rows.append(np.zeros((self.U.n_constraints, nx)))
+            labels += [ConstraintLabel("input", k, i) for i in range(self.U.n_constraints)]
+        sets = [("state", self.X, k) for k in range(1, N + 1)]
+        if self.terminal_set is not None:
+            sets.append(("terminal", self.terminal_set, N))
+        for kind, P, k in sets:
+            blk = slice((k - 1) * nx, k * nx)
+            G_rows.append(P.A @ Gamma[blk])
+            w_rows.append(P.b)
+            S_rows.append(-P.A @ Phi[blk])
+            labels += [ConstraintLabel(kind, k, i) for i in range(P.n_constraints)]
+        return MPQP(H, F, np.vstack(G_rows), np.concatenate(w_rows), np.vstack(S_rows),
+                    domain=self.domain, nu=nu, Y=0.5 * (Y + Y.T), labels=labels)
+
+    @cached_property
+    def mpqp(self):
+        """The condensed :class:`MPQP` (cached :meth:`to_mpqp`)."""
+        return self.to_mpqp()
+
+    def solve_online(self, x, *, tol=1e-10):
+        """First optimal input ``u_0*(x)`` from the online QP (Clarabel).
+
+        Parameters
+        ----------
+        x : array_like, shape (nx,)
+
+        Returns
+        -------
+        u : ndarray, shape (nu,)
+
+        Raises
+        ------
+        InfeasibleError
+            If no input sequence satisfies the constraints from ``x``.
+        """
+        return self.mpqp.solve_at(x, tol=tol).u
+
+    def stage_costs(self, states, inputs):
+        r"""The MPC objective along trajectories.
+
+        Parameters
+        ----------
+        states : ndarray, shape (T, N+1, nx)
+            ``x_0 … x_N`` of ``T`` trajectories.
+        inputs : ndarray, shape (T, N, nu)
+
+        Returns
+        -------
+        cost : ndarray, shape (T,)
+            :math:`x_N^\top Q_N x_N + \sum_{k<N} x_k^\top Q x_k + u_k^\top R u_k`.
+        """
+        xs, us = states[:, :-1], states[:, -1]
+        return (np.einsum("tki,ij,tkj->t", xs, self.Q, xs)
+                + np.einsum("ti,ij,tj->t", us, self.QN, us)
+                + np.einsum("tki,ij,tkj->t", inputs, self.R, inputs))
+
+    def __repr__(self):
+        return f"LinearMPC(nx={self.nx}, nu={self.nu}, N={self.N})"

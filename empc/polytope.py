@@ -1,0 +1,440 @@
+"""Convex polyhedra in H-representation ``{x : A x ≤ b}`` (immutable value type)."""
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from . import _cdd
+from ._validation import as_matrix, as_points, as_positive, as_vector, readonly
+from .exceptions import DimensionError, InfeasibleError, UnboundedError
+from .solvers import LPStatus, solve_lp
+
+__all__ = ["Polytope"]
+
+#: Default tolerance, in units of distance (rows are normalized before it is applied).
+DEFAULT_TOL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Polytope:
+    """A convex polyhedron ``{x ∈ ℝⁿ : A x ≤ b}``.
+
+    Parameters
+    ----------
+    A : array_like, shape (m, n)
+    b : array_like, shape (m,)
+
+    Notes
+    -----
+    The arrays are copied, validated (finite, matching shapes) and made read-only; every
+    operation returns a new object.  Most operations accept unbounded polyhedra; those that
+    need a bounded set (:meth:`vertices`, :meth:`volume`) raise :class:`UnboundedError`.
+    A polytope with no rows (``m = 0``) is the whole space.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+
+    def __post_init__(self):
+        A = as_matrix(self.A, "A", allow_empty_rows=True)
+        b = as_vector(self.b, "b", size=A.shape[0])
+        if A.shape[1] == 0:
+            raise DimensionError("A must have at least one column (the dimension)")
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "b", b)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_box(cls, lb, ub):
+        """The box ``{x : lb ≤ x ≤ ub}``.
+
+        Parameters
+        ----------
+        lb, ub : array_like, shape (n,)
+            Finite bounds with ``lb < ub`` componentwise.
+
+        Raises
+        ------
+        DimensionError
+            On mismatched shapes, non-finite bounds or ``lb ≥ ub``.
+        """
+        lb = as_vector(lb, "lb")
+        ub = as_vector(ub, "ub", size=len(lb))
+        if np.any(lb >= ub):
+            raise DimensionError(f"lb must be strictly below ub componentwise, got lb={lb}, ub={ub}")
+        n = len(lb)
+        return cls(np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([ub, -lb]))
+
+    @classmethod
+    def from_vertices(cls, V):
+        """The convex hull of the points ``V``, shape ``(k, n)``.
+
+        Raises
+        ------
+        DimensionError
+            If the hull is not full-dimensional (an H-representation with equalities is not
+            representable by this class).
+        """
+        V = as_matrix(V, "V")
+        n = V.shape[1]
+        if n == 1:
+            return cls(np.array([[1.0], [-1.0]]), np.array([V.max(), -V.min()]))
+        from scipy.spatial import ConvexHull, QhullError
+
+        try:
+            # Qhull rather than cddlib: float cddlib is unreliable on many near-duplicate points
+            eq = ConvexHull(V).equations  # rows [a | -b] of a·x ≤ b, one per simplicial facet
+        except QhullError as exc:
+            raise DimensionError("V spans a lower-dimensional set; its hull is not full-dimensional") from exc
+        keys = np.round(eq / 1e-10).astype(np.int64)
+        _, first = np.unique(keys, axis=0, return_index=True)
+        eq = eq[np.sort(first)]
+        return cls(eq[:, :n], -eq[:, n])
+
+    # ------------------------------------------------------------------ basic facts
+    @property
+    def dim(self):
+        """Dimension ``n`` of the ambient space."""
+        return self.A.shape[1]
+
+    @property
+    def n_constraints(self):
+        """Number of rows ``m`` of the H-representation."""
+        return self.A.shape[0]
+
+    @cached_property
+    def _unit(self):
+        """Rows scaled to unit normal: ``(A / ‖aᵢ‖, b / ‖aᵢ‖)``; zero rows kept as zero."""
+        norms = np.linalg.norm(self.A, axis=1)
+        safe = np.where(norms > 0, norms, 1.0)
+        return self.A / safe[:, None], self.b / safe, norms > 0
+
+    def contains(self, X, tol=DEFAULT_TOL):
+        """Test which points lie in the polytope.
+
+        Parameters
+        ----------
+        X : array_like, shape (N, n) or (n,)
+        tol : float
+            A point is inside when ``aᵢᵀx - bᵢ ≤ tol · ‖aᵢ‖`` for every row, i.e. it is at
+            most ``tol`` (in distance) outside each halfspace.
+
+        Returns
+        -------
+        inside : ndarray of bool, shape (N,) (or a bool for a single point)
+        """
+        single = np.ndim(X) == 1
+        X = as_points(X, self.dim, "X")
+        tol = as_positive(tol, "tol", strict=False)
+        An, bn, nonzero = self._unit
+        if len(bn) == 0:
+            inside = np.ones(len(X), dtype=bool)
+        else:
+            # zero rows (0 ≤ b) hold everywhere or nowhere
+            const_ok = np.all(bn[~nonzero] >= -tol)
+            inside = np.all(X @ An[nonzero].T - bn[nonzero] <= tol, axis=1) & const_ok
+        return bool(inside[0]) if single else inside
+
+    def chebyshev_ball(self):
+        """Center and radius of the largest ball inside the polytope.
+
+        Returns
+        -------
+        center : ndarray, shape (n,)
+        radius : float
+            ``0`` (up to rounding) for a lower-dimensional set.
+
+        Raises
+        ------
+        InfeasibleError
+            If the polytope is empty.
+        UnboundedError
+            If it contains balls of any radius.
+
+        Notes
+        -----
+        One LP: ``max r  s.t.  aᵢᵀc + r‖aᵢ‖ ≤ bᵢ`` (Boyd & Vandenberghe, *Convex Optimization*, §8.5.1).
+        """
+        center, radius = chebyshev_ball(self.A, self.b)
+        if center is None:
+            raise InfeasibleError("the polytope is empty")
+        if not np.isfinite(radius):
+            raise UnboundedError("the polytope contains arbitrarily large balls")
+        return center, radius
+
+    def is_empty(self, tol=DEFAULT_TOL):
+        """True when no point satisfies every row to within ``tol``."""
+        A, b = self.A, self.b
+        norms = np.linalg.norm(A, axis=1)
+        res = solve_lp(np.zeros(self.dim), A, b + tol * np.maximum(norms, 1.0))
+        return res.status is LPStatus.INFEASIBLE
+
+    def is_full_dimensional(self, tol=DEFAULT_TOL):
+        """True when the polytope contains a ball of radius larger than ``tol``."""
+        center, radius = chebyshev_ball(self.A, self.b)
+        return center is not None and radius > tol
+
+    @cached_property
+    def is_bounded(self):
+        """True when the (non-empty) polyhedron contains no ray.
+
+        An empty polyhedron counts as bounded.  The recession cone ``{d : A d ≤ 0}`` is trivial
+        exactly when ``max ±dⱼ`` over it with ``|d|∞ ≤ 1`` is zero for every coordinate.
+        """
+        n = self.dim
+        box = np.vstack([np.eye(n), -np.eye(n)])
+        A = np.vstack([self.A, box])
+        b = np.concatenate([np.zeros(self.n_constraints), np.ones(2 * n)])
+        for j in range(n):
+            for sign in (1.0, -1.0):
+                c = np.zeros(n)
+                c[j] = -sign
+                res = solve_lp(c, A, b)
+                if res.optimal and -res.fun > 1e-9:
+                    return False
+        return True
+
+    def bounding_box(self):
+        """Tightest axis-aligned box ``(lb, ub)`` around the polytope, by ``2n`` LPs.
+
+        Raises
+        ------
+        InfeasibleError, UnboundedError
+        """
+        n = self.dim
+        lb, ub = np.empty(n), np.empty(n)
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = 1.0
+            for sign, out in ((1.0, lb), (-1.0, ub)):
+                res = solve_lp(sign * e, self.A, self.b)
+                if res.status is LPStatus.INFEASIBLE:
+                    raise InfeasibleError("the polytope is empty")
+                if res.status is LPStatus.UNBOUNDED:
+                    raise UnboundedError(f"the polytope is unbounded along coordinate {j}")
+                out[j] = sign * res.fun
+        return lb, ub
+
+    # ------------------------------------------------------------------ representations
+    @cached_property
+    def _minimal_rows(self):
+        return minimal_rows(self.A, self.b)
+
+    def minimal(self, tol=DEFAULT_TOL):
+        """The same set with every redundant row removed, rows scaled to unit normals.
+
+        Parameters
+        ----------
+        tol : float
+            A row is dropped when the other rows already imply it to within ``tol``.
+
+        Raises
+        ------
+        InfeasibleError
+            If the polytope is empty (it has no meaningful minimal representation).
+        """
+        keep = self._minimal_rows if tol == DEFAULT_TOL else minimal_rows(self.A, self.b, tol)
+        An, bn, _ = self._unit
+        return Polytope(An[keep], bn[keep])
+
+    def vertices(self):
+        """Vertices, shape ``(nv, n)``; counter-clockwise in 2-D.
+
+        Raises
+        ------
+        UnboundedError
+            If the polyhedron is unbounded.
+        """
+        V, bounded = _cdd.vertices(self.A, self.b)
+        if not bounded:
+            raise UnboundedError("an unbounded polyhedron has no vertex representation")
+        if self.dim == 2 and len(V) > 2:
+            c = V.mean(axis=0)
+            V = V[np.argsort(np.arctan2(V[:, 1] - c[1], V[:, 0] - c[0]))]
+        return readonly(V)
+
+    def volume(self):
+        """Lebesgue measure (length, area, volume, ...); 0 for a lower-dimensional set.
+
+        Computed from the vertices (scipy's Qhull), so meant for low dimension (n ≲ 6).
+
+        Raises
+        ------
+        UnboundedError
+        """
+        if not self.is_bounded:
+            raise UnboundedError("an unbounded polyhedron has infinite volume")
+        if not self.is_full_dimensional():
+            return 0.0
+        V = self.vertices()
+        if self.dim == 1:
+            return float(V.max() - V.min())
+        from scipy.spatial import ConvexHull
+
+        return float(ConvexHull(V).volume)
+
+    # ------------------------------------------------------------------ operations
+    def intersect(self, other):
+        """The intersection with another polytope of the same dimension (rows stacked)."""
+        if not isinstance(other, Polytope):
+            raise DimensionError(f"other must be a Polytope, got {type(other).__name__}")
+        if other.dim != self.dim:
+            raise DimensionError(f"other has dimension {other.dim}, expected {self.dim}")
+        return Polytope(np.vstack([self.A, other.A]), np.concatenate([self.b, other.b]))
+
+    def project(self, dims):
+        """Orthogonal projection onto the coordinates ``dims`` (in that order).
+
+        Parameters
+        ----------
+        dims : sequence of int
+            Distinct coordinate indices to keep.
+
+        Returns
+        -------
+        Polytope
+            In minimal representation.
+
+        Notes
+        -----
+        Block elimination in cddlib (Fukuda's projection through the dual cone), followed
+        by LP-based redundancy removal.
+        """
+        dims = [int(d) for d in dims]
+        if len(set(dims)) != len(dims) or not dims or min(dims) < 0 or max(dims) >= self.dim:
+            raise DimensionError(f"dims must be distinct indices in [0, {self.dim}), got {dims}")
+        drop = [j for j in range(self.dim) if j not in dims]
+        if not drop:
+            return Polytope(self.A[:, dims], self.b)
+        reduced = self.minimal()
+        A_p, b_p = _cdd.eliminate(reduced.A, reduced.b, drop)
+        kept = [j for j in range(self.dim) if j not in drop]
+        order = [kept.index(d) for d in dims]
+        nonzero = np.linalg.norm(A_p, axis=1) > 1e-12
+        if np.any(b_p[~nonzero] < -1e-9):
+            raise InfeasibleError("the polytope is empty, so is its projection")
+        return Polytope(A_p[nonzero][:, order], b_p[nonzero]).minimal()
+
+    def affine_preimage(self, M, t=None):
+        """``{y : M y + t ∈ P}``: the rows become ``(A M) y ≤ b - A t``.
+
+        Parameters
+        ----------
+        M : array_like, shape (n, k)
+        t : array_like, shape (n,), optional
+        """
+        M = as_matrix(M, "M", rows=self.dim)
+        t = np.zeros(self.dim) if t is None else as_vector(t, "t", size=self.dim)
+        return Polytope(self.A @ M, self.b - self.A @ t)
+
+    def equals(self, other, tol=1e-7):
+        """True when both polytopes are the same set (each contains the other's vertices)."""
+        return bool(np.all(self.contains(other.vertices(), tol)) and np.all(other.contains(self.vertices(), tol)))
+
+    def __repr__(self):
+        return f"Polytope(dim={self.dim}, n_constraints={self.n_constraints})"
+
+
+def chebyshev_ball(A, b):
+    """Chebyshev center and radius of ``{A x ≤ b}`` (array-level helper).
+
+    Returns ``(None, -inf)`` when the set is empty and ``(center, inf)`` when the inscribed
+    radius is unbounded.
+    """
+    n = A.shape[1]
+    norms = np.linalg.norm(A, axis=1)
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    A_lp = np.hstack([A, norms[:, None]])
+    # r ≥ -1 keeps the LP bounded below for empty-interior sets so the sign of r decides
+    # emptiness; r ≤ big keeps it bounded for unbounded sets.
+    big = 1e9
+    A_lp = np.vstack([A_lp, np.r_[np.zeros(n), -1.0], np.r_[np.zeros(n), 1.0]])
+    b_lp = np.concatenate([b, [1.0, big]])
+    res = solve_lp(c, A_lp, b_lp)
+    if res.status is LPStatus.INFEASIBLE:
+        return None, -np.inf
+    if res.status is LPStatus.UNBOUNDED:
+        return None, np.inf
+    r = -res.fun
+    if r < 0:
+        return None, -np.inf
+    if r >= big * (1 - 1e-9):
+        return res.x[:n], np.inf
+    return res.x[:n], r
+
+
+def minimal_rows(A, b, tol=DEFAULT_TOL):
+    """Indices of the irredundant rows of ``{A x ≤ b}``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+    tol : float
+        Row ``i`` is redundant when ``max aᵢᵀx`` over the remaining rows is at most
+        ``bᵢ + tol‖aᵢ‖``.
+
+    Returns
+    -------
+    keep : ndarray of int
+        Sorted row indices; of duplicated rows only the first tightest is kept.
+
+    Raises
+    ------
+    InfeasibleError
+        If the set is empty.
+
+    Notes
+    -----
+    Three stages, cheapest first: (1) zero rows and exact duplicates (after scaling to unit
+    normals) are dropped; (2) rays shot from the Chebyshev center along each row's normal
+    certify rows whose hyperplane is hit first as facets, with no LP; (3) each remaining row
+    is tested with one LP, removing redundant rows as they are found (removing a redundant row
+    does not change the set, so later tests may use the smaller system).  See Fukuda,
+    *Polyhedral computation*, §7 (redundancy removal).
+    """
+    m, n = A.shape
+    norms = np.linalg.norm(A, axis=1)
+    nonzero = norms > 1e-14
+    if np.any(b[~nonzero] < -tol):
+        raise InfeasibleError("the polytope is empty (a zero row has negative right-hand side)")
+    idx = np.flatnonzero(nonzero)
+    if len(idx) == 0:
+        return idx
+    An = A[idx] / norms[idx, None]
+    bn = b[idx] / norms[idx]
+    # (1) duplicates: same direction, keep the smallest b
+    order = np.lexsort((bn, *np.round(An, 12).T[::-1]))
+    An, bn, idx = An[order], bn[order], idx[order]
+    first = np.ones(len(idx), dtype=bool)
+    first[1:] = np.any(np.abs(np.diff(An, axis=0)) > 1e-12, axis=1)
+    An, bn, idx = An[first], bn[first], idx[first]
+
+    center, radius = chebyshev_ball(An, bn)
+    if center is None:
+        raise InfeasibleError("the polytope is empty")
+    # (2) ray shooting: along direction aᵢ, the first hyperplane hit is a facet when unique
+    facet = np.zeros(len(idx), dtype=bool)
+    if radius > tol:
+        slack = bn - An @ center
+        speed = An @ An.T  # speed[j, i] = aⱼ·aᵢ, the approach rate of hyperplane j along aᵢ
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(speed > 1e-12, slack[:, None] / speed, np.inf)
+        t_sorted = np.sort(t, axis=0)
+        first_hit = np.argmin(t, axis=0)
+        unique = (t_sorted[1] - t_sorted[0]) > 1e-9 * np.maximum(1.0, np.abs(t_sorted[0]))
+        facet[first_hit[unique]] = True
+    # (3) one LP per undecided row, on the rows still kept
+    alive = np.ones(len(idx), dtype=bool)
+    for i in np.flatnonzero(~facet):
+        alive[i] = False
+        rows = np.flatnonzero(alive)
+        # relaxing row i (b + 1) keeps the LP bounded when row i is a facet of a bounded set
+        A_lp = np.vstack([An[rows], An[i]])
+        b_lp = np.concatenate([bn[rows], [bn[i] + 1.0]])
+        res = solve_lp(-An[i], A_lp, b_lp)
+        if not (res.optimal and -res.fun <= bn[i] + tol):
+            alive[i] = True
+    return np.sort(idx[alive])

@@ -1,0 +1,211 @@
+"""Adapters to the numerical optimization backends (the only importer of clarabel and scipy.optimize).
+
+Two problem classes are needed:
+
+* :func:`solve_qp` -- a convex QP ``min ½ zᵀPz + qᵀz  s.t.  Gz ≤ h`` solved by the
+  interior-point solver Clarabel with tight tolerances.  It is the *online* reference that
+  every explicit solution is checked against.
+* :func:`solve_lp` -- a small dense LP ``min cᵀx  s.t.  Ax ≤ b, A_eq x = b_eq``.  The enumerator
+  and the polytope operations solve thousands of these, so the fast path is cddlib's simplex
+  (about 70 µs per call from Python, against about 1.3 ms for HiGHS through scipy); any status
+  other than "optimal" is re-decided by HiGHS, whose infeasible/unbounded report is
+  unambiguous.
+"""
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from . import _cdd
+from .exceptions import SolverError
+
+__all__ = ["LPStatus", "LPResult", "QPResult", "solve_lp", "solve_qp"]
+
+
+class LPStatus(Enum):
+    """Outcome of an LP or QP solve."""
+
+    OPTIMAL = "optimal"
+    INFEASIBLE = "infeasible"
+    UNBOUNDED = "unbounded"
+
+
+@dataclass(frozen=True)
+class LPResult:
+    """Result of :func:`solve_lp`.
+
+    Attributes
+    ----------
+    status : LPStatus
+    x : ndarray, shape (n,) or None
+        A minimizer when ``status`` is optimal, else ``None``.
+    fun : float
+        The optimal value (``inf`` if infeasible, ``-inf`` if unbounded).
+    """
+
+    status: LPStatus
+    x: np.ndarray | None
+    fun: float
+
+    @property
+    def optimal(self):
+        return self.status is LPStatus.OPTIMAL
+
+
+@dataclass(frozen=True)
+class QPResult:
+    """Result of :func:`solve_qp`.
+
+    Attributes
+    ----------
+    status : LPStatus
+    z : ndarray, shape (n,)
+        The minimizer.
+    multipliers : ndarray, shape (m,)
+        Lagrange multipliers of the inequalities ``Gz ≤ h`` (non-negative).
+    fun : float
+        ``½ zᵀPz + qᵀz`` at the minimizer.
+    """
+
+    status: LPStatus
+    z: np.ndarray
+    multipliers: np.ndarray
+    fun: float
+
+
+def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
+    """Solve ``min cᵀx  s.t.  A_ub x ≤ b_ub,  A_eq x = b_eq`` with all variables free.
+
+    Parameters
+    ----------
+    c : ndarray, shape (n,)
+    A_ub : ndarray, shape (m, n)
+    b_ub : ndarray, shape (m,)
+    A_eq : ndarray, shape (p, n), optional
+    b_eq : ndarray, shape (p,), optional
+    method : {"cdd", "highs"}
+        ``"cdd"`` tries cddlib's dual simplex first and falls back to HiGHS for any
+        non-optimal status; ``"highs"`` uses HiGHS only.
+
+    Returns
+    -------
+    LPResult
+
+    Raises
+    ------
+    SolverError
+        If the backend fails to decide the problem.
+    """
+    if method == "cdd":
+        res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq)
+        if res is not None:
+            x, fun = res
+            return LPResult(LPStatus.OPTIMAL, x, fun)
+    elif method != "highs":
+        raise ValueError(f"method must be 'cdd' or 'highs', got {method!r}")
+    return _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq)
+
+
+def _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq):
+    from scipy.optimize import linprog
+
+    n = len(c)
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq,
+                  bounds=[(None, None)] * n, method="highs")
+    if res.status == 0:
+        return LPResult(LPStatus.OPTIMAL, np.asarray(res.x, dtype=float), float(res.fun))
+    if res.status == 2:
+        return LPResult(LPStatus.INFEASIBLE, None, np.inf)
+    if res.status == 3:
+        return LPResult(LPStatus.UNBOUNDED, None, -np.inf)
+    raise SolverError(f"HiGHS failed on an LP with {n} variables: {res.message}")
+
+
+def solve_qp(P, q, G, h, *, tol=1e-10, max_iter=200, polish=True):
+    """Solve the convex QP ``min ½ zᵀPz + qᵀz  s.t.  Gz ≤ h`` with Clarabel.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+        Symmetric positive semidefinite.
+    q : ndarray, shape (n,)
+    G : ndarray, shape (m, n)
+    h : ndarray, shape (m,)
+    tol : float
+        Clarabel's absolute/relative gap and feasibility tolerances.
+    max_iter : int
+    polish : bool
+        Refine the interior-point solution on its guessed active set (see Notes).
+
+    Returns
+    -------
+    QPResult
+        With ``status`` optimal, or infeasible (then ``z`` and ``multipliers`` are NaN).
+
+    Raises
+    ------
+    SolverError
+        If Clarabel stops without a usable answer (numerical error, iteration limit).
+
+    Notes
+    -----
+    An interior-point solution stays a little inside the constraints (slacks of order
+    ``√tol``), which would blur a 1e-6 comparison near active bounds.  Polishing, as in OSQP
+    (Stellato et al., *Math. Prog. Comp.* 12, 2020, §4.2), guesses the active set from the
+    slacks, solves the equality-constrained KKT system on it (least squares, so LICQ may fail)
+    and keeps the result only if it satisfies the KKT conditions to rounding: primal and dual
+    feasibility and stationarity.  Otherwise the unpolished solution is returned.
+
+    Goulart & Chen, "Clarabel: An interior-point solver for conic programs with quadratic
+    objectives", 2024.
+    """
+    import clarabel
+    from scipy import sparse
+
+    n = len(q)
+    m = len(h)
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = tol
+    settings.tol_gap_rel = tol
+    settings.tol_feas = tol
+    settings.tol_ktratio = tol
+    settings.max_iter = max_iter
+    P_upper = sparse.triu(sparse.csc_matrix(P), format="csc")
+    solver = clarabel.DefaultSolver(P_upper, np.asarray(q, float), sparse.csc_matrix(G),
+                                    np.asarray(h, float), [clarabel.NonnegativeConeT(m)], settings)
+    sol = solver.solve()
+    status = sol.status
+    if status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
+        z = np.array(sol.x, dtype=float)
+        lam = np.maximum(np.array(sol.z, dtype=float), 0.0)
+        if polish:
+            z, lam = _polish(P, q, G, h, z, lam)
+        return QPResult(LPStatus.OPTIMAL, z, lam, float(0.5 * z @ P @ z + q @ z))
+    if status in (clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible):
+        nan = np.full(n, np.nan)
+        return QPResult(LPStatus.INFEASIBLE, nan, np.full(m, np.nan), np.inf)
+    raise SolverError(f"Clarabel stopped with status {status} on a QP with {n} variables and {m} constraints")
+
+
+def _polish(P, q, G, h, z, lam):
+    """Exact KKT solution on the active set guessed from an approximate one (or the input)."""
+    n = len(q)
+    scale = max(1.0, np.abs(h).max(), np.abs(q).max())
+    slack = h - G @ z
+    for thr in (1e-9, 1e-8, 1e-7, 1e-6, 1e-5):
+        act = np.flatnonzero(slack <= thr * scale)
+        GA = G[act]
+        k = len(act)
+        KKT = np.block([[P, GA.T], [GA, np.zeros((k, k))]])
+        sol = np.linalg.lstsq(KKT, np.concatenate([-q, h[act]]), rcond=None)[0]
+        z_p, lam_a = sol[:n], sol[n:]
+        feas = np.all(G @ z_p - h <= 1e-11 * scale)
+        dual = np.all(lam_a >= -1e-11 * scale)
+        stat = np.abs(P @ z_p + q + GA.T @ lam_a).max() <= 1e-10 * scale
+        if feas and dual and stat:
+            lam_p = np.zeros(len(h))
+            lam_p[act] = np.maximum(lam_a, 0.0)
+            return z_p, lam_p
+    return z, lam
