@@ -32,7 +32,7 @@ from ._validation import as_count, as_positive
 from .exceptions import DimensionError, InfeasibleError, SolverError, UnboundedError
 from .mpqp import MPQP
 from .partition import EnumerationStatus, FacetSource, Partition, Region
-from .polytope import Polytope, chebyshev_ball, minimal_rows
+from .polytope import Polytope, chebyshev_ball, minimal_rows, vertices
 from .solvers import LPStatus, solve_lp, solve_qp
 
 __all__ = ["solve_explicit"]
@@ -255,9 +255,9 @@ class _Enumerator:
         j = int(np.argmin(worst))
         return j if worst[j] <= 1e-3 * self.step else None
 
-    def _contains(self, index, x):
+    def _contains(self, index, x, tol=None):
         P = self.regions[index].polytope
-        return bool(np.all(P.A @ x - P.b <= 1e-3 * self.step))
+        return bool(np.all(P.A @ x - P.b <= (1e-3 * self.step if tol is None else tol)))
 
     def _region_at(self, x, guesses=()):
         """Index of a critical region containing ``x``, or None if ``x`` is infeasible.
@@ -300,6 +300,23 @@ class _Enumerator:
         return None
 
     # ------------------------------------------------------------------ facets
+    def _region_across(self, center, a, guesses):
+        """The region just across the facet point ``center`` (outward unit normal ``a``).
+
+        Returns its index, None when the other side is infeasible, or -1 when no region
+        found there reaches back to ``center`` even with steps down to 1e-4 of the default
+        (some region thinner than the step lies in between).
+        """
+        step = self.step
+        for _ in range(5):
+            j = self._region_at(center + step * a, guesses)
+            if j is None:
+                return None
+            if self._contains(j, center):
+                return j
+            step /= 10
+        return -1
+
     def _facet_center(self, A, b, a, beta):
         """Chebyshev center and radius of ``{A x ≤ b, aᵀx = β}`` measured in the hyperplane."""
         tangent = A - np.outer(A @ a, a)
@@ -312,7 +329,8 @@ class _Enumerator:
         res = solve_lp(c, A_lp, b_lp, np.r_[a, 0.0][None, :], np.array([beta]))
         if not res.optimal:
             return None, -np.inf
-        return res.x[:n], -res.fun
+        x = res.x[:n]
+        return x - (a @ x - beta) * a, -res.fun  # exactly onto the hyperplane
 
     def _certified(self, region, f, neighbour, guesses):
         """Facet-to-facet holds across a nondegenerate single-source facet (Tøndel et al. 2003).
@@ -347,15 +365,19 @@ class _Enumerator:
             return [grown]
         return [grown] + [tuple(j for j in grown if j != drop) for drop in key]
 
-    def _facet_covered(self, region, f, neighbour):
-        """True when every vertex of facet ``f`` of ``region`` lies in region ``neighbour``."""
+    def _facet_vertices(self, region, f, center):
+        """Vertices of facet ``f`` of ``region``, shape ``(nv, nx)``; ``center`` is inside it.
+
+        Computed in coordinates of the facet's hyperplane, ``x = center + N y``.
+        """
         P = region.polytope
-        others = np.arange(P.n_constraints) != f
-        V, bounded = _cdd.vertices(P.A[others], P.b[others], P.A[f][None, :], P.b[f:f + 1])
-        if not bounded or not len(V):
-            return False
-        Q = self.regions[neighbour].polytope
-        return bool(np.all(V @ Q.A.T - Q.b <= 1e-7 * self.scale))
+        a = P.A[f]
+        N = scipy.linalg.null_space(a[None, :])  # (nx, nx-1) orthonormal tangent basis
+        At = P.A @ N
+        # rows (nearly) parallel to the facet do not bound it (the center satisfies them strictly)
+        rows = (np.arange(P.n_constraints) != f) & (np.linalg.norm(At, axis=1) > 1e-9)
+        Y = vertices(At[rows], P.b[rows] - P.A[rows] @ center, np.zeros(self.nx - 1))
+        return center + Y @ N.T
 
     def _explore(self, index):
         """Find every region across every interior facet of region ``index``."""
@@ -365,13 +387,15 @@ class _Enumerator:
         for f, sources in enumerate(region.facet_sources):
             if any(s.kind in ("domain", "parameter") for s in sources):
                 continue  # boundary of the feasible set
+            if time.perf_counter() > self.deadline:
+                return
             self.stats["facets"] += 1
             guesses = [] if region.degenerate else self._guesses(key, sources)
             a, beta = PA[f], Pb[f]
             others = np.arange(len(Pb)) != f
             pieces = [(PA[others], Pb[others])]
             first = True
-            budget = 10_000
+            budget = 100_000
             while pieces:
                 budget -= 1
                 if budget < 0:
@@ -382,32 +406,36 @@ class _Enumerator:
                 if center is None or r <= self.region_tol:
                     continue
                 self.stats["pieces"] += 1
-                x_out = center + self.step * a
-                j = self._region_at(x_out, guesses if first else ())
+                j = self._region_across(center, a, guesses if first else ())
                 if j is None:
                     if first:
                         break  # beyond the feasible set: by convexity the whole facet is
                     continue
-                if not self._contains(j, x_out):
+                if j < 0:  # no region found that touches the piece: report, never loop
                     self.stats["unresolved_pieces"] += 1
                     continue
+                nb = self.regions[j].polytope
                 if first:
                     first = False
-                    if self._certified(region, f, j, guesses) or self._facet_covered(region, f, j):
+                    if self._certified(region, f, j, guesses):
                         self.stats["facets_certified"] += 1
                         break
-                # the piece minus the neighbour, as disjoint pieces Q ∩ {g₁ ≤ h₁, …, g_k ≥ h_k}
-                nb = self.regions[j]
+                    V = self._facet_vertices(region, f, center)
+                    if np.all(V @ nb.A.T - nb.b <= 1e-7 * self.scale):
+                        self.stats["facets_certified"] += 1  # every facet vertex is in nb
+                        break
+                # the piece minus the neighbour, as disjoint pieces Q ∩ {g₁ ≤ h₁, …, g_k ≥ h_k};
+                # only rows that cut the facet (some facet vertex violates them) can matter
+                cutting = np.max(V @ nb.A.T - nb.b, axis=0) > 1e-9 * self.scale
                 acc_A, acc_b = QA, Qb
-                for g, h in zip(nb.polytope.A, nb.polytope.b):
-                    if abs(g @ a + 1.0) < 1e-8 and abs(h + beta) < 1e-8:
-                        continue  # the neighbour's copy of this facet
+                for g, h in zip(nb.A[cutting], nb.b[cutting]):
                     pieces.append((np.vstack([acc_A, -g]), np.concatenate([acc_b, [-h]])))
                     acc_A, acc_b = np.vstack([acc_A, g]), np.concatenate([acc_b, [h]])
 
     # ------------------------------------------------------------------ the walk
     def run(self, x_start):
         t0 = time.perf_counter()
+        self.deadline = t0 + self.time_limit
         rng = np.random.default_rng(0)  # fixed: the result must not depend on global state
         start = None
         for attempt in range(50):

@@ -246,9 +246,9 @@ class Polytope:
         UnboundedError
             If the polyhedron is unbounded.
         """
-        V, bounded = _cdd.vertices(self.A, self.b)
-        if not bounded:
+        if not self.is_bounded:
             raise UnboundedError("an unbounded polyhedron has no vertex representation")
+        V = vertices(self.A, self.b)
         if self.dim == 2 and len(V) > 2:
             c = V.mean(axis=0)
             V = V[np.argsort(np.arctan2(V[:, 1] - c[1], V[:, 0] - c[0]))]
@@ -298,8 +298,10 @@ class Polytope:
 
         Notes
         -----
-        Block elimination in cddlib (Fukuda's projection through the dual cone), followed
-        by LP-based redundancy removal.
+        Fourier–Motzkin elimination one coordinate at a time with LP-based redundancy
+        removal after each step (Ziegler, *Lectures on Polytopes*, §1.2).  cddlib's block
+        elimination was tried first and rejected: in floating point it returned sets
+        measurably larger than the true projection.
         """
         dims = [int(d) for d in dims]
         if len(set(dims)) != len(dims) or not dims or min(dims) < 0 or max(dims) >= self.dim:
@@ -307,14 +309,14 @@ class Polytope:
         drop = [j for j in range(self.dim) if j not in dims]
         if not drop:
             return Polytope(self.A[:, dims], self.b)
-        reduced = self.minimal()
-        A_p, b_p = _cdd.eliminate(reduced.A, reduced.b, drop)
+        A, b = self.minimal().A, self.minimal().b
+        for j in sorted(drop, reverse=True):
+            A, b = _fourier_motzkin(A, b, j)
+            if not len(b):
+                break
         kept = [j for j in range(self.dim) if j not in drop]
         order = [kept.index(d) for d in dims]
-        nonzero = np.linalg.norm(A_p, axis=1) > 1e-12
-        if np.any(b_p[~nonzero] < -1e-9):
-            raise InfeasibleError("the polytope is empty, so is its projection")
-        return Polytope(A_p[nonzero][:, order], b_p[nonzero]).minimal()
+        return Polytope(A[:, order], b).minimal()
 
     def affine_preimage(self, M, t=None):
         """``{y : M y + t ∈ P}``: the rows become ``(A M) y ≤ b - A t``.
@@ -438,3 +440,67 @@ def minimal_rows(A, b, tol=DEFAULT_TOL):
         if not (res.optimal and -res.fun <= bn[i] + tol):
             alive[i] = True
     return np.sort(idx[alive])
+
+
+def _fourier_motzkin(A, b, j, tol=DEFAULT_TOL):
+    """Eliminate coordinate ``j`` from ``{A x ≤ b}``; returns the irredundant projection rows."""
+    col = A[:, j]
+    pos, neg, zero = col > 1e-12, col < -1e-12, np.abs(col) <= 1e-12
+    rows = [np.delete(A[zero], j, axis=1)]
+    rhs = [b[zero]]
+    if pos.any() and neg.any():
+        # every pair (p, n): (aₚ/cₚ - aₙ/cₙ) x ≤ bₚ/cₚ - bₙ/cₙ  (cₙ < 0)
+        Ap, bp = A[pos] / col[pos, None], b[pos] / col[pos]
+        An, bn = A[neg] / -col[neg, None], b[neg] / -col[neg]
+        comb = (Ap[:, None, :] + An[None, :, :]).reshape(-1, A.shape[1])
+        rows.append(np.delete(comb, j, axis=1))
+        rhs.append((bp[:, None] + bn[None, :]).ravel())
+    A2, b2 = np.vstack(rows), np.concatenate(rhs)
+    if not len(b2):
+        return A2, b2
+    keep = minimal_rows(A2, b2, tol)
+    norms = np.linalg.norm(A2[keep], axis=1)
+    return A2[keep] / norms[:, None], b2[keep] / norms
+
+
+def vertices(A, b, interior=None):
+    """Vertices of the bounded polytope ``{A x ≤ b}``, shape ``(nv, n)``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+    interior : ndarray, shape (n,), optional
+        A point strictly inside (the Chebyshev center is computed when omitted).
+
+    Notes
+    -----
+    Qhull's halfspace intersection (Barber, Dobkin & Huhdanpaa 1996, via scipy) on a
+    full-dimensional set, which stays reliable on thin regions where float cddlib was seen
+    to drop vertices; cddlib is used for sets with an empty interior and for n = 1 is not
+    needed (the interval's ends are read off the rows).
+    """
+    m, n = A.shape
+    if n == 1:
+        a = A[:, 0]
+        with np.errstate(divide="ignore"):
+            hi = np.min(np.where(a > 0, b / a, np.inf))
+            lo = np.max(np.where(a < 0, b / a, -np.inf))
+        return np.array([[lo], [hi]]) if lo <= hi else np.zeros((0, 1))
+    radius = None
+    if interior is None:
+        interior, radius = chebyshev_ball(A, b)
+        if interior is None:
+            return np.zeros((0, n))
+    if radius is not None and radius <= 1e-12 * max(1.0, np.abs(interior).max()):
+        return _cdd.vertices(A, b)[0]
+    from scipy.spatial import HalfspaceIntersection, QhullError
+
+    try:
+        pts = HalfspaceIntersection(np.hstack([A, -b[:, None]]), interior).intersections
+    except QhullError:
+        return _cdd.vertices(A, b)[0]
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    scale = max(1.0, np.abs(pts).max()) if len(pts) else 1.0
+    _, first = np.unique(np.round(pts / (1e-9 * scale)), axis=0, return_index=True)
+    return pts[np.sort(first)]

@@ -86,7 +86,9 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
     b_eq : ndarray, shape (p,), optional
     method : {"cdd", "highs"}
         ``"cdd"`` tries cddlib's dual simplex first and falls back to HiGHS for any
-        non-optimal status; ``"highs"`` uses HiGHS only.
+        non-optimal status and for a claimed optimum that violates a constraint by more
+        than ``1e-9`` (relative), which float cddlib produces on degenerate LPs;
+        ``"highs"`` uses HiGHS only.
 
     Returns
     -------
@@ -99,12 +101,18 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
     """
     if method == "cdd":
         res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq)
-        if res is not None:
-            x, fun = res
-            return LPResult(LPStatus.OPTIMAL, x, fun)
+        if res is not None and _feasible(res[0], A_ub, b_ub, A_eq, b_eq):
+            return LPResult(LPStatus.OPTIMAL, *res)
     elif method != "highs":
         raise ValueError(f"method must be 'cdd' or 'highs', got {method!r}")
     return _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq)
+
+
+def _feasible(x, A_ub, b_ub, A_eq, b_eq, rtol=1e-9):
+    scale = 1.0 + np.abs(x).max()
+    if np.any(A_ub @ x - b_ub > rtol * scale * (1.0 + np.abs(b_ub))):
+        return False
+    return A_eq is None or not len(b_eq) or np.all(np.abs(A_eq @ x - b_eq) <= rtol * scale * (1.0 + np.abs(b_eq)))
 
 
 def _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq):
