@@ -205,7 +205,7 @@ class _Enumerator:
         if center is None or radius <= self.region_tol:
             self.by_key[A] = None
             return None
-        keep = minimal_rows(RA, Rb)
+        keep = minimal_rows(RA, Rb, ball=(center, radius))
         # a kept row may coincide with dropped rows of other origins: keep every source
         facet_sources = []
         for i in keep:

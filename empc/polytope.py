@@ -367,7 +367,7 @@ def chebyshev_ball(A, b):
     return res.x[:n], r
 
 
-def minimal_rows(A, b, tol=DEFAULT_TOL):
+def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None):
     """Indices of the irredundant rows of ``{A x ≤ b}``.
 
     Parameters
@@ -377,6 +377,8 @@ def minimal_rows(A, b, tol=DEFAULT_TOL):
     tol : float
         Row ``i`` is redundant when ``max aᵢᵀx`` over the remaining rows is at most
         ``bᵢ + tol‖aᵢ‖``.
+    ball : tuple (center, radius), optional
+        The Chebyshev ball, when the caller already has it.
 
     Returns
     -------
@@ -414,7 +416,7 @@ def minimal_rows(A, b, tol=DEFAULT_TOL):
     first[1:] = np.any(np.abs(np.diff(An, axis=0)) > 1e-12, axis=1)
     An, bn, idx = An[first], bn[first], idx[first]
 
-    center, radius = chebyshev_ball(An, bn)
+    center, radius = chebyshev_ball(An, bn) if ball is None else ball
     if center is None:
         raise InfeasibleError("the polytope is empty")
     # (2) ray shooting: along direction aᵢ, the first hyperplane hit is a facet when unique

@@ -1,0 +1,215 @@
+"""Cross-checks of the explicit solution against the online QP (the reference)."""
+
+import numpy as np
+import pytest
+
+import empc
+from empc import MPQP, DimensionError, EnumerationStatus, InfeasibleError, Polytope, UnboundedError
+from conftest import sample_feasible
+
+
+def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None):
+    part = empc.solve_explicit(mpqp) if part is None else part
+    assert part.status is EnumerationStatus.COMPLETE
+    assert part.stats["unresolved_pieces"] == 0
+    X = sample_feasible(mpqp, n_samples, rng)
+    idx = part.locate(X)
+    assert np.all(idx >= 0), f"{np.sum(idx < 0)} feasible states not located"
+    U_online = mpqp.solve_many(X)
+    assert not np.isnan(U_online).any()
+    np.testing.assert_allclose(part.evaluate(X), U_online, atol=1e-6, rtol=0)
+    # gradients: central differences of the online solution at region interiors
+    for r in part.regions[:fd_regions]:
+        h = min(1e-4, r.radius / 4)
+        x = r.interior_point
+        fd = np.empty((mpqp.nu, mpqp.nx))
+        for j in range(mpqp.nx):
+            e = np.zeros(mpqp.nx)
+            e[j] = h
+            fd[:, j] = (mpqp.solve_at(x + e).u - mpqp.solve_at(x - e).u) / (2 * h)
+        np.testing.assert_allclose(part.jacobian(x[None])[0], fd, atol=1e-5)
+        np.testing.assert_allclose(r.K, fd, atol=1e-5)
+    return part
+
+
+EXAMPLES = {
+    "double_integrator_N3": lambda: empc.examples.double_integrator(N=3),
+    "double_integrator_N5": lambda: empc.examples.double_integrator(N=5),
+    "double_integrator_N10": lambda: empc.examples.double_integrator(N=10),
+    "triple_integrator_N5": lambda: empc.examples.triple_integrator(N=5),
+    "triple_integrator_N10": lambda: empc.examples.triple_integrator(N=10),
+    "coupled_masses_N5": lambda: empc.examples.coupled_masses(N=5),
+}
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_examples_match_online_qp(name):
+    mpc = EXAMPLES[name]()
+    cross_check(mpc.to_mpqp(), 10_000, np.random.default_rng(0))
+
+
+def test_paper_problem_known_answer(di_partition):
+    mpc, part = di_partition
+    assert len(part.regions) == 9
+    assert part.n_laws == 7
+    # the unconstrained LQ law holds around the origin: u = -(B'PB... ) from the QP itself
+    q = mpc.to_mpqp()
+    K_unc = -np.linalg.solve(q.H, q.F)[:1]
+    j = part.locate(np.zeros((1, 2)))[0]
+    np.testing.assert_allclose(part.regions[j].K, K_unc, atol=1e-12)
+    assert part.regions[j].active_set == ()
+
+
+@pytest.mark.parametrize("name", ["double_integrator_N3", "double_integrator_N10"])
+def test_region_areas_sum_to_feasible_area_and_are_disjoint(name):
+    q = EXAMPLES[name]().to_mpqp()
+    part = empc.solve_explicit(q)
+    area = sum(r.polytope.volume() for r in part.regions)
+    assert area == pytest.approx(q.feasible_set().volume(), rel=1e-6)
+    assert part.domain.volume() == pytest.approx(area, rel=1e-9)
+    regions = part.regions
+    for i in range(len(regions)):
+        for j in range(i + 1, len(regions)):
+            inter = regions[i].polytope.intersect(regions[j].polytope)
+            assert not inter.is_full_dimensional(tol=1e-7), (i, j)
+
+
+def test_value_function_and_multipliers(di_partition):
+    mpc, part = di_partition
+    q = mpc.to_mpqp()
+    rng = np.random.default_rng(5)
+    X = sample_feasible(q, 200, rng)
+    V = part.value(X)
+    for x, v in zip(X[:50], V[:50]):
+        sol = q.solve_at(x)
+        assert v == pytest.approx(sol.value, rel=1e-9, abs=1e-9)
+    for r in part.regions:
+        lam = r.L @ r.interior_point + r.l
+        assert np.all(lam >= -1e-9)
+        z = r.Z @ r.interior_point + r.z0
+        assert np.all(q.G @ z <= q.w + q.S @ r.interior_point + 1e-9)
+
+
+def test_facet_sources_name_real_constraints(di_partition):
+    mpc, part = di_partition
+    q = mpc.to_mpqp()
+    kinds = set()
+    for r in part.regions:
+        assert len(r.facet_sources) == r.polytope.n_constraints
+        for srcs in r.facet_sources:
+            for s in srcs:
+                kinds.add(s.kind)
+                if s.kind in ("primal", "dual", "parameter"):
+                    assert 0 <= s.index < q.n_constraints
+    assert {"primal", "dual", "domain"} <= kinds
+
+
+# ----------------------------------------------------------------------------- random problems
+def random_mpc(seed):
+    rng = np.random.default_rng(seed)
+    nx, nu = 2, int(rng.integers(1, 3))
+    A = rng.normal(size=(nx, nx))
+    A *= rng.uniform(0.6, 1.4) / max(abs(np.linalg.eigvals(A)))
+    B = rng.normal(size=(nx, nu))
+    M = rng.normal(size=(nx, nx))
+    Q = M @ M.T + 0.1 * np.eye(nx)
+    R = np.diag(rng.uniform(0.1, 2.0, size=nu))
+    xb = rng.uniform(2.0, 6.0, size=nx)
+    ub = rng.uniform(0.5, 2.0, size=nu)
+    return empc.LinearMPC(A, B, Q, R, N=int(rng.integers(2, 4)), X=Polytope.from_box(-xb, xb),
+                          U=Polytope.from_box(-ub, ub))
+
+
+def test_two_hundred_random_problems():
+    for seed in range(200):
+        q = random_mpc(seed).to_mpqp()
+        cross_check(q, 40, np.random.default_rng(seed), fd_regions=3)
+
+
+# ----------------------------------------------------------------------------- degeneracy
+def _di_rows():
+    return empc.examples.double_integrator().to_mpqp()
+
+
+def _with_rows(q, G, w, S):
+    return MPQP(q.H, q.F, np.vstack([q.G, G]), np.concatenate([q.w, w]), np.vstack([q.S, S]),
+                domain=q.domain, nu=q.nu, Y=q.Y)
+
+
+def test_duplicated_and_scaled_rows():
+    q = _di_rows()
+    dup = _with_rows(q, np.vstack([q.G, 3 * q.G[:4]]), np.concatenate([q.w, 3 * q.w[:4]]),
+                     np.vstack([q.S, 3 * q.S[:4]]))
+    base = empc.solve_explicit(q)
+    part = cross_check(dup, 2000, np.random.default_rng(1))
+    assert len(part.regions) == len(base.regions)
+
+
+def test_parallel_and_never_active_constraints():
+    q = _di_rows()
+    G = np.vstack([q.G[:1], q.G[:1], [[1.0, 0.0, 0.0]]])
+    w = np.array([q.w[0] + 0.5, q.w[0] - 0.5, 100.0])  # a looser copy, a tighter copy, never active
+    part = cross_check(_with_rows(q, G, w, np.zeros((3, 2))), 2000, np.random.default_rng(2))
+    assert all(q.n_constraints + 2 not in r.active_set for r in part.regions)
+
+
+def test_licq_violated_on_a_full_dimensional_region():
+    # z1 ≤ x1, z2 ≥ x2 and z1 + z2 ≤ x1 + x2 (the difference of the first two): all three are
+    # active together on a full-dimensional set, where LICQ fails.
+    H = np.eye(2)
+    F = -np.eye(2)
+    c = np.array([-1.0, 1.0])  # pulls z towards (x1 + 1, x2 - 1)
+    G = np.array([[1.0, 0.0], [0.0, -1.0], [1.0, 1.0]])
+    S = np.array([[1.0, 0.0], [0.0, -1.0], [1.0, 1.0]])
+    q = MPQP(H, F, G, np.zeros(3), S, c=c, domain=Polytope.from_box([-1, -1], [1, 1]))
+    part = cross_check(q, 2000, np.random.default_rng(3))
+    assert any(r.degenerate for r in part.regions)
+    area = sum(r.polytope.volume() for r in part.regions)
+    assert area == pytest.approx(4.0, rel=1e-9)
+
+
+def test_more_active_constraints_than_variables_at_a_vertex():
+    # one decision variable, constraints z ≤ x1, z ≤ x2, z ≤ 1 - x1 - x2 all meet at points
+    H = np.array([[1.0]])
+    F = np.array([[-1.0, -1.0]])
+    G = np.ones((3, 1))
+    S = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])
+    w = np.array([0.0, 0.0, 1.0])
+    q = MPQP(H, F, G, w, S, c=np.array([-2.0]), domain=Polytope.from_box([-2, -2], [2, 2]))
+    part = cross_check(q, 3000, np.random.default_rng(4))
+    # the unconstrained optimum z = x1 + x2 + 2 is feasible only at x = (-2, -2), so
+    # z* = min(x1, x2, 1 - x1 - x2): three regions meeting at (1/3, 1/3)
+    assert sorted(r.active_set for r in part.regions) == [(0,), (1,), (2,)]
+    assert sum(r.polytope.volume() for r in part.regions) == pytest.approx(16.0, rel=1e-9)
+
+
+# ----------------------------------------------------------------------------- limits and errors
+def test_region_and_time_limits_give_status():
+    q = empc.examples.triple_integrator(N=5).to_mpqp()
+    part = empc.solve_explicit(q, max_regions=10)
+    assert part.status is EnumerationStatus.REGION_LIMIT
+    assert len(part.regions) >= 10
+    part = empc.solve_explicit(q, time_limit=1e-3)
+    assert part.status is EnumerationStatus.TIME_LIMIT
+
+
+def test_unbounded_and_infeasible_problems():
+    q = MPQP(np.eye(1), np.ones((1, 1)), np.array([[1.0]]), np.array([1.0]), np.zeros((1, 1)))
+    with pytest.raises(UnboundedError):
+        empc.solve_explicit(q)
+    q = MPQP(np.eye(1), np.ones((1, 1)), np.array([[1.0], [-1.0]]), np.array([-1.0, -1.0]), np.zeros((2, 1)),
+             domain=Polytope.from_box([0], [1]))
+    with pytest.raises(InfeasibleError):
+        empc.solve_explicit(q)
+
+
+@pytest.mark.parametrize("kwargs", [dict(region_tol=0), dict(step=-1), dict(max_regions=0),
+                                    dict(time_limit="soon"), dict(max_regions=2.5)])
+def test_bad_options(kwargs):
+    with pytest.raises(DimensionError):
+        empc.solve_explicit(_di_rows(), **kwargs)
+
+
+def test_bad_problem_type():
+    with pytest.raises(DimensionError):
+        empc.solve_explicit(empc.examples.double_integrator())

@@ -1,0 +1,98 @@
+import numpy as np
+import pytest
+
+from empc import DimensionError, InfeasibleError, Polytope, UnboundedError
+
+
+def test_box_basics():
+    P = Polytope.from_box([-1, -2], [1, 2])
+    assert P.dim == 2 and P.n_constraints == 4
+    assert P.volume() == pytest.approx(8.0)
+    c, r = P.chebyshev_ball()
+    assert r == pytest.approx(1.0)
+    assert abs(c[0]) < 1e-9
+    V = P.vertices()
+    assert len(V) == 4
+    np.testing.assert_allclose(np.sort(np.abs(V), axis=0), [[1, 2]] * 4)
+    assert P.contains([[0.0, 0.0], [1.0, 2.0], [1.1, 0.0]]).tolist() == [True, True, False]
+    assert P.contains([1.0 + 1e-10, 0.0], tol=1e-9)
+
+
+def test_minimal_removes_redundant_and_duplicate_rows():
+    box = Polytope.from_box([-1, -1], [1, 1])
+    A = np.vstack([box.A, [[1, 1], [2, 2], [1, 0], [0, 1]], box.A[:1] * 3])
+    b = np.concatenate([box.b, [5.0, 2.0, 3.0, 1.0], box.b[:1] * 3])
+    P = Polytope(A, b)
+    M = P.minimal()
+    assert M.n_constraints == 5  # the box plus x + y ≤ 1
+    assert M.volume() == pytest.approx(3.5)
+    assert P.equals(M)
+
+
+def test_from_vertices_and_projection():
+    rng = np.random.default_rng(0)
+    V = rng.normal(size=(30, 3))
+    P = Polytope.from_vertices(V)
+    assert np.all(P.contains(V, tol=1e-9))
+    # projection of a cube rotated about z onto (x, y) is the rotated square
+    theta = 0.3
+    R = np.array([[np.cos(theta), -np.sin(theta), 0], [np.sin(theta), np.cos(theta), 0], [0, 0, 1]])
+    cube = Polytope.from_box(-np.ones(3), np.ones(3)).affine_preimage(R.T)  # {R y : y ∈ cube}
+    proj = cube.project([0, 1])
+    assert proj.n_constraints == 4
+    assert proj.volume() == pytest.approx(4.0)
+
+
+def test_projection_of_simplex_cone_matches_brute_force():
+    # {(x, y, z) ≥ 0, x + y + z ≤ 1} projects onto the triangle {x, y ≥ 0, x + y ≤ 1}
+    P = Polytope(np.vstack([-np.eye(3), np.ones((1, 3))]), np.r_[0, 0, 0, 1.0])
+    T = P.project([0, 1])
+    assert T.volume() == pytest.approx(0.5)
+    assert T.equals(Polytope(np.vstack([-np.eye(2), np.ones((1, 2))]), np.r_[0, 0, 1.0]))
+
+
+def test_intersection_emptiness_boundedness():
+    A = Polytope.from_box([0, 0], [1, 1])
+    B = Polytope.from_box([2, 2], [3, 3])
+    assert A.intersect(B).is_empty()
+    assert not A.intersect(Polytope.from_box([0.5, 0.5], [2, 2])).is_empty()
+    half = Polytope([[1.0, 0.0]], [1.0])
+    assert not half.is_bounded
+    with pytest.raises(UnboundedError):
+        half.vertices()
+    with pytest.raises(InfeasibleError):
+        A.intersect(B).chebyshev_ball()
+    assert A.is_full_dimensional()
+    flat = Polytope(np.vstack([A.A, [[1, 0], [-1, 0]]]), np.r_[A.b, 0.5, -0.5])
+    assert not flat.is_full_dimensional()
+    assert flat.volume() == 0.0
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: Polytope([[1.0, np.nan]], [1.0]),
+        lambda: Polytope([[1.0, 0.0]], [np.inf]),
+        lambda: Polytope([[1.0, 0.0]], [1.0, 2.0]),
+        lambda: Polytope([1.0, 0.0], [1.0]),
+        lambda: Polytope("abc", [1.0]),
+        lambda: Polytope.from_box([1, 0], [0, 1]),
+        lambda: Polytope.from_box([0, 0], [1, 1, 1]),
+        lambda: Polytope.from_vertices([[0, 0], [1, 1], [2, 2]]),
+        lambda: Polytope.from_box([0, 0], [1, 1]).contains(np.zeros((3, 3))),
+        lambda: Polytope.from_box([0, 0], [1, 1]).contains([[np.nan, 0.0]]),
+        lambda: Polytope.from_box([0, 0], [1, 1]).intersect(Polytope.from_box([0], [1])),
+        lambda: Polytope.from_box([0, 0], [1, 1]).project([0, 0]),
+    ],
+)
+def test_bad_input_raises_dimension_error(make):
+    with pytest.raises(DimensionError):
+        make()
+
+
+def test_polytope_is_immutable():
+    P = Polytope.from_box([0, 0], [1, 1])
+    with pytest.raises(ValueError):
+        P.A[0, 0] = 5.0
+    with pytest.raises(AttributeError):
+        P.A = np.eye(2)
