@@ -35,9 +35,10 @@ def _h_matrix(A, b, A_eq=None, b_eq=None):
 def solve_lp(c, A, b, A_eq=None, b_eq=None):
     """Minimize ``cᵀx`` over ``{A x ≤ b, A_eq x = b_eq}`` with cddlib's dual simplex.
 
-    Returns ``(x, fun)`` when cddlib reports an optimum, else ``None`` (the caller decides
-    infeasible versus unbounded with another solver: cddlib's structural statuses conflate
-    the two).
+    Returns ``(x, fun, y)`` when cddlib reports an optimum, with ``y ≥ 0`` the multipliers
+    of the rows (inequalities first, then each equality as the pair ``±``), else ``None``
+    (the caller decides infeasible versus unbounded with another solver: cddlib's structural
+    statuses conflate the two).
     """
     rows = [np.hstack([b[:, None], -A])]
     if A_eq is not None and len(b_eq):
@@ -50,7 +51,10 @@ def solve_lp(c, A, b, A_eq=None, b_eq=None):
         return None
     if lp.status != cdd.LPStatusType.OPTIMAL:
         return None
-    return np.array(lp.primal_solution, dtype=float), float(lp.obj_value)
+    y = np.zeros(sum(len(r) for r in rows[:-1]))
+    for i, v in lp.dual_solution:
+        y[i] = -v  # cddlib reports the multipliers of ``b - A x ≥ 0`` with a negative sign
+    return np.array(lp.primal_solution, dtype=float), float(lp.obj_value), y
 
 
 def vertices(A, b, A_eq=None, b_eq=None):

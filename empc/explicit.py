@@ -37,6 +37,9 @@ from .solvers import LPStatus, solve_lp, solve_qp
 
 __all__ = ["solve_explicit"]
 
+#: Returned by the point-location helpers for a point outside the parameter domain.
+OUTSIDE_DOMAIN = -2
+
 
 @dataclass
 class _Prepared:
@@ -123,12 +126,15 @@ def _bounding_scale(prep, nx):
 
 
 class _Enumerator:
-    def __init__(self, mpqp, prep, *, scale, region_tol, step, active_tol, max_regions, time_limit):
+    def __init__(self, mpqp, prep, *, scale, region_tol, step, active_tol, max_regions, time_limit,
+                 max_pieces=2000):
         self.mpqp, self.prep, self.scale = mpqp, prep, scale
+        self.max_pieces = max_pieces
         self.nx, self.nz = mpqp.nx, mpqp.nz
         self.region_tol, self.step, self.active_tol = region_tol, step, active_tol
         self.max_regions, self.time_limit = max_regions, time_limit
         self.regions = []  # list of Region
+        self.boundary = []  # (a, β) of facets on the feasible set's boundary
         self.by_key = {}  # active set (prepared rows) -> region index, or None if not full-dim
         self.keys = []  # prepared-row active set of each region
         self.rows_A = np.zeros((0, self.nx))
@@ -260,7 +266,7 @@ class _Enumerator:
         return bool(np.all(P.A @ x - P.b <= (1e-3 * self.step if tol is None else tol)))
 
     def _region_at(self, x, guesses=()):
-        """Index of a critical region containing ``x``, or None if ``x`` is infeasible.
+        """Index of a critical region containing ``x``, None if ``x`` is infeasible, else -1.
 
         Tries the guessed active sets, then the regions found so far, then the online QP.
         """
@@ -274,10 +280,18 @@ class _Enumerator:
         return self._region_from_qp(x)
 
     def _region_from_qp(self, x):
+        """Region around ``x`` from the active set of the online QP there.
+
+        Returns its index, None if the QP at ``x`` is infeasible, -1 if ``x`` is outside the
+        domain or no full-dimensional critical region containing ``x`` was identified (``x``
+        on a thin or lower-dimensional piece).
+        """
         p = self.prep
         self.stats["qp_fallbacks"] += 1
         if len(p.px) and np.any(p.Px @ x - p.px > 1e-3 * self.step):
-            return None
+            # outside the domain, which is not "infeasible": the caller retries closer, as a
+            # facet at a sharp angle to the domain's boundary need not lie on the boundary
+            return OUTSIDE_DOMAIN
         h = p.w + p.S @ x
         if not solve_lp(np.zeros(self.nz), p.G, h).optimal:
             return None
@@ -288,7 +302,9 @@ class _Enumerator:
                 break
             except SolverError:
                 continue
-        if res is None or res.status is LPStatus.INFEASIBLE:
+        if res is None:
+            return -1
+        if res.status is LPStatus.INFEASIBLE:
             return None
         slack = p.w + p.S @ x - p.G @ res.z
         active = np.flatnonzero(slack <= self.active_tol)
@@ -297,25 +313,30 @@ class _Enumerator:
             j = self._region(tuple(int(i) for i in cand))
             if j is not None and self._contains(j, x):
                 return j
-        return None
+        return -1  # feasible, but no full-dimensional region found around x
 
     # ------------------------------------------------------------------ facets
-    def _region_across(self, center, a, guesses):
+    def _region_across(self, center, a, guesses, radius):
         """The region just across the facet point ``center`` (outward unit normal ``a``).
 
         Returns its index, None when the other side is infeasible, or -1 when no region
         found there reaches back to ``center`` even with steps down to 1e-4 of the default
         (some region thinner than the step lies in between).
         """
-        step = self.step
+        step = min(self.step, radius / 10)  # stay clear of the piece's other facets
+        infeasible = outside = 0
         for _ in range(5):
             j = self._region_at(center + step * a, guesses)
             if j is None:
-                return None
-            if self._contains(j, center):
+                infeasible += 1
+                if infeasible == 2:  # confirmed with a step 10× smaller
+                    return None
+            elif j == OUTSIDE_DOMAIN:
+                outside += 1
+            elif j >= 0 and self._contains(j, center):
                 return j
             step /= 10
-        return -1
+        return OUTSIDE_DOMAIN if outside == 5 else -1
 
     def _facet_center(self, A, b, a, beta):
         """Chebyshev center and radius of ``{A x ≤ b, aᵀx = β}`` measured in the hyperplane."""
@@ -386,6 +407,7 @@ class _Enumerator:
         PA, Pb = region.polytope.A, region.polytope.b
         for f, sources in enumerate(region.facet_sources):
             if any(s.kind in ("domain", "parameter") for s in sources):
+                self.boundary.append((PA[f], Pb[f]))
                 continue  # boundary of the feasible set
             if time.perf_counter() > self.deadline:
                 return
@@ -395,10 +417,10 @@ class _Enumerator:
             others = np.arange(len(Pb)) != f
             pieces = [(PA[others], Pb[others])]
             first = True
-            budget = 100_000
+            budget = self.max_pieces
             while pieces:
                 budget -= 1
-                if budget < 0:
+                if budget < 0 or time.perf_counter() > self.deadline:
                     self.stats["unresolved_pieces"] += len(pieces)
                     break
                 QA, Qb = pieces.pop()
@@ -406,11 +428,14 @@ class _Enumerator:
                 if center is None or r <= self.region_tol:
                     continue
                 self.stats["pieces"] += 1
-                j = self._region_across(center, a, guesses if first else ())
+                j = self._region_across(center, a, guesses if first else (), r)
                 if j is None:
-                    if first:
-                        break  # beyond the feasible set: by convexity the whole facet is
+                    if first:  # beyond the feasible set: by convexity the whole facet is
+                        self.boundary.append((a, beta))
+                        break
                     continue
+                if j == OUTSIDE_DOMAIN:
+                    continue  # the piece lies on the domain's boundary
                 if j < 0:  # no region found that touches the piece: report, never loop
                     self.stats["unresolved_pieces"] += 1
                     continue
@@ -441,9 +466,9 @@ class _Enumerator:
         for attempt in range(50):
             x = x_start if attempt == 0 else x_start + 1e3 * self.step * rng.standard_normal(self.nx)
             start = self._region_from_qp(x)
-            if start is not None:
+            if start is not None and start >= 0:
                 break
-        if start is None:
+        if start is None or start < 0:
             raise InfeasibleError("could not find a full-dimensional critical region near the interior point")
         queue = deque([start])
         explored = set()
@@ -530,4 +555,8 @@ def solve_explicit(mpqp, *, region_tol=1e-8, step=1e-6, active_tol=None, max_reg
                        max_regions=max_regions, time_limit=float(time_limit))
     status = enum.run(x0)
     enum.stats["scale"] = scale
-    return Partition(tuple(enum.regions), mpqp, status, dict(enum.stats))
+    feasible = None
+    if status is EnumerationStatus.COMPLETE:
+        A, b = (np.array(v) for v in zip(*enum.boundary))
+        feasible = Polytope(A, b).minimal()
+    return Partition(tuple(enum.regions), mpqp, status, dict(enum.stats), feasible)

@@ -8,8 +8,12 @@ from typing import NamedTuple
 import numpy as np
 
 from ._validation import as_points, as_positive
-from .exceptions import InfeasibleError
+from .exceptions import DimensionError, InfeasibleError
+from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
 from .polytope import Polytope
+
+#: From this many regions on, ``method="auto"`` uses the binary search tree.
+AUTO_TREE_MIN_REGIONS = 32
 
 __all__ = ["Region", "Partition", "EnumerationStatus", "FacetSource"]
 
@@ -119,12 +123,15 @@ class Partition:
         ``COMPLETE`` unless a region or time limit stopped the enumeration.
     stats : dict
         Counters and timings of the enumeration (read-only by convention).
+    feasible_set : Polytope, optional
+        The feasible parameter set, when the enumerator recorded it (see :attr:`domain`).
     """
 
     regions: tuple
     mpqp: object
     status: EnumerationStatus = EnumerationStatus.COMPLETE
     stats: dict = field(default_factory=dict)
+    feasible_set: Polytope | None = None
 
     @property
     def nx(self):
@@ -158,36 +165,67 @@ class Partition:
 
     @cached_property
     def domain(self):
-        """The feasible parameter set, as the convex hull of the regions' vertices.
+        """The feasible parameter set (a :class:`Polytope` in minimal representation).
 
-        The union of the critical regions of a strictly convex mpQP is its (convex) feasible
-        parameter set, so the hull equals the union.
+        The enumerator records it exactly as the intersection of the halfspaces of every
+        region facet that lies on the feasible set's boundary (a domain or parameter row, or
+        a facet with infeasibility beyond): the union of the regions is convex, so each such
+        halfspace contains all of it.  Without that record (a partition stopped by a limit)
+        it is the projection computed by :meth:`MPQP.feasible_set`.
         """
-        V = np.vstack([r.polytope.vertices() for r in self.regions])
-        return Polytope.from_vertices(V).minimal()
+        if self.feasible_set is not None:
+            return self.feasible_set
+        return self.mpqp.feasible_set()
 
     @cached_property
-    def _stacked(self):
-        """All regions' rows stacked: ``A (M, nx)``, ``b (M,)``, and region offsets."""
-        A = np.vstack([r.polytope.A for r in self.regions])
-        b = np.concatenate([r.polytope.b for r in self.regions])
-        counts = np.array([r.polytope.n_constraints for r in self.regions])
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        gains = np.stack([r.Z[: self.nu] for r in self.regions])
-        offsets = np.stack([r.z0[: self.nu] for r in self.regions])
-        return A, b, starts, gains, offsets
+    def _laws(self):
+        """Stacked input laws: gains ``(R, nu, nx)`` and offsets ``(R, nu)``."""
+        return (np.stack([r.K for r in self.regions]), np.stack([r.k for r in self.regions]))
 
-    def locate(self, points, *, tol=1e-9, strict=False):
-        """Index of a region containing each point; -1 outside the feasible set.
+    @cached_property
+    def _vertices(self):
+        return region_vertices(self.regions)
 
-        A point on a boundary shared by several regions gets the one whose worst row
-        violation is smallest (ties: the lowest index); the law is continuous there.
+    @cached_property
+    def _locators(self):
+        return {}
+
+    def locator(self, method="auto"):
+        """The point-location structure for ``method`` (built on first use, then cached).
+
+        Parameters
+        ----------
+        method : {"auto", "scan", "tree"}
+            ``"scan"``: stacked halfspaces with a bounding-box prefilter; ``"tree"``: binary
+            search tree over the distinct hyperplanes (Tøndel, Johansen & Bemporad 2003);
+            ``"auto"``: the tree from ``AUTO_TREE_MIN_REGIONS`` regions on, else the scan
+            (the crossover measured in ``benchmarks/bench_lookup.py``).
+        """
+        if method == "auto":
+            method = "tree" if len(self.regions) >= AUTO_TREE_MIN_REGIONS else "scan"
+        if method not in LOCATORS:
+            raise DimensionError(f"method must be 'auto' or one of {sorted(LOCATORS)}, got {method!r}")
+        if method not in self._locators:
+            if method == "tree":
+                self._locators[method] = BinarySearchTree.build(self.regions, self._vertices, self.law_ids)
+            else:
+                self._locators[method] = StackedHalfspaces.build(self.regions, self._vertices)
+        return self._locators[method]
+
+    def locate(self, points, *, method="auto", tol=1e-9, strict=False):
+        """Index of the region containing each point; -1 outside the feasible set.
+
+        A point on a boundary shared by several regions gets the region it is most inside
+        (smallest worst row violation, ties to the lowest index): the law ``u`` is continuous
+        there, and :meth:`jacobian` returns that region's ``K``.
 
         Parameters
         ----------
         points : array_like, shape (N, nx)
+        method : {"auto", "scan", "tree"}
+            See :meth:`locator`.
         tol : float
-            Distance a point may lie outside a region and still be in it.
+            Distance a point may lie outside a region and still count as inside.
         strict : bool
             Raise :class:`InfeasibleError` instead of returning -1.
 
@@ -197,19 +235,25 @@ class Partition:
         """
         X = as_points(points, self.nx)
         tol = as_positive(tol, "tol", strict=False)
-        A, b, starts, _, _ = self._stacked
-        out = np.empty(len(X), dtype=np.int64)
-        chunk = max(1, 2**22 // max(1, len(b)))
-        for s in range(0, len(X), chunk):
-            viol = X[s:s + chunk] @ A.T - b
-            worst = np.maximum.reduceat(viol, starts, axis=1)
-            best = np.argmin(worst, axis=1)
-            ok = worst[np.arange(len(best)), best] <= tol
-            out[s:s + chunk] = np.where(ok, best, -1)
+        out = self.locator(method).locate(X, tol)
         if strict and np.any(out < 0):
             bad = np.flatnonzero(out < 0)
             raise InfeasibleError(f"{len(bad)} point(s) lie outside the feasible set, first at row {bad[0]}")
         return out
+
+    def evaluate_and_jacobian(self, points, **kwargs):
+        """``u*(x)`` (N, nu) and ``∂u*/∂x`` (N, nu, nx) from one point location; NaN outside."""
+        X = as_points(points, self.nx)
+        idx = self.locate(X, **kwargs)
+        gains, offsets = self._laws
+        safe = np.maximum(idx, 0)
+        K = gains[safe]
+        u = np.einsum("nij,nj->ni", K, X) + offsets[safe]
+        outside = idx < 0
+        if outside.any():
+            u[outside] = np.nan
+            K[outside] = np.nan
+        return u, K
 
     def evaluate(self, points, **kwargs):
         """Explicit input law ``u*(x)``, shape ``(N, nu)``; NaN rows outside.
@@ -218,7 +262,7 @@ class Partition:
         """
         X = as_points(points, self.nx)
         idx = self.locate(X, **kwargs)
-        _, _, _, gains, offsets = self._stacked
+        gains, offsets = self._laws
         safe = np.maximum(idx, 0)
         u = np.einsum("nij,nj->ni", gains[safe], X) + offsets[safe]
         u[idx < 0] = np.nan
@@ -227,8 +271,7 @@ class Partition:
     def jacobian(self, points, **kwargs):
         """Gradient ``∂u*/∂x`` (the region's ``K``), shape ``(N, nu, nx)``; NaN outside."""
         idx = self.locate(points, **kwargs)
-        _, _, _, gains, _ = self._stacked
-        K = gains[np.maximum(idx, 0)].copy()
+        K = self._laws[0][np.maximum(idx, 0)]
         K[idx < 0] = np.nan
         return K
 
@@ -236,11 +279,26 @@ class Partition:
         """Value function ``V*(x)``, shape ``(N,)``; NaN outside."""
         X = as_points(points, self.nx)
         idx = self.locate(X, **kwargs)
-        V = np.full(len(X), np.nan)
-        for j in np.unique(idx[idx >= 0]):
-            sel = idx == j
-            V[sel] = self.regions[j].value(X[sel])
+        P = np.stack([r.P for r in self.regions])
+        q = np.stack([r.q for r in self.regions])
+        r = np.array([r.r for r in self.regions])
+        safe = np.maximum(idx, 0)
+        V = 0.5 * np.einsum("ni,nij,nj->n", X, P[safe], X) + np.einsum("ni,ni->n", q[safe], X) + r[safe]
+        V[idx < 0] = np.nan
         return V
+
+    def save(self, path):
+        """Write the partition and its problem to a versioned ``.npz`` file (see :mod:`empc.io`)."""
+        from .io import save_partition
+
+        save_partition(self, path)
+
+    @classmethod
+    def load(cls, path):
+        """Read a partition written by :meth:`save`; raises :class:`FileFormatError` if malformed."""
+        from .io import load_partition
+
+        return load_partition(path)
 
     def __repr__(self):
         return f"Partition(n_regions={len(self.regions)}, n_laws={self.n_laws}, status={self.status.value})"

@@ -409,11 +409,13 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None):
         return idx
     An = A[idx] / norms[idx, None]
     bn = b[idx] / norms[idx]
-    # (1) duplicates: same direction, keep the smallest b
-    order = np.lexsort((bn, *np.round(An, 12).T[::-1]))
-    An, bn, idx = An[order], bn[order], idx[order]
+    # (1) duplicates: same direction (compared on one set of quantized keys, so sorting and
+    # comparing agree), keep the smallest b
+    key = np.round(An / 1e-11).astype(np.int64)
+    order = np.lexsort((bn, *key.T[::-1]))
+    An, bn, idx, key = An[order], bn[order], idx[order], key[order]
     first = np.ones(len(idx), dtype=bool)
-    first[1:] = np.any(np.abs(np.diff(An, axis=0)) > 1e-12, axis=1)
+    first[1:] = np.any(key[1:] != key[:-1], axis=1)
     An, bn, idx = An[first], bn[first], idx[first]
 
     center, radius = chebyshev_ball(An, bn) if ball is None else ball

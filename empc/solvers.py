@@ -86,8 +86,8 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
     b_eq : ndarray, shape (p,), optional
     method : {"cdd", "highs"}
         ``"cdd"`` tries cddlib's dual simplex first and falls back to HiGHS for any
-        non-optimal status and for a claimed optimum that violates a constraint by more
-        than ``1e-9`` (relative), which float cddlib produces on degenerate LPs;
+        non-optimal status and for any claimed optimum whose primal-dual certificate fails
+        (relative tolerance ``1e-9``), which float cddlib produces on degenerate LPs;
         ``"highs"`` uses HiGHS only.
 
     Returns
@@ -101,18 +101,30 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
     """
     if method == "cdd":
         res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq)
-        if res is not None and _feasible(res[0], A_ub, b_ub, A_eq, b_eq):
-            return LPResult(LPStatus.OPTIMAL, *res)
+        if res is not None and _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
+            return LPResult(LPStatus.OPTIMAL, res[0], res[1])
     elif method != "highs":
         raise ValueError(f"method must be 'cdd' or 'highs', got {method!r}")
     return _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq)
 
 
-def _feasible(x, A_ub, b_ub, A_eq, b_eq, rtol=1e-9):
-    scale = 1.0 + np.abs(x).max()
-    if np.any(A_ub @ x - b_ub > rtol * scale * (1.0 + np.abs(b_ub))):
-        return False
-    return A_eq is None or not len(b_eq) or np.all(np.abs(A_eq @ x - b_eq) <= rtol * scale * (1.0 + np.abs(b_eq)))
+def _certified(c, A_ub, b_ub, A_eq, b_eq, x, fun, y, rtol=1e-9):
+    """Check an LP optimum by its certificate: primal and dual feasibility and zero gap.
+
+    Float cddlib was seen to return points that are infeasible, or feasible but not
+    optimal, on degenerate LPs; an optimum is trusted only with a valid dual certificate.
+    """
+    m = len(b_ub)
+    A, b = A_ub, b_ub
+    if A_eq is not None and len(b_eq):
+        A = np.vstack([A_ub, A_eq, -A_eq])
+        b = np.concatenate([b_ub, b_eq, -b_eq])
+    scale = 1.0 + np.abs(x).max() + np.abs(b).max() + np.abs(c).max()
+    tol = rtol * scale * (1.0 + np.abs(y).max())
+    primal = np.all(A[:m] @ x - b[:m] <= tol) and np.all(np.abs(A[m:] @ x - b[m:]) <= tol)
+    dual = np.all(y >= -tol) and np.all(np.abs(c + A.T @ y) <= tol)
+    gap = abs(fun + b @ y) <= tol
+    return bool(primal and dual and gap)
 
 
 def _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq):

@@ -1,0 +1,98 @@
+"""Explicit solution time: empc.solve_explicit versus PPOPT on the same mpQPs, in one run.
+
+Run:  python benchmarks/bench_enumerator.py [--timeout SECONDS] [--quick]
+
+For each problem PPOPT's algorithms (geometric, graph, combinatorial; serial and parallel) are
+each run in a subprocess with a timeout, and the fastest that finishes is the peer.  Prints a
+Markdown table with region counts of both, wall times and the ratio.  Needs the ``bench``
+extra (``ppopt`` with the size-limited ``gurobipy`` that PPOPT installs, and ``daqp``).
+"""
+
+import argparse
+import multiprocessing as mp
+import platform
+import time
+
+import numpy as np
+
+import empc
+
+PROBLEMS = {
+    "double_integrator N=3 (paper)": lambda: empc.examples.double_integrator(N=3),
+    "double_integrator N=10": lambda: empc.examples.double_integrator(N=10),
+    "triple_integrator N=5": lambda: empc.examples.triple_integrator(N=5),
+    "triple_integrator N=10": lambda: empc.examples.triple_integrator(N=10),
+    "coupled_masses N=5": lambda: empc.examples.coupled_masses(N=5),
+}
+ALGORITHMS = ["geometric", "graph", "combinatorial", "geometric_parallel", "graph_parallel",
+              "combinatorial_parallel"]
+
+
+def _ppopt_worker(name, algorithm, queue):
+    from ppopt.mp_solvers.solve_mpqp import mpqp_algorithm, solve_mpqp
+    from ppopt.mpqp_program import MPQP_Program
+
+    q = PROBLEMS[name]().to_mpqp()
+    prog = MPQP_Program(q.G.copy(), q.w.reshape(-1, 1).copy(), q.c.reshape(-1, 1).copy(), q.F.copy(), q.H.copy(),
+                        q.domain.A.copy(), q.domain.b.reshape(-1, 1).copy(), q.S.copy())
+    t = time.perf_counter()
+    sol = solve_mpqp(prog, getattr(mpqp_algorithm, algorithm))
+    queue.put((time.perf_counter() - t, len(sol.critical_regions)))
+
+
+def run_ppopt(name, algorithm, timeout):
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_ppopt_worker, args=(name, algorithm, queue))
+    proc.start()
+    proc.join(timeout)
+    if proc.is_alive():
+        proc.terminate()
+        proc.join()
+        return None
+    return queue.get() if not queue.empty() else None
+
+
+def time_empc(q, repeats=3):
+    best, part = np.inf, None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        part = empc.solve_explicit(q)
+        best = min(best, time.perf_counter() - t)
+    return best, part
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--timeout", type=float, default=300.0, help="seconds per PPOPT algorithm run")
+    ap.add_argument("--quick", action="store_true", help="only the paper's problem, serial algorithms")
+    args = ap.parse_args()
+    import ppopt
+
+    names = list(PROBLEMS)[:1] if args.quick else list(PROBLEMS)
+    algorithms = ALGORITHMS[:3] if args.quick else ALGORITHMS
+    print(f"# empc {empc.__version__} vs PPOPT {ppopt.__version__ if hasattr(ppopt, '__version__') else '?'}; "
+          f"python {platform.python_version()}, {platform.machine()}, {mp.cpu_count()} cores\n")
+    print("| problem | empc regions | empc s | PPOPT best algorithm | PPOPT regions | PPOPT s | speed-up |")
+    print("|---|---|---|---|---|---|---|")
+    for name in names:
+        q = PROBLEMS[name]().to_mpqp()
+        t_empc, part = time_empc(q)
+        results = {}
+        for alg in algorithms:
+            r = run_ppopt(name, alg, args.timeout)
+            if r is not None:
+                results[alg] = r
+        if results:
+            alg = min(results, key=lambda a: results[a][0])
+            t_pp, n_pp = results[alg]
+            print(f"| {name} | {len(part)} | {t_empc:.3f} | {alg} | {n_pp} | {t_pp:.3f} | {t_pp / t_empc:.1f}× |", flush=True)
+        else:
+            print(f"| {name} | {len(part)} | {t_empc:.3f} | none finished in {args.timeout:.0f} s | – | "
+                  f"> {args.timeout:.0f} | > {args.timeout / t_empc:.0f}× |", flush=True)
+        others = ", ".join(f"{a}: {t:.2f} s / {n} regions" for a, (t, n) in sorted(results.items()))
+        print(f"|  ↳ all PPOPT runs | | | {others or 'none'} | | | |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,222 @@
+"""Batch point location in a polytopic partition: stacked halfspaces and a binary search tree.
+
+Both structures answer, for a batch of points ``X`` of shape ``(N, nx)``, the index of a region
+containing each point (``-1`` outside every region).  A point on a boundary shared by several
+regions gets the candidate region in which it is *most interior* (smallest worst row
+violation; ties go to the lowest region index), so both methods return the same region
+except on exact ties.  The law is continuous there, so ``u`` agrees either way; the gradient
+is that region's ``K``.
+
+Work is done in chunks of points so memory stays bounded for any batch size, and every step
+is a vectorized numpy operation (no Python loop over points).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .polytope import vertices
+
+__all__ = ["StackedHalfspaces", "BinarySearchTree", "LOCATORS"]
+
+#: Points processed at once (bounds the temporaries to a few tens of MB).
+CHUNK = 16_384
+
+
+def _padded(regions):
+    """Regions' rows padded to a common count: A (R, m, nx), b (R, m); pad rows are 0·x ≤ 1."""
+    m = max(r.polytope.n_constraints for r in regions)
+    nx = regions[0].polytope.dim
+    A = np.zeros((len(regions), m, nx))
+    b = np.ones((len(regions), m))
+    for i, r in enumerate(regions):
+        k = r.polytope.n_constraints
+        A[i, :k] = r.polytope.A
+        b[i, :k] = r.polytope.b
+    return A, b
+
+
+def _best_candidate(X, cand, A_pad, b_pad, tol):
+    """Among candidate regions ``cand`` (N, c) (-1 = none), the one each point is most inside.
+
+    Returns the region index per point, -1 if no candidate contains it within ``tol``.
+    """
+    safe = np.maximum(cand, 0)
+    # viol[n, c] = max_m (A[cand] x - b)
+    viol = np.einsum("ncmk,nk->ncm", A_pad[safe], X) - b_pad[safe]
+    worst = viol.max(axis=2)
+    worst[cand < 0] = np.inf
+    best = np.argmin(worst, axis=1)
+    rows = np.arange(len(X))
+    return np.where(worst[rows, best] <= tol, cand[rows, best], -1)
+
+
+@dataclass(frozen=True, eq=False)
+class StackedHalfspaces:
+    """All regions' halfspaces in one matrix, with a bounding-box prefilter.
+
+    For a chunk of points, the boxes of all regions are tested at once; the halfspaces are
+    then evaluated only for the (point, region) pairs that pass, padded to the largest
+    number of candidate regions per point in the chunk.
+
+    Attributes
+    ----------
+    lb, ub : ndarray, shape (R, nx)
+        Bounding boxes of the regions (from their vertices).
+    A_pad : ndarray, shape (R, m_max, nx)
+    b_pad : ndarray, shape (R, m_max)
+    """
+
+    lb: np.ndarray
+    ub: np.ndarray
+    A_pad: np.ndarray
+    b_pad: np.ndarray
+
+    @classmethod
+    def build(cls, regions, region_vertices):
+        lb = np.array([V.min(axis=0) for V in region_vertices])
+        ub = np.array([V.max(axis=0) for V in region_vertices])
+        A_pad, b_pad = _padded(regions)
+        return cls(lb, ub, A_pad, b_pad)
+
+    @property
+    def nbytes(self):
+        return self.lb.nbytes + self.ub.nbytes + self.A_pad.nbytes + self.b_pad.nbytes
+
+    def locate(self, X, tol):
+        out = np.empty(len(X), dtype=np.int64)
+        for s in range(0, len(X), CHUNK):
+            x = X[s:s + CHUNK]
+            inbox = np.all((x[:, None, :] >= self.lb - tol) & (x[:, None, :] <= self.ub + tol), axis=2)
+            count = inbox.sum(axis=1)
+            width = max(1, int(count.max()))
+            # candidate regions per point, left-aligned, -1 padded
+            order = np.argsort(~inbox, axis=1, kind="stable")[:, :width]
+            cand = np.where(np.arange(width) < count[:, None], order, -1)
+            out[s:s + CHUNK] = _best_candidate(x, cand, self.A_pad, self.b_pad, tol)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class BinarySearchTree:
+    """Binary search tree over the partition's distinct hyperplanes (Tøndel et al. 2003).
+
+    Each inner node holds a hyperplane ``hᵀx ≤ β`` (left) / ``> β`` (right).  A node is split
+    until its candidate regions share one affine law (or no hyperplane separates them
+    further); a leaf keeps its candidate regions so the final, exact test (and the outside
+    check) touches only those.
+
+    Attributes
+    ----------
+    h : ndarray, shape (n_nodes, nx)
+    beta : ndarray, shape (n_nodes,)
+    children : ndarray of int, shape (n_nodes, 2)
+        ``-1 - leaf`` encodes a leaf.
+    leaf_candidates : ndarray of int, shape (n_leaves, c_max)
+        Region indices, ``-1`` padded.
+    depth : int
+
+    Notes
+    -----
+    P. Tøndel, T. A. Johansen, A. Bemporad, "Evaluation of piecewise affine control via binary
+    search tree", Automatica 39(5), 2003.  A region is sent to the side of a hyperplane that
+    contains all its vertices, to both sides when the hyperplane cuts it; candidates are
+    therefore a superset of the regions meeting a node's cell, and the exact leaf test keeps
+    the answer exact.  Hyperplanes are chosen greedily to minimize the larger child.
+    """
+
+    h: np.ndarray
+    beta: np.ndarray
+    children: np.ndarray
+    leaf_candidates: np.ndarray
+    depth: int
+    A_pad: np.ndarray
+    b_pad: np.ndarray
+
+    @classmethod
+    def build(cls, regions, region_vertices, law_ids, tol=1e-9):
+        A_pad, b_pad = _padded(regions)
+        # distinct hyperplanes, sign-normalized so that h and -h are one
+        H = np.vstack([r.polytope.A for r in regions])
+        B = np.concatenate([r.polytope.b for r in regions])
+        lead = np.argmax(np.abs(H) > 1e-12, axis=1)
+        sign = np.sign(H[np.arange(len(H)), lead])
+        H, B = H * sign[:, None], B * sign
+        _, first = np.unique(np.round(np.hstack([H, B[:, None]]) / 1e-9), axis=0, return_index=True)
+        H, B = H[first], B[first]
+        # side[k, r]: -1 region r entirely in hᵀx ≤ β, +1 entirely ≥, 0 cut
+        side = np.zeros((len(B), len(regions)), dtype=np.int8)
+        for r, V in enumerate(region_vertices):
+            d = V @ H.T - B
+            side[np.all(d <= tol, axis=0), r] = -1
+            side[np.all(d >= -tol, axis=0), r] = 1
+        nodes_h, nodes_b, children, leaves = [], [], [], []
+        max_depth = 0
+        stack = [(np.arange(len(regions)), np.ones(len(B), dtype=bool), 0, None)]
+        while stack:
+            cand, usable, depth, parent = stack.pop()
+            max_depth = max(max_depth, depth)
+            node = None
+            if len(np.unique(law_ids[cand])) > 1:
+                s = side[:, cand]
+                n_left = np.sum(s <= 0, axis=1)
+                n_right = np.sum(s >= 0, axis=1)
+                worst = np.maximum(n_left, n_right)
+                worst[~usable | (n_left == len(cand)) | (n_right == len(cand))] = len(cand) + 1
+                k = int(np.argmin(worst))
+                if worst[k] <= len(cand):
+                    node = k
+            if node is None:
+                code = -1 - len(leaves)
+                leaves.append(cand)
+            else:
+                code = len(nodes_h)
+                nodes_h.append(H[node])
+                nodes_b.append(B[node])
+                children.append([0, 0])
+                still = usable.copy()
+                still[node] = False
+                stack.append((cand[side[node, cand] >= 0], still, depth + 1, (code, 1)))
+                stack.append((cand[side[node, cand] <= 0], still, depth + 1, (code, 0)))
+            if parent is not None:
+                children[parent[0]][parent[1]] = code
+        width = max(len(c) for c in leaves)
+        leaf_candidates = np.full((len(leaves), width), -1, dtype=np.int64)
+        for i, c in enumerate(leaves):
+            leaf_candidates[i, :len(c)] = c
+        nx = regions[0].polytope.dim
+        root_h = np.array(nodes_h).reshape(-1, nx)
+        if not len(nodes_h):  # a single leaf: a dummy root that sends everything left to it
+            root_h, nodes_b, children = np.zeros((1, nx)), [1.0], [[-1, -1]]
+        return cls(root_h, np.array(nodes_b, dtype=float), np.array(children, dtype=np.int64),
+                   leaf_candidates, max_depth, A_pad, b_pad)
+
+    @property
+    def nbytes(self):
+        return sum(a.nbytes for a in (self.h, self.beta, self.children, self.leaf_candidates))
+
+    def locate(self, X, tol):
+        out = np.empty(len(X), dtype=np.int64)
+        for s in range(0, len(X), CHUNK):
+            x = X[s:s + CHUNK]
+            node = np.zeros(len(x), dtype=np.int64)
+            inner = np.ones(len(x), dtype=bool)
+            idx = np.arange(len(x))
+            while len(idx):
+                nd = node[idx]
+                go_right = np.einsum("nk,nk->n", self.h[nd], x[idx]) > self.beta[nd]
+                node[idx] = self.children[nd, go_right.astype(np.int64)]
+                inner[idx] = node[idx] >= 0
+                idx = idx[inner[idx]]
+            cand = self.leaf_candidates[-1 - node]
+            out[s:s + CHUNK] = _best_candidate(x, cand, self.A_pad, self.b_pad, tol)
+        return out
+
+
+#: Registry of point-location methods (the ``method`` argument of ``Partition.locate``).
+LOCATORS = {"scan": StackedHalfspaces, "tree": BinarySearchTree}
+
+
+def region_vertices(regions):
+    """Vertices of each region, from its Chebyshev center (Qhull)."""
+    return [vertices(r.polytope.A, r.polytope.b, r.interior_point) for r in regions]

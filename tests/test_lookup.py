@@ -1,0 +1,167 @@
+import numpy as np
+import pytest
+
+import empc
+from empc import DimensionError, FileFormatError, InfeasibleError
+from conftest import sample_feasible
+
+PROBLEMS = {
+    "double_integrator": lambda: empc.examples.double_integrator(),
+    "triple_integrator_N5": lambda: empc.examples.triple_integrator(N=5),
+    "coupled_masses_N3": lambda: empc.examples.coupled_masses(N=3),
+}
+
+
+@pytest.fixture(scope="module", params=list(PROBLEMS))
+def problem(request):
+    q = PROBLEMS[request.param]().to_mpqp()
+    return q, empc.solve_explicit(q)
+
+
+def test_both_methods_match_online_qp_on_ten_thousand_states(problem):
+    q, part = problem
+    X = sample_feasible(q, 10_000, np.random.default_rng(11))
+    U_online = q.solve_many(X)
+    laws = {}
+    for method in ("scan", "tree"):
+        idx = part.locate(X, method=method)
+        assert np.all(idx >= 0)
+        u, K = part.evaluate_and_jacobian(X, method=method)
+        np.testing.assert_allclose(u, U_online, atol=1e-6, rtol=0)
+        np.testing.assert_array_equal(K, part.jacobian(X, method=method))
+        np.testing.assert_array_equal(u, part.evaluate(X, method=method))
+        laws[method] = part.law_ids[idx]
+    np.testing.assert_array_equal(laws["scan"], laws["tree"])
+
+
+def test_points_just_outside_are_outside(problem):
+    q, part = problem
+    K = part.domain
+    rng = np.random.default_rng(12)
+    X = sample_feasible(q, 500, rng)
+    # push each sample just beyond the feasible set along a random ray
+    d = rng.normal(size=X.shape)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (K.b[None, :] - X @ K.A.T) / (d @ K.A.T)
+    t = np.where(t > 0, t, np.inf).min(axis=1)
+    outside = X + (t + 1e-6)[:, None] * d
+    inside = X + (t - 1e-6)[:, None] * d
+    for method in ("scan", "tree"):
+        assert np.all(part.locate(outside, method=method) == -1)
+        assert np.all(part.locate(inside, method=method) >= 0)
+        assert np.isnan(part.evaluate(outside, method=method)).all()
+        assert np.isnan(part.jacobian(outside, method=method)).all()
+        assert np.isnan(part.value(outside, method=method)).all()
+        with pytest.raises(InfeasibleError):
+            part.locate(outside[:3], method=method, strict=True)
+
+
+def test_shared_facets_get_a_valid_law(problem):
+    q, part = problem
+    pts = []
+    for r in part.regions[:40]:
+        for f, srcs in enumerate(r.facet_sources):
+            if srcs[0].kind in ("primal", "dual"):
+                a, b = r.polytope.A[f], r.polytope.b[f]
+                x = r.interior_point + (b - a @ r.interior_point) * a  # on the facet's hyperplane
+                if r.polytope.contains(x, tol=1e-9):
+                    pts.append(x)
+    pts = np.array(pts)
+    online = q.solve_many(pts)
+    keep = ~np.isnan(online).any(axis=1)
+    for method in ("scan", "tree"):
+        u = part.evaluate(pts[keep], method=method, tol=1e-7)
+        np.testing.assert_allclose(u, online[keep], atol=1e-6)
+
+
+def test_tree_reports_structure(problem):
+    _, part = problem
+    tree = part.locator("tree")
+    assert tree.depth >= 1
+    assert tree.nbytes > 0
+    assert tree.leaf_candidates.max() < len(part.regions)
+
+
+def test_large_batches_are_chunked():
+    part = empc.solve_explicit(empc.examples.double_integrator().to_mpqp())
+    X = np.random.default_rng(0).uniform(-5, 5, size=(70_000, 2))
+    a = part.evaluate(X, method="tree")
+    b = np.vstack([part.evaluate(X[i:i + 1000], method="scan") for i in range(0, len(X), 1000)])
+    np.testing.assert_array_equal(a, b)
+
+
+def test_bad_lookup_arguments():
+    part = empc.solve_explicit(empc.examples.double_integrator().to_mpqp())
+    with pytest.raises(DimensionError):
+        part.locate(np.zeros((3, 3)))
+    with pytest.raises(DimensionError):
+        part.locate(np.zeros((3, 2)), method="bsp")
+    with pytest.raises(DimensionError):
+        part.locate(np.zeros((3, 2)), tol=-1.0)
+    with pytest.raises(DimensionError):
+        part.evaluate([[np.nan, 0.0]])
+
+
+# ----------------------------------------------------------------------------- files
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    part = empc.solve_explicit(empc.examples.triple_integrator(N=3).to_mpqp())
+    path = tmp_path_factory.mktemp("files") / "part.npz"
+    part.save(path)
+    return part, path
+
+
+def test_round_trip_is_bit_exact(saved):
+    part, path = saved
+    loaded = empc.Partition.load(path)
+    assert len(loaded.regions) == len(part.regions)
+    assert loaded.status is part.status
+    for a, b in zip(part.regions, loaded.regions):
+        for name in ("Z", "z0", "L", "l", "P", "q", "interior_point"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        np.testing.assert_array_equal(a.polytope.A, b.polytope.A)
+        np.testing.assert_array_equal(a.polytope.b, b.polytope.b)
+        assert a.active_set == b.active_set and a.facet_sources == b.facet_sources
+        assert a.r == b.r and a.degenerate == b.degenerate
+    np.testing.assert_array_equal(loaded.mpqp.H, part.mpqp.H)
+    assert loaded.mpqp.labels == part.mpqp.labels
+    X = np.random.default_rng(1).uniform(-4, 4, size=(2000, 3))
+    np.testing.assert_array_equal(loaded.evaluate(X), part.evaluate(X))
+
+
+def _rewrite(path, out, **changes):
+    with np.load(path) as f:
+        data = {k: f[k] for k in f.files}
+    for k, v in changes.items():
+        if v is None:
+            del data[k]
+        else:
+            data[k] = v
+    np.savez(out, **data)
+
+
+@pytest.mark.parametrize(
+    "corrupt",
+    [
+        lambda p, out: out.write_bytes(b"this is not an archive"),
+        lambda p, out: out.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 2]),
+        lambda p, out: np.savez(out, x=np.arange(3)),
+        lambda p, out: _rewrite(p, out, version=np.array(99)),
+        lambda p, out: _rewrite(p, out, Z=None),
+        lambda p, out: _rewrite(p, out, poly_b=np.zeros(3)),
+        lambda p, out: _rewrite(p, out, z0=np.full_like(np.load(p)["z0"], np.nan)),
+        lambda p, out: _rewrite(p, out, format=np.array("something.else")),
+    ],
+)
+def test_malformed_files_raise_file_format_error(saved, tmp_path, corrupt):
+    _, path = saved
+    out = tmp_path / "bad.npz"
+    corrupt(path, out)
+    with pytest.raises(FileFormatError):
+        empc.Partition.load(out)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        empc.Partition.load(tmp_path / "nope.npz")
