@@ -40,7 +40,22 @@ def _best_candidate(X, cand, A_pad, b_pad, tol):
     """Among candidate regions ``cand`` (N, c) (-1 = none), the one each point is most inside.
 
     Returns the region index per point, -1 if no candidate contains it within ``tol``.
+    Candidates are left-aligned; points are bucketed by their number of candidates (widths
+    1, 2, 4, …) so that a few crowded leaves or boxes do not pad every point's work.
     """
+    count = (cand >= 0).sum(axis=1)
+    out = np.full(len(X), -1, dtype=np.int64)
+    lo, width = 0, 1
+    while lo < cand.shape[1]:
+        width = min(width, cand.shape[1])
+        sel = np.flatnonzero((count > lo) & (count <= width))
+        if len(sel):
+            out[sel] = _best_of(X[sel], cand[sel, :width], A_pad, b_pad, tol)
+        lo, width = width, 2 * width
+    return out
+
+
+def _best_of(X, cand, A_pad, b_pad, tol):
     safe = np.maximum(cand, 0)
     # viol[n, c] = max_m (A[cand] x - b)
     viol = np.einsum("ncmk,nk->ncm", A_pad[safe], X) - b_pad[safe]
@@ -193,7 +208,7 @@ class BinarySearchTree:
 
     @property
     def nbytes(self):
-        return sum(a.nbytes for a in (self.h, self.beta, self.children, self.leaf_candidates))
+        return sum(a.nbytes for a in (self.h, self.beta, self.children, self.leaf_candidates, self.A_pad, self.b_pad))
 
     def locate(self, X, tol):
         out = np.empty(len(X), dtype=np.int64)

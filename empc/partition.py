@@ -12,9 +12,6 @@ from .exceptions import DimensionError, InfeasibleError
 from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
 from .polytope import Polytope
 
-#: From this many regions on, ``method="auto"`` uses the binary search tree.
-AUTO_TREE_MIN_REGIONS = 32
-
 __all__ = ["Region", "Partition", "EnumerationStatus", "FacetSource"]
 
 
@@ -198,11 +195,11 @@ class Partition:
         method : {"auto", "scan", "tree"}
             ``"scan"``: stacked halfspaces with a bounding-box prefilter; ``"tree"``: binary
             search tree over the distinct hyperplanes (Tøndel, Johansen & Bemporad 2003);
-            ``"auto"``: the tree from ``AUTO_TREE_MIN_REGIONS`` regions on, else the scan
-            (the crossover measured in ``benchmarks/bench_lookup.py``).
+            ``"auto"``: the tree, which was faster than the scan on every benchmark partition
+            (9 to 469 regions, ``benchmarks/bench_lookup.py``).
         """
         if method == "auto":
-            method = "tree" if len(self.regions) >= AUTO_TREE_MIN_REGIONS else "scan"
+            method = "tree"
         if method not in LOCATORS:
             raise DimensionError(f"method must be 'auto' or one of {sorted(LOCATORS)}, got {method!r}")
         if method not in self._locators:
