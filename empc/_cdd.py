@@ -5,7 +5,10 @@ cddlib stores an H-representation ``{x : A x ≤ b}`` as rows ``[b | -A]`` (mean
 rays.  Nothing outside this module knows that layout.
 
 We use the float build (``pycddlib-standalone``): exact GMP arithmetic would need the system
-cddlib and GMP, and every result here is re-verified in floating point anyway.
+cddlib and GMP.  Float cddlib was seen to err on thin or degenerate input, so its LP optima
+are trusted only with a primal-dual certificate (``solvers.solve_lp``), vertices come from
+Qhull with cddlib as the fallback for sets without interior, and block elimination is used
+only for the small multiplier cones of LICQ-violating active sets.
 
 Notes
 -----
@@ -57,8 +60,8 @@ def solve_lp(c, A, b, A_eq=None, b_eq=None):
     return np.array(lp.primal_solution, dtype=float), float(lp.obj_value), y
 
 
-def vertices(A, b, A_eq=None, b_eq=None):
-    """Vertices of the bounded polyhedron ``{A x ≤ b, A_eq x = b_eq}``.
+def vertices(A, b):
+    """Vertices of the bounded polyhedron ``{A x ≤ b}``.
 
     Returns
     -------
@@ -69,7 +72,7 @@ def vertices(A, b, A_eq=None, b_eq=None):
     """
     n = A.shape[1]
     try:
-        poly = cdd.polyhedron_from_matrix(_h_matrix(A, b, A_eq, b_eq))
+        poly = cdd.polyhedron_from_matrix(_h_matrix(A, b))
         gen = cdd.copy_generators(poly)
     except RuntimeError as exc:
         raise SolverError(f"cddlib failed to enumerate vertices: {exc}") from exc
@@ -79,29 +82,6 @@ def vertices(A, b, A_eq=None, b_eq=None):
     is_vertex = arr[:, 0] != 0
     V = arr[is_vertex, 1:] / arr[is_vertex, :1]
     return V, bool(np.all(is_vertex))
-
-
-def hull(V):
-    """H-representation of the convex hull of points ``V`` of shape ``(nv, n)``.
-
-    Returns
-    -------
-    A : ndarray, shape (m, n)
-    b : ndarray, shape (m,)
-    A_eq, b_eq : ndarray
-        Implicit equalities (empty when the hull is full-dimensional).
-    """
-    n = V.shape[1]
-    mat = cdd.matrix_from_array(np.hstack([np.ones((len(V), 1)), V]), rep_type=_GEN)
-    try:
-        poly = cdd.polyhedron_from_matrix(mat)
-        ineq = cdd.copy_inequalities(poly)
-    except RuntimeError as exc:
-        raise SolverError(f"cddlib failed to compute a convex hull: {exc}") from exc
-    arr = np.array(ineq.array, dtype=float).reshape(-1, n + 1)
-    lin = np.zeros(len(arr), dtype=bool)
-    lin[list(ineq.lin_set)] = True
-    return -arr[~lin, 1:], arr[~lin, 0], -arr[lin, 1:], arr[lin, 0]
 
 
 def eliminate(A, b, columns):
