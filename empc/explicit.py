@@ -28,7 +28,7 @@ import numpy as np
 import scipy.linalg
 
 from . import _cdd
-from ._validation import as_count, as_positive
+from ._validation import as_count, as_positive, readonly
 from .exceptions import DimensionError, InfeasibleError, SolverError, UnboundedError
 from .mpqp import MPQP
 from .partition import EnumerationStatus, FacetSource, Partition, Region
@@ -222,10 +222,10 @@ class _Enumerator:
         region = Region(
             polytope=Polytope(RA[keep], Rb[keep]),
             active_set=tuple(int(p.origin[i]) for i in A),
-            Z=_ro(Z), z0=_ro(z0), L=_ro(L), l=_ro(l),
-            P=_ro(0.5 * (Pv + Pv.T)), q=_ro(Z.T @ H @ z0 + F.T @ z0 + Z.T @ c),
+            Z=readonly(Z), z0=readonly(z0), L=readonly(L), l=readonly(l),
+            P=readonly(0.5 * (Pv + Pv.T)), q=readonly(Z.T @ H @ z0 + F.T @ z0 + Z.T @ c),
             r=float(0.5 * z0 @ H @ z0 + c @ z0),
-            interior_point=_ro(center), radius=float(radius),
+            interior_point=readonly(center), radius=float(radius),
             facet_sources=tuple(facet_sources), degenerate=degenerate, nu=self.prep.nu)
         index = len(self.regions)
         self.regions.append(region)
@@ -490,12 +490,6 @@ class _Enumerator:
             queue.extend(i for i in range(before) if i not in explored and i not in queue)
         self.stats["seconds"] = time.perf_counter() - t0
         return status
-
-
-def _ro(a):
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 def solve_explicit(mpqp, *, region_tol=1e-8, step=1e-6, active_tol=None, max_regions=100_000,

@@ -11,6 +11,7 @@ import zipfile
 
 import numpy as np
 
+from ._validation import readonly
 from .exceptions import DimensionError, FileFormatError
 from .mpqp import MPQP, ConstraintLabel
 from .partition import EnumerationStatus, FacetSource, Partition, Region
@@ -121,14 +122,8 @@ def _build(d):
                                                      _split(d["l"], n_active), row_src)):
         regions.append(Region(
             polytope=Polytope(A, b), active_set=tuple(int(a) for a in act),
-            Z=_ro(d["Z"][i]), z0=_ro(d["z0"][i]), L=_ro(L), l=_ro(l), P=_ro(d["P"][i]), q=_ro(d["q"][i]),
-            r=float(d["r"][i]), interior_point=_ro(d["interior"][i]), radius=float(d["radius"][i]),
+            Z=readonly(d["Z"][i]), z0=readonly(d["z0"][i]), L=readonly(L), l=readonly(l), P=readonly(d["P"][i]), q=readonly(d["q"][i]),
+            r=float(d["r"][i]), interior_point=readonly(d["interior"][i]), radius=float(d["radius"][i]),
             facet_sources=tuple(src_per_row[j] for j in rows), degenerate=bool(d["degenerate"][i]), nu=q.nu))
     feasible = Polytope(d["feasible_A"], d["feasible_b"]) if bool(d["has_feasible_set"]) else None
     return Partition(tuple(regions), q, EnumerationStatus(str(d["status"])), json.loads(str(d["stats"])), feasible)
-
-
-def _ro(a):
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
