@@ -3,7 +3,8 @@
 Run:  python benchmarks/bench_enumerator.py [--timeout SECONDS] [--quick]
 
 For each problem PPOPT's algorithms (geometric, graph, combinatorial; serial and parallel) are
-each run in a subprocess with a timeout, and the fastest that finishes is the peer.  Prints a
+each run in a subprocess with a timeout; the peer is the fastest run among those that found
+the most regions (an incomplete partition is no peer).  Prints a
 Markdown table with region counts of both, wall times and the ratio.  Needs the ``bench``
 extra (``ppopt`` with the size-limited ``gurobipy`` that PPOPT installs, and ``daqp``).
 """
@@ -84,7 +85,10 @@ def main():
             if r is not None:
                 results[alg] = r
         if results:
-            alg = min(results, key=lambda a: results[a][0])
+            # the peer is the fastest run among those that found the most regions: some of
+            # PPOPT's parallel variants return incomplete partitions quickly
+            most = max(n for _, n in results.values())
+            alg = min((a for a in results if results[a][1] == most), key=lambda a: results[a][0])
             t_pp, n_pp = results[alg]
             print(f"| {name} | {len(part)} | {t_empc:.3f} | {alg} | {n_pp} | {t_pp:.3f} | {t_pp / t_empc:.1f}× |", flush=True)
         else:
