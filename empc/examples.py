@@ -5,7 +5,7 @@ import numpy as np
 from .mpc import LinearMPC
 from .polytope import Polytope
 
-__all__ = ["double_integrator", "paper_mpc", "triple_integrator", "coupled_masses"]
+__all__ = ["double_integrator", "triple_integrator", "coupled_masses"]
 
 
 def double_integrator(N=3, R=10.0):
@@ -23,11 +23,6 @@ def double_integrator(N=3, R=10.0):
     X = Polytope.from_box([-5.0, -5.0], [5.0, 5.0])
     U = Polytope.from_box([-2.0], [2.0])
     return LinearMPC(A, B, np.eye(2), np.array([[R]]), N=N, X=X, U=U)
-
-
-def paper_mpc():
-    """Alias of :func:`double_integrator` with the paper's settings (N = 3, R = 10)."""
-    return double_integrator()
 
 
 def triple_integrator(N=5):

@@ -197,7 +197,7 @@ class LinearMPC:
         """
         return self.mpqp.solve_at(x, tol=tol).u
 
-    def stage_costs(self, states, inputs):
+    def trajectory_cost(self, states, inputs):
         r"""The MPC objective along trajectories.
 
         Parameters
@@ -211,9 +211,9 @@ class LinearMPC:
         cost : ndarray, shape (T,)
             :math:`x_N^\top Q_N x_N + \sum_{k<N} x_k^\top Q x_k + u_k^\top R u_k`.
         """
-        xs, us = states[:, :-1], states[:, -1]
+        xs, x_N = states[:, :-1], states[:, -1]
         return (np.einsum("tki,ij,tkj->t", xs, self.Q, xs)
-                + np.einsum("ti,ij,tj->t", us, self.QN, us)
+                + np.einsum("ti,ij,tj->t", x_N, self.QN, x_N)
                 + np.einsum("tki,ij,tkj->t", inputs, self.R, inputs))
 
     def __repr__(self):

@@ -180,6 +180,12 @@ class Partition:
         return (np.stack([r.K for r in self.regions]), np.stack([r.k for r in self.regions]))
 
     @cached_property
+    def _values(self):
+        """Stacked value functions: ``P (R, nx, nx)``, ``q (R, nx)``, ``r (R,)``."""
+        return (np.stack([r.P for r in self.regions]), np.stack([r.q for r in self.regions]),
+                np.array([r.r for r in self.regions]))
+
+    @cached_property
     def _vertices(self):
         return region_vertices(self.regions)
 
@@ -257,28 +263,17 @@ class Partition:
 
         Keyword arguments go to :meth:`locate`.
         """
-        X = as_points(points, self.nx)
-        idx = self.locate(X, **kwargs)
-        gains, offsets = self._laws
-        safe = np.maximum(idx, 0)
-        u = np.einsum("nij,nj->ni", gains[safe], X) + offsets[safe]
-        u[idx < 0] = np.nan
-        return u
+        return self.evaluate_and_jacobian(points, **kwargs)[0]
 
     def jacobian(self, points, **kwargs):
         """Gradient ``∂u*/∂x`` (the region's ``K``), shape ``(N, nu, nx)``; NaN outside."""
-        idx = self.locate(points, **kwargs)
-        K = self._laws[0][np.maximum(idx, 0)]
-        K[idx < 0] = np.nan
-        return K
+        return self.evaluate_and_jacobian(points, **kwargs)[1]
 
     def value(self, points, **kwargs):
         """Value function ``V*(x)``, shape ``(N,)``; NaN outside."""
         X = as_points(points, self.nx)
         idx = self.locate(X, **kwargs)
-        P = np.stack([r.P for r in self.regions])
-        q = np.stack([r.q for r in self.regions])
-        r = np.array([r.r for r in self.regions])
+        P, q, r = self._values
         safe = np.maximum(idx, 0)
         V = 0.5 * np.einsum("ni,nij,nj->n", X, P[safe], X) + np.einsum("ni,ni->n", q[safe], X) + r[safe]
         V[idx < 0] = np.nan

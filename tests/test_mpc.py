@@ -16,7 +16,7 @@ def test_condensed_cost_equals_simulated_cost():
         for k in range(mpc.N):
             xs.append(mpc.A @ xs[-1] + mpc.B @ z[k:k + 1])
         states = np.array(xs)[None]
-        cost = mpc.stage_costs(states, z.reshape(1, mpc.N, 1))[0]
+        cost = mpc.trajectory_cost(states, z.reshape(1, mpc.N, 1))[0]
         assert q.value(x0, z) == pytest.approx(cost, rel=1e-12)
         # constraints: G z ≤ w + S x  ⇔  the simulated trajectory is admissible
         ok_sim = all(mpc.X.contains(x, 0.0) for x in xs[1:]) and all(mpc.U.contains(z[k:k + 1], 0.0) for k in range(mpc.N))
