@@ -204,6 +204,56 @@ class MPQP:
         z = readonly(res.z)
         return QPSolution(z, z[: self.nu], readonly(res.multipliers), self.value(x, res.z))
 
+    def jacobian_at(self, x, *, tol=1e-10, active_tol=1e-7):
+        r"""Sensitivity ``∂u*/∂x`` at one parameter from the KKT conditions of the online QP.
+
+        With :math:`\mathcal A` the strongly active rows (multiplier above ``active_tol``),
+        differentiating the KKT system gives
+
+        .. math::
+
+            \begin{bmatrix} H & G_{\mathcal A}^\top \\ G_{\mathcal A} & 0 \end{bmatrix}
+            \begin{bmatrix} \partial z/\partial x \\ \partial\lambda_{\mathcal A}/\partial x \end{bmatrix}
+            = \begin{bmatrix} -F \\ S_{\mathcal A} \end{bmatrix},
+
+        solved in the least-squares sense so that dependent active rows (LICQ failing) still
+        give the unique ``∂z/∂x``.  This is the derivative cvxpylayers returns; it is exact in
+        the interior of a critical region and undefined on a boundary where a constraint is
+        weakly active.
+
+        Parameters
+        ----------
+        x : array_like, shape (nx,)
+        tol : float
+            Passed to :meth:`solve_at`.
+        active_tol : float
+            Multipliers above this count as strongly active.
+
+        Returns
+        -------
+        ndarray, shape (nu, nx)
+
+        Raises
+        ------
+        InfeasibleError
+            As :meth:`solve_at`.
+
+        Notes
+        -----
+        Fiacco, *Introduction to Sensitivity and Stability Analysis in Nonlinear Programming*
+        (1983), Thm. 3.2.2; Amos & Kolter, "OptNet", ICML 2017.
+        """
+        sol = self.solve_at(x, tol=tol)
+        act = np.flatnonzero(sol.multipliers > active_tol)
+        na = len(act)
+        KKT = np.zeros((self.nz + na, self.nz + na))
+        KKT[: self.nz, : self.nz] = self.H
+        KKT[: self.nz, self.nz:] = self.G[act].T
+        KKT[self.nz:, : self.nz] = self.G[act]
+        rhs = np.vstack([-self.F, self.S[act]])
+        dz = np.linalg.lstsq(KKT, rhs, rcond=None)[0][: self.nz]
+        return readonly(dz[: self.nu])
+
     def solve_many(self, X, *, tol=1e-10):
         """Optimal ``u`` at each row of ``X`` (N, nx) by the online QP; NaN rows where infeasible.
 
