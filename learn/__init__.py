@@ -4,9 +4,26 @@ Imports :mod:`empc` (never the other way round) and torch.
 """
 
 from .data import Dataset, label_by_lookup, label_by_online_qp
+from .experiments import ExperimentConfig, run_experiment
+from .losses import sobolev_loss
+from .metrics import nmse, to_db
+from .models import DEFAULT_HIDDEN, input_jacobian, mlp
+from .train import TrainConfig, TrainedNets, train_ensemble, train_reference
 
 __all__ = [
+    "DEFAULT_HIDDEN",
     "Dataset",
+    "ExperimentConfig",
+    "TrainConfig",
+    "TrainedNets",
+    "input_jacobian",
     "label_by_lookup",
     "label_by_online_qp",
+    "mlp",
+    "nmse",
+    "run_experiment",
+    "sobolev_loss",
+    "to_db",
+    "train_ensemble",
+    "train_reference",
 ]

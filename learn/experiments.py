@@ -1,0 +1,208 @@
+"""The paper's experiment: NMSE against γ and set size, and the closed-loop cost J.
+
+Winqvist, Venkitaraman & Wahlberg, Section 6: the double integrator of
+:func:`empc.examples.double_integrator` (N = 3, R = 10), states sampled from C∞ by
+hit-and-run, three sets of ten nets trained on 25, 50 and 100 samples for each
+γ ∈ {0, 0.1, 1, 10}, NMSE on 100 test states per set, and J over 100 closed-loop
+trajectories of three steps for {S25, γ=1} and {S100, γ=0}.
+"""
+
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+import empc
+from empc.exceptions import DimensionError
+from empc.simulate import SafetyProjection, normalized_cost, simulate
+
+from .data import label_by_lookup
+from .metrics import nmse, to_db
+from .train import TrainConfig, train_ensemble
+
+__all__ = ["ExperimentConfig", "PAPER_RESULTS", "SAMPLERS", "gamma_key", "run_experiment"]
+
+#: The paper's reported numbers (Tables 1 and 2).
+PAPER_RESULTS = {
+    "table1": {"25": {"gamma0_db": 2.5285, "best_db": -9.8901, "best_gamma": 1.0},
+               "50": {"gamma0_db": -0.8165, "best_db": -19.5597, "best_gamma": 1.0},
+               "100": {"gamma0_db": 2.1549, "best_db": -34.3113, "best_gamma": 1.0}},
+    "table2": {"S25_gamma1": 13.3483, "S100_gamma0": 12.2070},
+}
+
+#: State samplers by name: the paper's one-sided walk, or the uniform hit-and-run.
+SAMPLERS = {"paper": empc.paper_hit_and_run, "uniform": empc.hit_and_run}
+
+#: The two closed-loop settings the paper compares: (label, set size, γ).
+COST_SETTINGS = (("S25_gamma1", 25, 1.0), ("S100_gamma0", 100, 0.0))
+
+
+def gamma_key(gamma):
+    """The JSON key of a γ value: ``0``, ``0.1``, ``1``, ``10``."""
+    return f"{float(gamma):g}"
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Settings of the paper's experiment; the defaults are the paper's full protocol.
+
+    Attributes
+    ----------
+    set_sizes : tuple of int
+        Training-set sizes (one set of nets each).
+    gammas : tuple of float
+        Gradient-term weights.
+    nets_per_set : int
+        Nets (and independent training sets) per set size; each γ reuses them, so γ's are
+        compared on the same data and initial weights.
+    test_size : int
+        Test states per set size.
+    n_trajectories : int
+        Initial states for the closed-loop cost.
+    sim_steps : int
+        Closed-loop steps (the paper's N = 3).
+    sampler : str
+        ``"paper"`` (Algorithm 1, as the paper did) or ``"uniform"`` (full-chord hit-and-run).
+    train : TrainConfig
+    seed : int
+    """
+
+    set_sizes: tuple = (25, 50, 100)
+    gammas: tuple = (0.0, 0.1, 1.0, 10.0)
+    nets_per_set: int = 10
+    test_size: int = 100
+    n_trajectories: int = 100
+    sim_steps: int = 3
+    sampler: str = "paper"
+    train: TrainConfig = field(default_factory=TrainConfig)
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.sampler not in SAMPLERS:
+            raise DimensionError(f"sampler must be one of {sorted(SAMPLERS)}, got {self.sampler!r}")
+        if not self.set_sizes or not self.gammas or self.nets_per_set < 1:
+            raise DimensionError("set_sizes and gammas must be non-empty and nets_per_set positive")
+
+    @classmethod
+    def quick(cls, **overrides):
+        """A small version for tests and notebooks: the same pipeline in seconds."""
+        settings = dict(set_sizes=(25, 100), gammas=(0.0, 1.0), nets_per_set=3, n_trajectories=20,
+                        train=TrainConfig(max_epochs=300))
+        settings.update(overrides)
+        return cls(**settings)
+
+
+def _sample(C, n, rng, sampler):
+    """``n`` states from C∞ by one chain that starts at a uniformly random point."""
+    x0 = empc.uniform_rejection(C, 1, rng=rng)[0]
+    return SAMPLERS[sampler](C, n, rng=rng, x0=x0)
+
+
+def _policy(trained, i):
+    return lambda x: trained.predict(i, x)
+
+
+def _cost_summary(mpc, traj):
+    J = normalized_cost(mpc, traj)
+    sv, iv = traj.violations(mpc.X, mpc.U)
+    return J, int(sv.sum()), int(iv.sum())
+
+
+def run_experiment(config=ExperimentConfig(), *, callback=None):
+    """Run the paper's experiment and return its results as a JSON-ready dict.
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+    callback : callable, optional
+        Passed to :func:`learn.train.train_ensemble` (progress reporting).
+
+    Returns
+    -------
+    dict
+        ``nmse_db[set_size][gamma]`` with ``mean`` (10 log10 of the NMSE averaged over the
+        nets, the paper's Figure 2 quantity), ``std`` and ``min`` of the per-net NMSE in dB and
+        ``per_net``; ``table1`` (per set: NMSE at γ = 0 and at the best γ); ``cost[label]``
+        with ``mean`` J over the trajectories (each trajectory's J averaged over the nets),
+        ``per_trajectory`` and constraint-violation counts, also ``with_projection``;
+        ``cost["mpc"]`` for the exact law; the configuration, versions and wall times.
+    """
+    start = time.perf_counter()
+    rng = np.random.default_rng(config.seed)
+    mpc = empc.examples.double_integrator(N=3)
+    partition = empc.solve_explicit(mpc.mpqp)
+    C = empc.max_control_invariant_set(mpc.A, mpc.B, mpc.X, mpc.U)
+
+    train_sets = {s: [label_by_lookup(partition, _sample(C, s, rng, config.sampler))
+                      for _ in range(config.nets_per_set)] for s in config.set_sizes}
+    test_sets = {s: label_by_lookup(partition, _sample(C, config.test_size, rng, config.sampler))
+                 for s in config.set_sizes}
+    x0_cost = _sample(C, config.n_trajectories, rng, config.sampler)
+
+    cells, datasets, gammas, seeds = [], [], [], []
+    for si, s in enumerate(config.set_sizes):
+        for g in config.gammas:
+            for j in range(config.nets_per_set):
+                cells.append((s, g, j))
+                datasets.append(train_sets[s][j])
+                gammas.append(g)
+                seeds.append(config.seed * 1_000_003 + si * 1000 + j)  # same init for every γ
+    trained = train_ensemble(datasets, gammas, seeds, config.train, callback=callback)
+
+    nmse_db, table1, training = {}, {}, {}
+    for s in config.set_sizes:
+        sk = str(s)
+        nmse_db[sk], training[sk] = {}, {}
+        for g in config.gammas:
+            idx = [i for i, (cs, cg, _) in enumerate(cells) if cs == s and cg == g]
+            vals = np.array([nmse(trained.predict(i, test_sets[s].x), test_sets[s].u) for i in idx])
+            db = to_db(vals)
+            nmse_db[sk][gamma_key(g)] = {"mean": float(to_db(vals.mean())), "std": float(db.std()),
+                                         "min": float(db.min()), "per_net": db.tolist()}
+            training[sk][gamma_key(g)] = {"epochs": trained.epochs[idx].tolist(),
+                                          "converged": int(trained.converged[idx].sum()),
+                                          "final_loss": trained.final_loss[idx].tolist()}
+        row = nmse_db[sk]
+        best = min((g for g in config.gammas if g > 0), key=lambda g: row[gamma_key(g)]["mean"], default=None)
+        table1[sk] = {"gamma0_db": row.get("0", {}).get("mean"),
+                      "best_db": None if best is None else row[gamma_key(best)]["mean"], "best_gamma": best}
+
+    projection = SafetyProjection(mpc.A, mpc.B, C, mpc.U)
+    cost = {}
+    for label, s, g in COST_SETTINGS:
+        idx = [i for i, (cs, cg, _) in enumerate(cells) if cs == s and cg == g]
+        if not idx:
+            continue
+        entry = {}
+        for variant, wrap in (("plain", lambda p: p), ("with_projection", lambda p: lambda x: projection(x, p(x)))):
+            Js, sv, iv = [], 0, 0
+            for i in idx:
+                J, a, b = _cost_summary(mpc, simulate(mpc.A, mpc.B, wrap(_policy(trained, i)), x0_cost,
+                                                      config.sim_steps))
+                Js.append(J)
+                sv, iv = sv + a, iv + b
+            per_traj = np.mean(Js, axis=0)
+            entry[variant] = {"mean": float(per_traj.mean()), "per_trajectory": per_traj.tolist(),
+                              "state_violations": sv, "input_violations": iv}
+        cost[label] = {**entry["plain"], "with_projection": entry["with_projection"]}
+    J, sv, iv = _cost_summary(mpc, simulate(mpc.A, mpc.B, partition.evaluate, x0_cost, config.sim_steps))
+    cost["mpc"] = {"mean": float(np.nanmean(J)), "per_trajectory": J.tolist(), "state_violations": sv,
+                   "input_violations": iv, "left_feasible_set": int(np.isnan(J).sum())}
+
+    cfg = asdict(config)
+    return {
+        "config": cfg,
+        "versions": {"empc": empc.__version__, "numpy": np.__version__, "python": platform.python_version(),
+                     "torch": __import__("torch").__version__, "machine": platform.machine(),
+                     "processor": platform.processor() or platform.machine()},
+        "partition": {"regions": len(partition.regions), "laws": partition.n_laws,
+                      "c_inf_area": float(C.volume())},
+        "nmse_db": nmse_db,
+        "table1": table1,
+        "cost": cost,
+        "training": training,
+        "train_wall_time_s": trained.wall_time,
+        "wall_time_s": time.perf_counter() - start,
+        "paper": PAPER_RESULTS,
+    }

@@ -1,0 +1,71 @@
+"""Figures of the paper's experiment (matplotlib is imported inside each function)."""
+
+import numpy as np
+
+__all__ = ["plot_nmse_vs_gamma", "plot_cost_per_trajectory"]
+
+
+def _axes(ax):
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots()
+    return ax
+
+
+def plot_nmse_vs_gamma(results, ax=None):
+    """The paper's Figure 2: test NMSE (dB, averaged over the nets) against γ, one line per set.
+
+    γ = 0 is drawn on a symmetric-log axis so it sits left of the positive values.
+
+    Parameters
+    ----------
+    results : dict
+        As returned by :func:`learn.experiments.run_experiment`.
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        One per set size.
+    """
+    ax = _axes(ax)
+    lines = []
+    for size, row in results["nmse_db"].items():
+        gammas = sorted(row, key=float)
+        g = np.array([float(k) for k in gammas])
+        mean = np.array([row[k]["mean"] for k in gammas])
+        (line,) = ax.plot(g, mean, marker="o", label=f"S{size}")
+        lines.append(line)
+    ax.set_xscale("symlog", linthresh=0.1)
+    ax.set_xlabel("γ")
+    ax.set_ylabel("test NMSE [dB]")
+    ax.legend()
+    return lines
+
+
+def plot_cost_per_trajectory(results, ax=None):
+    """The paper's Figure 3: J per test trajectory (averaged over the nets) for each setting.
+
+    Parameters
+    ----------
+    results : dict
+        As returned by :func:`learn.experiments.run_experiment`.
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        One per setting in ``results["cost"]`` (the exact MPC included).
+    """
+    ax = _axes(ax)
+    lines = []
+    for label, entry in results["cost"].items():
+        J = np.asarray(entry["per_trajectory"])
+        (line,) = ax.plot(np.arange(len(J)), J, marker=".", linewidth=0.8,
+                          label=f"{label} (mean {np.nanmean(J):.3g})")
+        lines.append(line)
+    ax.set_xlabel("test trajectory")
+    ax.set_ylabel("J")
+    ax.legend()
+    return lines

@@ -1,0 +1,321 @@
+"""Training ReLU nets with the Sobolev loss: many nets at once, and the plain one-net loop.
+
+The paper's protocol (its Section 5.2): Adam, mini-batches of five samples, one Adam step per
+mini-batch, and training until the loss on the whole training set is at most 0.01 or for at
+most 50,000 epochs.  :func:`train_ensemble` runs that protocol for many nets in lock-step,
+each with its own data, seed, batch order, optimizer state and stopping epoch;
+:func:`train_reference` is the same protocol as an ordinary PyTorch loop over one net, kept as
+the cross-check and as the benchmark's peer.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from empc._validation import as_count, as_positive
+from empc.exceptions import DimensionError
+
+from .data import Dataset
+from .ensemble import ParameterLayout, adam_step, sobolev_loss_and_grad, stack_inputs, stack_targets
+from .losses import sobolev_loss
+from .models import DEFAULT_HIDDEN, init_parameters, mlp, set_parameters
+
+__all__ = ["TrainConfig", "TrainedNets", "train_ensemble", "train_reference"]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The training protocol; the defaults are the paper's (learning rate: Adam's default).
+
+    Attributes
+    ----------
+    hidden : tuple of int
+        Hidden widths (:data:`learn.models.DEFAULT_HIDDEN`).
+    lr : float
+        Adam step size (the paper does not state it; 1e-3 is Adam's and torch's default).
+    batch_size : int
+        Samples per mini-batch (5).
+    max_epochs : int
+        Epoch cap (50,000).
+    stop_loss : float
+        Stop a net once its loss summed over its whole training set is at most this (0.01).
+    betas : tuple of float
+    eps : float
+        Adam's other constants (torch's defaults).
+    """
+
+    hidden: tuple = DEFAULT_HIDDEN
+    lr: float = 1e-3
+    batch_size: int = 5
+    max_epochs: int = 50_000
+    stop_loss: float = 0.01
+    betas: tuple = (0.9, 0.999)
+    eps: float = 1e-8
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", tuple(as_count(h, "hidden", minimum=1) for h in self.hidden))
+        as_positive(self.lr, "lr")
+        as_count(self.batch_size, "batch_size", minimum=1)
+        as_count(self.max_epochs, "max_epochs", minimum=1)
+        as_positive(self.stop_loss, "stop_loss", strict=False)
+        as_positive(self.eps, "eps")
+        if len(self.betas) != 2 or not all(0 <= b < 1 for b in self.betas):
+            raise DimensionError(f"betas must be two numbers in [0, 1), got {self.betas}")
+
+
+@dataclass(frozen=True, eq=False)
+class TrainedNets:
+    """The outcome of training: parameters and stopping record of each net.
+
+    Attributes
+    ----------
+    widths : tuple of int
+        ``(nx, *hidden, nu)``.
+    params : list of list of (ndarray, ndarray)
+        Per net, ``[(W_1, b_1), …]`` with ``W_l`` of shape (out, in).
+    epochs : ndarray of int, shape (E,)
+        Epochs each net trained for.
+    final_loss : ndarray, shape (E,)
+        Its loss on its whole training set at the end.
+    converged : ndarray of bool, shape (E,)
+        Whether it stopped by reaching ``stop_loss`` (otherwise by the epoch cap).
+    wall_time : float
+        Seconds spent training.
+    """
+
+    widths: tuple
+    params: list
+    epochs: np.ndarray
+    final_loss: np.ndarray
+    converged: np.ndarray
+    wall_time: float = field(default=0.0)
+
+    def __len__(self):
+        return len(self.params)
+
+    def net(self, i, *, dtype=torch.float64):
+        """Net ``i`` as a :class:`torch.nn.Sequential` (a fresh copy)."""
+        net = mlp(self.widths[0], self.widths[-1], self.widths[1:-1], dtype=dtype)
+        return set_parameters(net, self.params[i])
+
+    def predict(self, i, x):
+        """Net ``i``'s output at states ``x`` (N, nx) as numpy (N, nu), without torch."""
+        h = np.asarray(x, dtype=float)
+        for l, (W, b) in enumerate(self.params[i]):
+            h = h @ W.T + b
+            if l < len(self.params[i]) - 1:
+                h = np.maximum(h, 0.0)
+        return h
+
+
+def _check_inputs(datasets, gammas, seeds):
+    if isinstance(datasets, Dataset):
+        datasets = [datasets]
+    datasets = list(datasets)
+    if not datasets or not all(isinstance(d, Dataset) for d in datasets):
+        raise DimensionError("datasets must be a non-empty sequence of learn.Dataset")
+    nx, nu = datasets[0].nx, datasets[0].nu
+    if any((d.nx, d.nu) != (nx, nu) for d in datasets):
+        raise DimensionError("all datasets must have the same state and input dimensions")
+    E = len(datasets)
+    gammas = np.broadcast_to(np.asarray(gammas, dtype=float), (E,)).copy() if np.ndim(gammas) == 0 \
+        else np.asarray(gammas, dtype=float)
+    if gammas.shape != (E,) or not np.all(np.isfinite(gammas)) or np.any(gammas < 0):
+        raise DimensionError(f"gammas must be one non-negative number or one per dataset ({E}), got {gammas}")
+    seeds = [as_count(s, "seeds") for s in seeds]
+    if len(seeds) != E:
+        raise DimensionError(f"seeds must have one entry per dataset ({E}), got {len(seeds)}")
+    return datasets, gammas, seeds
+
+
+#: Adam's moments of a parameter with zero gradient (a dead ReLU unit) decay geometrically
+#: into subnormal floats within ~7,000 steps, and arithmetic on subnormals is ~10× slower on
+#: x86.  Every ``_FLUSH_EVERY`` steps moments below ``_TINY`` are set to zero; they cannot
+#: underflow in between (0.9⁵⁰⁰ · 1e-250 > 1e-300), and their effect on an update is
+#: below 1e-240.
+_FLUSH_EVERY = 500
+_TINY = 1e-250
+
+
+def _flush_tiny(*arrays):
+    for a in arrays:
+        a[np.abs(a) < _TINY] = 0.0
+
+
+class _BatchSchedule:
+    """Each net's mini-batch indices: one fresh permutation of its samples per epoch.
+
+    A partial last batch is padded with the index ``pad`` (a sample of weight 0).
+    """
+
+    def __init__(self, rngs, sizes, batch_size, pad):
+        self.rngs, self.sizes, self.B, self.pad = rngs, sizes, batch_size, pad
+        self.n_batches = -(-np.asarray(sizes) // batch_size)
+        self.pending = [np.empty((0, batch_size), dtype=np.intp) for _ in sizes]
+
+    def take(self, nets, steps):
+        """Indices for the next ``steps`` steps of the given nets, shape (len(nets), steps, B)."""
+        out = np.empty((len(nets), steps, self.B), dtype=np.intp)
+        for row, i in enumerate(nets):
+            nb, n = self.n_batches[i], self.sizes[i]
+            have = len(self.pending[i])
+            n_epochs = max(0, -(-(steps - have) // nb))
+            # one call draws n_epochs permutations, the same stream as n_epochs calls of permutation(n)
+            perms = np.full((n_epochs, nb * self.B), self.pad, dtype=np.intp)
+            perms[:, :n] = self.rngs[i].permuted(np.broadcast_to(np.arange(n), (n_epochs, n)), axis=1)
+            block = np.concatenate([self.pending[i], perms.reshape(-1, self.B)])
+            out[row] = block[:steps]
+            self.pending[i] = block[steps:]
+        return out
+
+
+def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=None, chunk_steps=2000):
+    """Train one ReLU net per dataset, all at once, with the paper's protocol.
+
+    Every net draws its initial weights and then one permutation of its samples per epoch
+    from its own ``numpy.random.default_rng(seed)``, so net ``i`` comes out the same as
+    when trained alone with the same seed and data (and the same as :func:`train_reference`,
+    to floating-point rounding).  Nets stop independently; stopped nets leave the working
+    arrays, so the cost of a step falls as they finish.
+
+    Parameters
+    ----------
+    datasets : sequence of Dataset
+        One training set per net (sizes may differ).
+    gammas : float or sequence of float
+        Gradient-term weight, one for all nets or one per net.
+    seeds : sequence of int
+        One per net.
+    config : TrainConfig
+    callback : callable, optional
+        ``callback(step, n_active, n_nets)``, called every ``chunk_steps`` steps and at the end.
+    chunk_steps : int
+        Steps between batch-schedule refills and callbacks.
+
+    Returns
+    -------
+    TrainedNets
+
+    Notes
+    -----
+    The loss is the paper's eq. (7) summed over each mini-batch; the gradient is exact (see
+    :mod:`learn.ensemble`).  Winqvist, Venkitaraman & Wahlberg, Section 5.2.
+    """
+    datasets, gammas, seeds = _check_inputs(datasets, gammas, seeds)
+    if not isinstance(config, TrainConfig):
+        raise DimensionError(f"config must be a TrainConfig, got {type(config).__name__}")
+    chunk_steps = as_count(chunk_steps, "chunk_steps", minimum=1)
+    start = time.perf_counter()
+    E, nx, nu = len(datasets), datasets[0].nx, datasets[0].nu
+    widths = (nx, *config.hidden, nu)
+    layout = ParameterLayout(widths)
+    rngs = [np.random.default_rng(s) for s in seeds]
+    theta = layout.pack([init_parameters(nx, nu, config.hidden, r) for r in rngs])
+    sizes = np.array([len(d) for d in datasets])
+    n_pad = sizes.max() + 1                      # the last column is a weight-0 dummy sample
+    X = np.zeros((E, nx, n_pad))
+    U = np.zeros((E, nu, n_pad))
+    DU = np.zeros((E, nu, n_pad, nx))
+    weight = np.zeros((E, n_pad))
+    for i, d in enumerate(datasets):
+        X[i, :, : len(d)] = d.x.T
+        U[i, :, : len(d)] = d.u.T
+        DU[i, :, : len(d)] = d.du.transpose(1, 0, 2)
+        weight[i, : len(d)] = 1.0
+    T, Wt = stack_targets(U, DU, weight, gammas)
+    T, Wt = T.reshape(E, nu, 1 + nx, n_pad), Wt.reshape(E, 1, 1 + nx, n_pad)
+    S_full = stack_inputs(X).reshape(E, nx, 1 + nx, n_pad)
+    schedule = _BatchSchedule(rngs, sizes, config.batch_size, n_pad - 1)
+    B = config.batch_size
+
+    def full_loss(th_rows, nets):
+        """Each net's loss on its whole training set (columns beyond the largest set cut)."""
+        cols = sizes[nets].max()
+        flat = lambda A: A[nets][..., :cols].reshape(len(nets), A.shape[1], -1)  # noqa: E731
+        return sobolev_loss_and_grad(layout, th_rows, flat(S_full), flat(T), flat(Wt), cols, grad=False)
+
+    epochs = np.zeros(E, dtype=int)
+    final_loss = np.full(E, np.nan)
+    converged = np.zeros(E, dtype=bool)
+    beta1, beta2 = config.betas
+    active = np.arange(E)
+    th, m, v = theta.copy(), np.zeros_like(theta), np.zeros_like(theta)
+    nba = schedule.n_batches
+    S_batch = stack_inputs(np.zeros((E, nx, B))).reshape(E, nx, 1 + nx, B)
+    Xa, Ta, Wta = X, T, Wt                       # the active nets' rows, compacted as nets stop
+    t = 0
+    while len(active):
+        idx = schedule.take(active, chunk_steps)
+        for k in range(chunk_steps):
+            sel = idx[:, k]
+            S_batch[:, :, 0, :] = np.take_along_axis(Xa, sel[:, None, :], axis=2)
+            Tb = np.take_along_axis(Ta, sel[:, None, None, :], axis=3).reshape(len(active), nu, -1)
+            Wb = np.take_along_axis(Wta, sel[:, None, None, :], axis=3).reshape(len(active), 1, -1)
+            _, g = sobolev_loss_and_grad(layout, th, S_batch.reshape(len(active), nx, -1), Tb, Wb, B)
+            t += 1
+            adam_step(th, g, m, v, t, lr=config.lr, beta1=beta1, beta2=beta2, eps=config.eps)
+            if t % _FLUSH_EVERY == 0:
+                _flush_tiny(m, v)
+            ends = np.flatnonzero(t % nba == 0)
+            if not len(ends):
+                continue
+            full = full_loss(th[ends], active[ends])
+            ep = t // nba[ends]
+            done = (full <= config.stop_loss) | (ep >= config.max_epochs)
+            if not done.any():
+                continue
+            rows = ends[done]
+            nets = active[rows]
+            theta[nets] = th[rows]
+            epochs[nets] = ep[done]
+            final_loss[nets] = full[done]
+            converged[nets] = full[done] <= config.stop_loss
+            keep = np.setdiff1d(np.arange(len(active)), rows)
+            active, idx, nba = active[keep], idx[keep], nba[keep]
+            th, m, v, S_batch = th[keep], m[keep], v[keep], S_batch[keep]
+            Xa, Ta, Wta = Xa[keep], Ta[keep], Wta[keep]
+            if not len(active):
+                break
+        if callback is not None:
+            callback(t, len(active), E)
+    params = [layout.unpack(theta[i]) for i in range(E)]
+    return TrainedNets(widths, params, epochs, final_loss, converged, time.perf_counter() - start)
+
+
+def train_reference(dataset, gamma, seed, config=TrainConfig()):
+    """The same protocol for one net as a plain PyTorch loop (``nn.Module`` + ``optim.Adam``).
+
+    The Jacobian in the loss is :func:`learn.models.input_jacobian` differentiated by autograd.
+    Slow by design of the setting (one tiny net, batches of five); it is the cross-check of
+    :func:`train_ensemble` and the peer its benchmark is measured against.
+
+    Returns
+    -------
+    TrainedNets
+        With one net.
+    """
+    (dataset,), gammas, (seed,) = _check_inputs([dataset], gamma, [seed])
+    start = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    net = set_parameters(mlp(dataset.nx, dataset.nu, config.hidden),
+                         init_parameters(dataset.nx, dataset.nu, config.hidden, rng))
+    opt = torch.optim.Adam(net.parameters(), lr=config.lr, betas=config.betas, eps=config.eps)
+    x, u, du = (torch.tensor(a) for a in (dataset.x, dataset.u, dataset.du))
+    n, B, gamma = len(dataset), config.batch_size, float(gammas[0])
+    full = np.nan
+    for epoch in range(1, config.max_epochs + 1):
+        perm = torch.as_tensor(rng.permutation(n))
+        for s in range(0, n, B):
+            b = perm[s: s + B]
+            opt.zero_grad()
+            sobolev_loss(net, x[b], u[b], du[b], gamma).backward()
+            opt.step()
+        with torch.no_grad():
+            full = float(sobolev_loss(net, x, u, du, gamma))
+        if full <= config.stop_loss:
+            break
+    params = [(lin.weight.detach().numpy().copy(), lin.bias.detach().numpy().copy()) for lin in net[::2]]
+    return TrainedNets((dataset.nx, *config.hidden, dataset.nu), [params], np.array([epoch]), np.array([full]),
+                       np.array([full <= config.stop_loss]), time.perf_counter() - start)

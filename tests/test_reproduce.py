@@ -1,0 +1,23 @@
+"""`empc-reproduce --quick` end to end: every promised file and key."""
+
+import json
+
+from learn.reproduce import main
+
+
+def test_quick_reproduce_writes_everything(tmp_path, capsys):
+    assert main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    for name in ("results.json", "tables.md", "nmse_vs_gamma.png", "cost_per_trajectory.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    for size in ("25", "100"):
+        for gamma in ("0", "1"):
+            cell = res["nmse_db"][size][gamma]
+            assert set(cell) >= {"mean", "std"} and len(cell["per_net"]) == 3
+    for label in ("S25_gamma1", "S100_gamma0", "mpc"):
+        assert "mean" in res["cost"][label]
+    assert res["config"]["train"]["max_epochs"] == 300
+    assert {"numpy", "torch", "python"} <= set(res["versions"]) and res["wall_time_s"] > 0
+    tables = (tmp_path / "tables.md").read_text()
+    assert "Table 1" in tables and "-9.89" in tables and "13.3483" in tables
+    assert "Table 1" in capsys.readouterr().out
