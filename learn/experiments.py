@@ -8,6 +8,7 @@ trajectories of three steps for {S25, γ=1} and {S100, γ=0}.
 """
 
 import platform
+from functools import partial
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -19,6 +20,7 @@ from empc.simulate import SafetyProjection, normalized_cost, simulate
 
 from .data import label_by_lookup
 from .metrics import nmse, to_db
+from .regions import compare_with_partition, linear_regions
 from .train import TrainConfig, train_ensemble
 
 __all__ = ["ExperimentConfig", "PAPER_RESULTS", "SAMPLERS", "gamma_key", "run_experiment"]
@@ -31,8 +33,10 @@ PAPER_RESULTS = {
     "table2": {"S25_gamma1": 13.3483, "S100_gamma0": 12.2070},
 }
 
-#: State samplers by name: the paper's one-sided walk, or the uniform hit-and-run.
-SAMPLERS = {"paper": empc.paper_hit_and_run, "uniform": empc.hit_and_run}
+#: State samplers by name: the paper's one-sided walk (every step kept, as in its
+#: Algorithm 1), or the uniform full-chord hit-and-run, thinned to every 10th step so that
+#: a small training set is not a string of neighbouring states.
+SAMPLERS = {"paper": empc.paper_hit_and_run, "uniform": partial(empc.hit_and_run, thin=10)}
 
 #: The two closed-loop settings the paper compares: (label, set size, γ).
 COST_SETTINGS = (("S25_gamma1", 25, 1.0), ("S100_gamma0", 100, 0.0))
@@ -66,6 +70,9 @@ class ExperimentConfig:
         ``"paper"`` (Algorithm 1, as the paper did) or ``"uniform"`` (full-chord hit-and-run).
     train : TrainConfig
     seed : int
+    grad_tol : float
+        A net's gradient "matches" the law's where every entry of ``∂μ/∂x − K`` is within this
+        (for the area share reported with the linear regions).
     """
 
     set_sizes: tuple = (25, 50, 100)
@@ -77,6 +84,7 @@ class ExperimentConfig:
     sampler: str = "paper"
     train: TrainConfig = field(default_factory=TrainConfig)
     seed: int = 0
+    grad_tol: float = 0.05
 
     def __post_init__(self):
         if self.sampler not in SAMPLERS:
@@ -123,10 +131,13 @@ def run_experiment(config=ExperimentConfig(), *, callback=None):
     dict
         ``nmse_db[set_size][gamma]`` with ``mean`` (10 log10 of the NMSE averaged over the
         nets, the paper's Figure 2 quantity), ``std`` and ``min`` of the per-net NMSE in dB and
-        ``per_net``; ``table1`` (per set: NMSE at γ = 0 and at the best γ); ``cost[label]``
+        ``per_net`` (and ``mean_of_db``, the average of the per-net dB values); ``table1`` (per set: NMSE at γ = 0 and at the best γ); ``cost[label]``
         with ``mean`` J over the trajectories (each trajectory's J averaged over the nets),
         ``per_trajectory`` and constraint-violation counts, also ``with_projection``;
-        ``cost["mpc"]`` for the exact law; the configuration, versions and wall times.
+        ``cost["mpc"]`` for the exact law; ``linear_regions[set_size][gamma]``, per net, its
+        activation regions and affine pieces on C∞, the exact worst-case error against the
+        explicit law and the area share where its gradient matches; the configuration,
+        versions and wall times.
     """
     start = time.perf_counter()
     rng = np.random.default_rng(config.seed)
@@ -158,8 +169,8 @@ def run_experiment(config=ExperimentConfig(), *, callback=None):
             idx = [i for i, (cs, cg, _) in enumerate(cells) if cs == s and cg == g]
             vals = np.array([nmse(trained.predict(i, test_sets[s].x), test_sets[s].u) for i in idx])
             db = to_db(vals)
-            nmse_db[sk][gamma_key(g)] = {"mean": float(to_db(vals.mean())), "std": float(db.std()),
-                                         "min": float(db.min()), "per_net": db.tolist()}
+            nmse_db[sk][gamma_key(g)] = {"mean": float(to_db(vals.mean())), "mean_of_db": float(db.mean()),
+                                         "std": float(db.std()), "min": float(db.min()), "per_net": db.tolist()}
             training[sk][gamma_key(g)] = {"epochs": trained.epochs[idx].tolist(),
                                           "converged": int(trained.converged[idx].sum()),
                                           "final_loss": trained.final_loss[idx].tolist()}
@@ -167,6 +178,13 @@ def run_experiment(config=ExperimentConfig(), *, callback=None):
         best = min((g for g in config.gammas if g > 0), key=lambda g: row[gamma_key(g)]["mean"], default=None)
         table1[sk] = {"gamma0_db": row.get("0", {}).get("mean"),
                       "best_db": None if best is None else row[gamma_key(best)]["mean"], "best_gamma": best}
+
+    regions = {}
+    for i, (s, g, j) in enumerate(cells):
+        cmp = compare_with_partition(linear_regions(trained.net(i), C), partition, grad_tol=config.grad_tol)
+        regions.setdefault(str(s), {}).setdefault(gamma_key(g), []).append(
+            {"regions": cmp.n_regions, "pieces": cmp.n_pieces, "worst_case_error": cmp.worst_case_error,
+             "gradient_match_share": cmp.gradient_match_share})
 
     projection = SafetyProjection(mpc.A, mpc.B, C, mpc.U)
     cost = {}
@@ -202,6 +220,7 @@ def run_experiment(config=ExperimentConfig(), *, callback=None):
         "table1": table1,
         "cost": cost,
         "training": training,
+        "linear_regions": regions,
         "train_wall_time_s": trained.wall_time,
         "wall_time_s": time.perf_counter() - start,
         "paper": PAPER_RESULTS,

@@ -9,8 +9,9 @@ from empc.exceptions import DimensionError
 __all__ = ["DEFAULT_HIDDEN", "mlp", "relu_layers", "input_jacobian", "init_parameters", "set_parameters"]
 
 #: Default hidden widths.  The paper does not state its architecture; the authors' earlier
-#: code used two hidden layers of 8 units.  Two layers of 16 fit the paper's law to the
-#: accuracy its Table 1 reports at every set size (see benchmarks/RESULTS.md).
+#: code used two hidden layers of 8 units.  We use two layers of 16: in our runs it reached
+#: a lower test NMSE than 8-8 at every set size, while 32-32 was no better and twice as slow
+#: (benchmarks/RESULTS.md).
 DEFAULT_HIDDEN = (16, 16)
 
 

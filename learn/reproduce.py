@@ -50,7 +50,22 @@ def markdown_tables(results):
             viol += f" → {proj['state_violations']} / {proj['input_violations']}"
         out.append(f"| {label} | {_fmt(entry['mean'], 4)} | {_fmt(proj['mean'], 4) if proj else '–'} | "
                    f"{_fmt(paper2.get(label), 4) if label in paper2 else '–'} | {viol} |")
+    part = results["partition"]
+    out += ["", f"## Linear regions of the trained nets on C∞ (the exact law: {part['regions']} critical regions, "
+                f"{part['laws']} distinct laws)", "",
+            "| Set | γ | regions (mean) | affine pieces (mean) | worst-case error max‖μ − u*‖ (mean / max) | "
+            f"area share with matching gradient (mean, tol {results['config']['grad_tol']:g}) |",
+            "|---|---|---|---|---|---|"]
+    for size, row in results.get("linear_regions", {}).items():
+        for g, nets in row.items():
+            worst = [n["worst_case_error"] for n in nets]
+            out.append(f"| S{size} | {g} | {_mean(nets, 'regions'):.1f} | {_mean(nets, 'pieces'):.1f} | "
+                       f"{sum(worst) / len(worst):.3f} / {max(worst):.3f} | {_mean(nets, 'gradient_match_share'):.3f} |")
     return "\n".join(out) + "\n"
+
+
+def _mean(nets, key):
+    return sum(n[key] for n in nets) / len(nets)
 
 
 def write_outputs(results, out):
