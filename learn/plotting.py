@@ -2,7 +2,7 @@
 
 import numpy as np
 
-__all__ = ["plot_nmse_vs_gamma", "plot_cost_per_trajectory"]
+__all__ = ["plot_nmse_vs_gamma", "plot_cost_per_trajectory", "plot_net_regions"]
 
 
 def _axes(ax):
@@ -69,3 +69,47 @@ def plot_cost_per_trajectory(results, ax=None):
     ax.set_ylabel("J")
     ax.legend()
     return lines
+
+
+def plot_net_regions(net_regions, ax=None, *, partition=None, cmap="tab20", tol=1e-9):
+    """A 2-D net's activation regions, colored by affine piece, with the true partition on top.
+
+    Parameters
+    ----------
+    net_regions : learn.NetRegions
+        From :func:`learn.linear_regions` on a 2-D domain.
+    ax : matplotlib.axes.Axes, optional
+    partition : empc.Partition, optional
+        Its critical regions are outlined in black over the net's regions.
+    cmap : str
+    tol : float
+        Passed to :meth:`NetRegions.pieces`.
+
+    Returns
+    -------
+    list of matplotlib.patches.Polygon
+        One per activation region (the partition's outlines follow in ``ax.patches``).
+    """
+    import matplotlib
+    from matplotlib.patches import Polygon
+
+    from empc.exceptions import DimensionError
+
+    if net_regions.domain.dim != 2:
+        raise DimensionError("only 2-D regions can be plotted")
+    ax = _axes(ax)
+    piece = net_regions.pieces(tol)
+    colors = matplotlib.colormaps[cmap](np.linspace(0, 1, 20))
+    patches = []
+    for r, p in zip(net_regions.regions, piece):
+        patch = Polygon(r.vertices, closed=True, facecolor=colors[p % 20], edgecolor="white", linewidth=0.3)
+        ax.add_patch(patch)
+        patches.append(patch)
+    if partition is not None:
+        for region in partition.regions:
+            ax.add_patch(Polygon(region.polytope.vertices(), closed=True, facecolor="none", edgecolor="k",
+                                 linewidth=1.2))
+    ax.autoscale_view()
+    ax.set_xlabel("$x_1$")
+    ax.set_ylabel("$x_2$")
+    return patches
