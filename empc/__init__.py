@@ -3,7 +3,7 @@
 The data flow is ``LinearMPC → MPQP → solve_explicit → Partition → lookup``; see the README.
 """
 
-from . import examples
+from . import examples, plotting, simulate
 from .exceptions import (ConvergenceError, DimensionError, EmpcError, FileFormatError, InfeasibleError,
                          SolverError, UnboundedError)
 from .explicit import solve_explicit
@@ -41,6 +41,8 @@ __all__ = [
     "SolverError",
     "UnboundedError",
     "examples",
+    "plotting",
+    "simulate",
     "solve_explicit",
 ]
 

@@ -130,6 +130,8 @@ class BinarySearchTree:
     leaf_candidates : ndarray of int, shape (n_leaves, c_max)
         Region indices, ``-1`` padded.
     depth : int
+    leaf_law : ndarray of int, shape (n_leaves,)
+        The law shared by all of a leaf's candidates, or -1 where they differ.
 
     Notes
     -----
@@ -147,6 +149,7 @@ class BinarySearchTree:
     depth: int
     A_pad: np.ndarray
     b_pad: np.ndarray
+    leaf_law: np.ndarray
 
     @classmethod
     def build(cls, regions, region_vertices, law_ids, tol=1e-9):
@@ -195,6 +198,8 @@ class BinarySearchTree:
                 stack.append((cand[side[node, cand] <= 0], still, depth + 1, (code, 0)))
             if parent is not None:
                 children[parent[0]][parent[1]] = code
+        leaf_law = np.array([law_ids[c[0]] if len(c) and np.all(law_ids[c] == law_ids[c[0]]) else -1
+                             for c in leaves], dtype=np.int64)
         width = max(len(c) for c in leaves)
         leaf_candidates = np.full((len(leaves), width), -1, dtype=np.int64)
         for i, c in enumerate(leaves):
@@ -204,7 +209,7 @@ class BinarySearchTree:
         if not len(nodes_h):  # a single leaf: a dummy root that sends everything left to it
             root_h, nodes_b, children = np.zeros((1, nx)), [1.0], [[-1, -1]]
         return cls(root_h, np.array(nodes_b, dtype=float), np.array(children, dtype=np.int64),
-                   leaf_candidates, max_depth, A_pad, b_pad)
+                   leaf_candidates, max_depth, A_pad, b_pad, leaf_law)
 
     @property
     def nbytes(self):
@@ -225,6 +230,55 @@ class BinarySearchTree:
                 idx = idx[inner[idx]]
             cand = self.leaf_candidates[-1 - node]
             out[s:s + CHUNK] = _best_candidate(x, cand, self.A_pad, self.b_pad, tol)
+        return out
+
+
+    def locate_law(self, X, tol, domain, law_ids):
+        """Law index per point (-1 outside), skipping the region test where the leaf decides.
+
+        Exact for a *complete* partition with its exact feasible set ``domain`` (rows of unit
+        norm): the union of the regions is then ``domain``, so a point of ``domain`` in a leaf's
+        cell lies in one of the leaf's candidates, and where they all share one law that is
+        the point's law.  Points within ``tol`` of a hyperplane on their search path, or in a
+        leaf with several laws, take the exact region test, so on boundaries the answer is
+        the one :meth:`locate` gives.
+
+        Parameters
+        ----------
+        X : ndarray, shape (N, nx)
+        tol : float
+        domain : (ndarray (m, nx), ndarray (m,))
+            The feasible set's unit-normalized rows.
+        law_ids : ndarray of int, shape (n_regions,)
+
+        Returns
+        -------
+        ndarray of int, shape (N,)
+        """
+        D, d = domain
+        hn = np.linalg.norm(self.h, axis=1)
+        hn[hn == 0] = 1.0
+        H, beta = self.h / hn[:, None], self.beta / hn
+        out = np.empty(len(X), dtype=np.int64)
+        for s in range(0, len(X), CHUNK):
+            x = X[s:s + CHUNK]
+            node = np.zeros(len(x), dtype=np.int64)
+            margin = np.full(len(x), np.inf)
+            idx = np.arange(len(x))
+            while len(idx):
+                nd = node[idx]
+                val = np.einsum("nk,nk->n", H[nd], x[idx]) - beta[nd]
+                margin[idx] = np.minimum(margin[idx], np.abs(val))
+                node[idx] = self.children[nd, (val > 0).astype(np.int64)]
+                idx = idx[node[idx] >= 0]
+            law = self.leaf_law[-1 - node]
+            inside = (x @ D.T - d).max(axis=1) <= tol
+            law = np.where(inside, law, -1)
+            exact = np.flatnonzero(inside & ((law < 0) | (margin <= tol)))
+            if len(exact):
+                region = _best_candidate(x[exact], self.leaf_candidates[-1 - node[exact]], self.A_pad, self.b_pad, tol)
+                law[exact] = np.where(region >= 0, law_ids[np.maximum(region, 0)], -1)
+            out[s:s + CHUNK] = law
         return out
 
 

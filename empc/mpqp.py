@@ -259,6 +259,12 @@ class MPQP:
 
         A loop over :meth:`solve_at`: this is the slow reference, not a fast path.
 
+        Parameters
+        ----------
+        X : array_like, shape (N, nx)
+        tol : float
+            Passed to :meth:`solve_at`.
+
         Returns
         -------
         U : ndarray, shape (N, nu)

@@ -175,9 +175,18 @@ class Partition:
         return self.mpqp.feasible_set()
 
     @cached_property
+    def _distinct_laws(self):
+        """Gains ``(n_laws, nu, nx)`` and offsets ``(n_laws, nu)``: one representative (the
+        first region) per distinct law, so that every lookup path returns bit-identical values
+        (regions sharing a law agree to rounding, ~1e-16, not bit for bit)."""
+        first = np.unique(self.law_ids, return_index=True)[1]
+        return (np.stack([self.regions[i].K for i in first]), np.stack([self.regions[i].k for i in first]))
+
+    @cached_property
     def _laws(self):
-        """Stacked input laws: gains ``(R, nu, nx)`` and offsets ``(R, nu)``."""
-        return (np.stack([r.K for r in self.regions]), np.stack([r.k for r in self.regions]))
+        """Per-region input laws ``(R, nu, nx)``, ``(R, nu)`` (each its law's representative)."""
+        gains, offsets = self._distinct_laws
+        return gains[self.law_ids], offsets[self.law_ids]
 
     @cached_property
     def _values(self):
@@ -244,11 +253,37 @@ class Partition:
             raise InfeasibleError(f"{len(bad)} point(s) lie outside the feasible set, first at row {bad[0]}")
         return out
 
-    def evaluate_and_jacobian(self, points, **kwargs):
-        """``u*(x)`` (N, nu) and ``∂u*/∂x`` (N, nu, nx) from one point location; NaN outside."""
+    def _law_lookup_is_exact(self, method):
+        # The tree's law-level shortcut needs the regions to cover the recorded feasible set.
+        return method in ("auto", "tree") and self.status is EnumerationStatus.COMPLETE \
+            and self.feasible_set is not None
+
+    def evaluate_and_jacobian(self, points, *, method="auto", tol=1e-9, strict=False):
+        """``u*(x)`` (N, nu) and ``∂u*/∂x`` (N, nu, nx) from one point location; NaN outside.
+
+        With the tree on a complete partition the location stops at the *law*: where all
+        regions a leaf of the tree may contain share one law, no region test is needed, only
+        the test against the feasible set (:meth:`BinarySearchTree.locate_law`); points near
+        a hyperplane of their search path still get the region :meth:`locate` gives.
+
+        Parameters
+        ----------
+        points : array_like, shape (N, nx)
+        method, tol, strict
+            As for :meth:`locate`.
+        """
         X = as_points(points, self.nx)
-        idx = self.locate(X, **kwargs)
-        gains, offsets = self._laws
+        if self._law_lookup_is_exact(method):
+            tol = as_positive(tol, "tol", strict=False)
+            dom = self.feasible_set._unit
+            idx = self.locator("tree").locate_law(X, tol, (dom[0], dom[1]), self.law_ids)
+            if strict and np.any(idx < 0):
+                bad = np.flatnonzero(idx < 0)
+                raise InfeasibleError(f"{len(bad)} point(s) lie outside the feasible set, first at row {bad[0]}")
+            gains, offsets = self._distinct_laws
+        else:
+            idx = self.locate(X, method=method, tol=tol, strict=strict)
+            gains, offsets = self._laws
         safe = np.maximum(idx, 0)
         K = gains[safe]
         u = np.einsum("nij,nj->ni", K, X) + offsets[safe]
@@ -261,7 +296,11 @@ class Partition:
     def evaluate(self, points, **kwargs):
         """Explicit input law ``u*(x)``, shape ``(N, nu)``; NaN rows outside.
 
-        Keyword arguments go to :meth:`locate`.
+        Parameters
+        ----------
+        points : array_like, shape (N, nx)
+        **kwargs
+            ``method``, ``tol`` and ``strict``, as for :meth:`locate`.
         """
         return self.evaluate_and_jacobian(points, **kwargs)[0]
 

@@ -165,6 +165,15 @@ def plot_law(partition, ax=None, *, input_index=0, kind="heatmap", resolution=20
 def plot_value(partition, ax=None, *, kind="surface", resolution=200):
     """The value function ``V*(x)`` (piecewise quadratic) as a 3-D surface or heat map.
 
+    Parameters
+    ----------
+    partition : Partition
+    ax : matplotlib.axes.Axes, optional
+        A 3-D axes for ``kind="surface"``.
+    kind : {"surface", "heatmap"}
+    resolution : int
+        Grid points per axis.
+
     Returns
     -------
     list

@@ -165,6 +165,8 @@ def adam_step(theta, g, m, v, t, *, lr, beta1, beta2, eps):
         Parameters, gradient, first and second moments (updated in place).
     t : int
         Step number after this update (≥ 1), shared by all nets in the array.
+    lr : float or ndarray, shape (E,)
+        Step size, one for all nets or one per net.
 
     Notes
     -----
@@ -183,5 +185,5 @@ def adam_step(theta, g, m, v, t, *, lr, beta1, beta2, eps):
     tmp /= np.sqrt(bias2)
     tmp += eps
     np.divide(m, tmp, out=tmp)
-    tmp *= lr / bias1
+    tmp *= (np.asarray(lr, dtype=float) / bias1).reshape(-1, 1) if np.ndim(lr) else lr / bias1
     theta -= tmp

@@ -12,9 +12,11 @@ import json
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from .experiments import PAPER_RESULTS, ExperimentConfig, gamma_key, run_experiment
+from .models import DEFAULT_HIDDEN
 
 __all__ = ["main", "markdown_tables", "write_outputs"]
 
@@ -121,9 +123,16 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     parser.add_argument("--sampler", choices=["paper", "uniform"], default="paper",
                         help="state sampler: the paper's Algorithm 1 (default) or uniform hit-and-run")
+    parser.add_argument("--hidden", type=int, nargs="+", default=None, metavar="WIDTH",
+                        help=f"hidden widths (default {' '.join(map(str, DEFAULT_HIDDEN))})")
+    parser.add_argument("--lr-final", type=float, default=None,
+                        help="decay Adam's step size geometrically to this by the epoch cap (default: constant)")
     parser.add_argument("--no-progress", action="store_true", help="do not draw the progress bar")
     args = parser.parse_args(argv)
-    config = (ExperimentConfig.quick if args.quick else ExperimentConfig)(seed=args.seed, sampler=args.sampler)
+    make = ExperimentConfig.quick if args.quick else ExperimentConfig
+    train = make().train
+    train = replace(train, hidden=tuple(args.hidden) if args.hidden else train.hidden, lr_final=args.lr_final)
+    config = make(seed=args.seed, sampler=args.sampler, train=train)
     steps = max(-(-s // config.train.batch_size) for s in config.set_sizes) * config.train.max_epochs
     results = run_experiment(config, callback=None if args.no_progress else _ProgressBar(steps))
     files = write_outputs(results, args.out)

@@ -34,7 +34,12 @@ class TrainConfig:
     hidden : tuple of int
         Hidden widths (:data:`learn.models.DEFAULT_HIDDEN`).
     lr : float
-        Adam step size (the paper does not state it; 1e-3 is Adam's and torch's default).
+        Adam step size at the first epoch (the paper does not state it; 1e-3 is Adam's and
+        torch's default).
+    lr_final : float or None
+        If given, the step size decays geometrically per epoch, from ``lr`` at epoch 0 to
+        ``lr_final`` at epoch ``max_epochs``: ``lr_e = lr (lr_final/lr)^(e/max_epochs)``.  The
+        paper states no schedule; ``None`` keeps ``lr`` constant.
     batch_size : int
         Samples per mini-batch (5).
     max_epochs : int
@@ -48,6 +53,7 @@ class TrainConfig:
 
     hidden: tuple = DEFAULT_HIDDEN
     lr: float = 1e-3
+    lr_final: float | None = None
     batch_size: int = 5
     max_epochs: int = 50_000
     stop_loss: float = 0.01
@@ -57,12 +63,21 @@ class TrainConfig:
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(as_count(h, "hidden", minimum=1) for h in self.hidden))
         as_positive(self.lr, "lr")
+        if self.lr_final is not None:
+            as_positive(self.lr_final, "lr_final")
         as_count(self.batch_size, "batch_size", minimum=1)
         as_count(self.max_epochs, "max_epochs", minimum=1)
         as_positive(self.stop_loss, "stop_loss", strict=False)
         as_positive(self.eps, "eps")
         if len(self.betas) != 2 or not all(0 <= b < 1 for b in self.betas):
             raise DimensionError(f"betas must be two numbers in [0, 1), got {self.betas}")
+
+    def lr_at(self, epoch):
+        """Step size during (0-based) ``epoch``; ``epoch`` may be an integer array."""
+        epoch = np.asarray(epoch, dtype=float)
+        if self.lr_final is None:
+            return np.full_like(epoch, self.lr)
+        return self.lr * (self.lr_final / self.lr) ** (epoch / self.max_epochs)
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,7 +270,8 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
             Wb = np.take_along_axis(Wta, sel[:, None, None, :], axis=3).reshape(len(active), 1, -1)
             _, g = sobolev_loss_and_grad(layout, th, S_batch.reshape(len(active), nx, -1), Tb, Wb, B)
             t += 1
-            adam_step(th, g, m, v, t, lr=config.lr, beta1=beta1, beta2=beta2, eps=config.eps)
+            lr = config.lr if config.lr_final is None else config.lr_at((t - 1) // nba)
+            adam_step(th, g, m, v, t, lr=lr, beta1=beta1, beta2=beta2, eps=config.eps)
             if t % _FLUSH_EVERY == 0:
                 _flush_tiny(m, v)
             ends = np.flatnonzero(t % nba == 0)
@@ -291,6 +307,14 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
     Slow by design of the setting (one tiny net, batches of five); it is the cross-check of
     :func:`train_ensemble` and the peer its benchmark is measured against.
 
+    Parameters
+    ----------
+    dataset : Dataset
+    gamma : float
+    seed : int
+    config : TrainConfig
+        As for :func:`train_ensemble` (one net).
+
     Returns
     -------
     TrainedNets
@@ -306,6 +330,8 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
     n, B, gamma = len(dataset), config.batch_size, float(gammas[0])
     full = np.nan
     for epoch in range(1, config.max_epochs + 1):
+        for group in opt.param_groups:
+            group["lr"] = float(config.lr_at(epoch - 1))
         perm = torch.as_tensor(rng.permutation(n))
         for s in range(0, n, B):
             b = perm[s: s + B]

@@ -102,8 +102,9 @@ def small_problem():
     return [affine_data(rng, 10), affine_data(rng, 25), random_data(rng, 12)]
 
 
-def test_ensemble_equals_each_net_trained_alone_and_the_plain_loop(small_problem):
-    config = TrainConfig(hidden=(8, 8), max_epochs=40)
+@pytest.mark.parametrize("lr_final", [None, 1e-5])
+def test_ensemble_equals_each_net_trained_alone_and_the_plain_loop(small_problem, lr_final):
+    config = TrainConfig(hidden=(8, 8), max_epochs=40, lr_final=lr_final)
     gammas, seeds = [0.0, 1.0, 0.5], [11, 12, 13]
     together = train_ensemble(small_problem, gammas, seeds, config, chunk_steps=7)
     for i in range(3):
