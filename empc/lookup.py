@@ -11,7 +11,9 @@ Work is done in chunks of points so memory stays bounded for any batch size, and
 is a vectorized numpy operation (no Python loop over points).
 """
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -233,7 +235,36 @@ class BinarySearchTree:
         return out
 
 
-    def locate_law(self, X, tol, domain, law_ids):
+    @cached_property
+    def _descent_tables(self):
+        """Unit-normalized node hyperplanes and a child table in which leaves are absorbing.
+
+        Node ``n_inner + j`` is leaf ``j`` and maps to itself, so every point can take the same
+        number of steps (the depth) with no compaction of the batch between levels.
+        """
+        norms = np.linalg.norm(self.h, axis=1)
+        norms[norms == 0] = 1.0
+        n = len(self.h)
+        child = np.where(self.children >= 0, self.children, n + (-1 - self.children))
+        absorbing = np.repeat(np.arange(n, n + len(self.leaf_law))[:, None], 2, axis=1)
+        return self.h / norms[:, None], self.beta / norms, np.vstack([child, absorbing])
+
+    def _descend(self, x):
+        """Leaf of each point (N,) and its smallest distance to a hyperplane on its path (N,)."""
+        H, beta, child = self._descent_tables
+        n, N = len(H), len(x)
+        flat = (H @ x.T - beta[:, None]).ravel()      # (n_inner, N): every node's side, one product
+        cols = np.arange(N)
+        node = np.zeros(N, dtype=np.int64)
+        margin = np.full(N, np.inf)
+        for _ in range(max(self.depth, 1)):   # a single-leaf tree still has its dummy root
+            inner = node < n
+            val = flat[np.minimum(node, n - 1) * N + cols]
+            np.minimum(margin, np.where(inner, np.abs(val), np.inf), out=margin)
+            node = child[node, ((val > 0) & inner).view(np.int8)]
+        return node - n, margin
+
+    def locate_law(self, X, tol, domain, law_ids, workers=1):
         """Law index per point (-1 outside), skipping the region test where the leaf decides.
 
         Exact for a *complete* partition with its exact feasible set ``domain`` (rows of unit
@@ -250,35 +281,37 @@ class BinarySearchTree:
         domain : (ndarray (m, nx), ndarray (m,))
             The feasible set's unit-normalized rows.
         law_ids : ndarray of int, shape (n_regions,)
+        workers : int
+            Threads over chunks (numpy releases the GIL in the array operations).
 
         Returns
         -------
         ndarray of int, shape (N,)
         """
         D, d = domain
-        hn = np.linalg.norm(self.h, axis=1)
-        hn[hn == 0] = 1.0
-        H, beta = self.h / hn[:, None], self.beta / hn
+        # Nodes evaluated by one product per chunk; large trees would make that (n_nodes, N)
+        # product too big, so the chunk shrinks with the tree.
+        chunk = max(1024, min(CHUNK, (1 << 22) // max(len(self.h), 1)))
         out = np.empty(len(X), dtype=np.int64)
-        for s in range(0, len(X), CHUNK):
-            x = X[s:s + CHUNK]
-            node = np.zeros(len(x), dtype=np.int64)
-            margin = np.full(len(x), np.inf)
-            idx = np.arange(len(x))
-            while len(idx):
-                nd = node[idx]
-                val = np.einsum("nk,nk->n", H[nd], x[idx]) - beta[nd]
-                margin[idx] = np.minimum(margin[idx], np.abs(val))
-                node[idx] = self.children[nd, (val > 0).astype(np.int64)]
-                idx = idx[node[idx] >= 0]
-            law = self.leaf_law[-1 - node]
-            inside = (x @ D.T - d).max(axis=1) <= tol
-            law = np.where(inside, law, -1)
+
+        def run(s):
+            x = X[s:s + chunk]
+            leaf, margin = self._descend(x)
+            inside = (D @ x.T - d[:, None]).max(axis=0) <= tol
+            law = np.where(inside, self.leaf_law[leaf], -1)
             exact = np.flatnonzero(inside & ((law < 0) | (margin <= tol)))
             if len(exact):
-                region = _best_candidate(x[exact], self.leaf_candidates[-1 - node[exact]], self.A_pad, self.b_pad, tol)
+                region = _best_candidate(x[exact], self.leaf_candidates[leaf[exact]], self.A_pad, self.b_pad, tol)
                 law[exact] = np.where(region >= 0, law_ids[np.maximum(region, 0)], -1)
-            out[s:s + CHUNK] = law
+            out[s:s + chunk] = law
+
+        starts = range(0, len(X), chunk)
+        if workers > 1 and len(X) > chunk:
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                list(pool.map(run, starts))
+        else:
+            for s in starts:
+                run(s)
         return out
 
 
