@@ -20,7 +20,12 @@ import torch
 
 import empc
 import learn
-from learn.ensemble import ParameterLayout, sobolev_loss_and_grad, stack_inputs, stack_targets
+from learn.ensemble import (
+    ParameterLayout,
+    sobolev_loss_and_grad,
+    stack_inputs,
+    stack_targets,
+)
 from learn.models import init_parameters, set_parameters
 from learn.train import TrainConfig, train_ensemble, train_reference
 

@@ -4,15 +4,33 @@ The data flow is ``LinearMPC → MPQP → solve_explicit → Partition → looku
 """
 
 from . import examples, plotting, simulate
-from .exceptions import (ConvergenceError, DimensionError, EmpcError, FileFormatError, InfeasibleError,
-                         SolverError, UnboundedError)
+from .exceptions import (
+                         ConvergenceError,
+                         DimensionError,
+                         EmpcError,
+                         FileFormatError,
+                         InfeasibleError,
+                         SolverError,
+                         UnboundedError,
+)
 from .explicit import solve_explicit
-from .invariant import max_control_invariant_set, max_positive_invariant_set, n_step_feasible_set, pre_set
+from .invariant import (
+                         max_control_invariant_set,
+                         max_positive_invariant_set,
+                         n_step_feasible_set,
+                         pre_set,
+)
 from .mpc import LinearMPC
 from .mpqp import MPQP, ConstraintLabel, QPSolution
 from .partition import EnumerationStatus, FacetSource, Partition, Region
 from .polytope import Polytope
-from .sampling import SamplingError, grid, hit_and_run, paper_hit_and_run, uniform_rejection
+from .sampling import (
+                         SamplingError,
+                         grid,
+                         hit_and_run,
+                         paper_hit_and_run,
+                         uniform_rejection,
+)
 
 __all__ = [
     "uniform_rejection",

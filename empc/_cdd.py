@@ -15,8 +15,8 @@ Notes
 Fukuda & Prodon, "Double description method revisited", 1996 (cddlib).
 """
 
-import numpy as np
 import cdd
+import numpy as np
 
 from .exceptions import SolverError
 

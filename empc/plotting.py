@@ -89,7 +89,6 @@ def plot_partition(partition, ax=None, *, color_by="region", labels=False, cmap=
         One patch per region (and the text labels are in ``ax.texts``).
     """
     import matplotlib
-
     from matplotlib.patches import Polygon
 
     if not isinstance(partition, Partition):

@@ -8,7 +8,13 @@ from .experiments import ExperimentConfig, run_experiment
 from .losses import sobolev_loss
 from .metrics import nmse, to_db
 from .models import DEFAULT_HIDDEN, input_jacobian, mlp
-from .regions import ActivationRegion, NetRegions, PartitionComparison, compare_with_partition, linear_regions
+from .regions import (
+    ActivationRegion,
+    NetRegions,
+    PartitionComparison,
+    compare_with_partition,
+    linear_regions,
+)
 from .train import TrainConfig, TrainedNets, train_ensemble, train_reference
 
 __all__ = [

@@ -8,9 +8,9 @@ trajectories of three steps for {S25, γ=1} and {S100, γ=0}.
 """
 
 import platform
-from functools import partial
 import time
 from dataclasses import asdict, dataclass, field
+from functools import partial
 
 import numpy as np
 

@@ -1,6 +1,5 @@
 """The gradient-regularized (Sobolev) training loss of the paper."""
 
-import torch
 
 from empc.exceptions import DimensionError
 

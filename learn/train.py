@@ -18,7 +18,13 @@ from empc._validation import as_count, as_positive
 from empc.exceptions import DimensionError
 
 from .data import Dataset
-from .ensemble import ParameterLayout, adam_step, sobolev_loss_and_grad, stack_inputs, stack_targets
+from .ensemble import (
+    ParameterLayout,
+    adam_step,
+    sobolev_loss_and_grad,
+    stack_inputs,
+    stack_targets,
+)
 from .losses import sobolev_loss
 from .models import DEFAULT_HIDDEN, init_parameters, mlp, set_parameters
 

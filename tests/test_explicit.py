@@ -2,10 +2,17 @@
 
 import numpy as np
 import pytest
+from conftest import sample_feasible
 
 import empc
-from empc import MPQP, DimensionError, EnumerationStatus, InfeasibleError, Polytope, UnboundedError
-from conftest import sample_feasible
+from empc import (
+    MPQP,
+    DimensionError,
+    EnumerationStatus,
+    InfeasibleError,
+    Polytope,
+    UnboundedError,
+)
 
 
 def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False):

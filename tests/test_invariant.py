@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 
 import empc
-from empc.invariant import is_subset, max_positive_invariant_set, n_step_feasible_set, pre_set
+from empc.invariant import (
+    is_subset,
+    max_positive_invariant_set,
+    n_step_feasible_set,
+    pre_set,
+)
 from empc.solvers import solve_lp
 
 A_DI = np.array([[1.0, 1.0], [0.0, 1.0]])

@@ -5,9 +5,23 @@ import pytest
 import torch
 
 import empc
-from learn import (Dataset, TrainConfig, input_jacobian, label_by_lookup, mlp, nmse, sobolev_loss,
-                   train_ensemble, train_reference)
-from learn.ensemble import ParameterLayout, sobolev_loss_and_grad, stack_inputs, stack_targets
+from learn import (
+    Dataset,
+    TrainConfig,
+    input_jacobian,
+    label_by_lookup,
+    mlp,
+    nmse,
+    sobolev_loss,
+    train_ensemble,
+    train_reference,
+)
+from learn.ensemble import (
+    ParameterLayout,
+    sobolev_loss_and_grad,
+    stack_inputs,
+    stack_targets,
+)
 from learn.models import init_parameters, set_parameters
 
 

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
+from conftest import sample_feasible
 
 import empc
 from empc import DimensionError, FileFormatError, InfeasibleError
-from conftest import sample_feasible
 
 PROBLEMS = {
     "double_integrator": lambda: empc.examples.double_integrator(),

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import empc
-from empc import DimensionError, InfeasibleError, LinearMPC, MPQP, Polytope
+from empc import MPQP, DimensionError, InfeasibleError, LinearMPC, Polytope
 
 
 def test_condensed_cost_equals_simulated_cost():

@@ -12,7 +12,11 @@ import empc  # noqa: E402
 from empc import plotting  # noqa: E402
 from empc.simulate import simulate  # noqa: E402
 from learn import linear_regions, mlp  # noqa: E402
-from learn.plotting import plot_cost_per_trajectory, plot_net_regions, plot_nmse_vs_gamma  # noqa: E402
+from learn.plotting import (  # noqa: E402
+    plot_cost_per_trajectory,
+    plot_net_regions,
+    plot_nmse_vs_gamma,
+)
 
 
 @pytest.fixture(autouse=True)
