@@ -3,7 +3,7 @@
 Run:  python benchmarks/bench_regions.py [--skip-traversal-2d]
 
 2-D: random 2-64-64-1 and 2-64-64-64-1 nets (torch's default initialization, fixed seeds) on
-the paper's C∞; 4-D: a random 4-10-10-1 net on the box [-1, 1]⁴ (about a thousand regions),
+the paper's C∞; 4-D: a random 4-12-12-1 net on the box [-1, 1]⁴ (about a thousand regions),
 traversal engine only.  Targets: ≤ 2 s, ≤ 5 s and ≤ 60 s.
 """
 
@@ -42,7 +42,7 @@ def main():
     cases = [((2, (64, 64)), C, "C∞", "planar"), ((2, (64, 64, 64)), C, "C∞", "planar")]
     if not args.skip_traversal_2d:
         cases += [((2, (64, 64)), C, "C∞", "traversal")]
-    cases += [((4, (10, 10)), empc.Polytope.from_box(-np.ones(4), np.ones(4)), "[-1, 1]⁴", "traversal")]
+    cases += [((4, (12, 12)), empc.Polytope.from_box(-np.ones(4), np.ones(4)), "[-1, 1]⁴", "traversal")]
     for (nx, hidden), domain, dname, engine in cases:
         regs, sec = timed(lambda: learn.linear_regions(net(nx, hidden, 0), domain, engine=engine))
         check = f"{regs.volumes().sum() / domain.volume() - 1:+.1e}"
