@@ -98,6 +98,13 @@ def as_count(x, name, minimum=0):
     return int(x)
 
 
+def as_system(A, B):
+    """``(A, B)`` of ``x⁺ = A x + B u`` as matrices: ``A`` square (nx, nx), ``B`` (nx, nu)."""
+    A = as_matrix(A, "A")
+    A = as_matrix(A, "A", rows=A.shape[0], cols=A.shape[0])
+    return A, as_matrix(B, "B", rows=A.shape[0])
+
+
 def readonly(arr):
     """Return a read-only float64 copy of ``arr``."""
     out = np.array(arr, dtype=np.float64, copy=True)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ._validation import as_count, as_matrix, as_positive
+from ._validation import as_count, as_matrix, as_positive, as_system
 from .exceptions import ConvergenceError, DimensionError
 from .polytope import Polytope
 from .solvers import solve_lp
@@ -22,13 +22,6 @@ def _check_polytope(P, name, dim):
     if P.dim != dim:
         raise DimensionError(f"{name} has dimension {P.dim}, expected {dim}")
     return P
-
-
-def _system(A, B):
-    A = as_matrix(A, "A")
-    A = as_matrix(A, "A", rows=A.shape[0], cols=A.shape[0])
-    B = as_matrix(B, "B", rows=A.shape[0])
-    return A, B
 
 
 def pre_set(A, B, target, U):
@@ -58,7 +51,7 @@ def pre_set(A, B, target, U):
     Section 10.1, eq. (10.6).  The projection is Fourier–Motzkin elimination of ``u`` with LP
     redundancy removal (:meth:`Polytope.project`).
     """
-    A, B = _system(A, B)
+    A, B = as_system(A, B)
     nx, nu = B.shape
     target = _check_polytope(target, "target", nx)
     U = _check_polytope(U, "U", nu)
@@ -141,7 +134,7 @@ def max_control_invariant_set(A, B, X, U, *, max_iter=100, tol=1e-9):
     Borrelli, Bemporad & Morari, *Predictive Control for Linear and Hybrid Systems* (2017),
     Algorithm 10.2, with redundancy removal at every step.
     """
-    A, B = _system(A, B)
+    A, B = as_system(A, B)
     X = _check_polytope(X, "X", A.shape[0])
     U = _check_polytope(U, "U", B.shape[1])
     max_iter = as_count(max_iter, "max_iter", minimum=1)

@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_count, as_matrix, as_points, as_positive
+from ._validation import as_count, as_points, as_positive, as_system
 from .exceptions import DimensionError, InfeasibleError
 from .polytope import Polytope
 from .solvers import LPStatus, solve_qp
@@ -68,9 +68,7 @@ def simulate(A, B, policy, x0, steps):
     -------
     Trajectories
     """
-    A = as_matrix(A, "A")
-    A = as_matrix(A, "A", rows=A.shape[0], cols=A.shape[0])
-    B = as_matrix(B, "B", rows=A.shape[0])
+    A, B = as_system(A, B)
     x = as_points(x0, A.shape[0], "x0").copy()
     steps = as_count(steps, "steps", minimum=1)
     T, nx = x.shape
@@ -148,9 +146,7 @@ class SafetyProjection:
     """
 
     def __init__(self, A, B, safe_set, U, *, tol=1e-9):
-        A = as_matrix(A, "A")
-        self.A = as_matrix(A, "A", rows=A.shape[0], cols=A.shape[0])
-        self.B = as_matrix(B, "B", rows=A.shape[0])
+        self.A, self.B = as_system(A, B)
         for name, P, dim in (("safe_set", safe_set, self.A.shape[0]), ("U", U, self.B.shape[1])):
             if not isinstance(P, Polytope) or P.dim != dim:
                 raise DimensionError(f"{name} must be a Polytope of dimension {dim}")
