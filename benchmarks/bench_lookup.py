@@ -3,7 +3,7 @@
 Run:  python benchmarks/bench_lookup.py [--n 1000000]
 
 Measures ``Partition.evaluate_and_jacobian`` on the same states with the stacked-halfspace
-scan and the binary search tree (one thread, and two worker threads), and the online QP per state with Clarabel (empc's reference,
+scan and the binary search tree, and the online QP per state with Clarabel (empc's reference,
 with polishing) and with daqp (dual active set, from the ``bench`` extra).  Prints ratios.
 """
 
@@ -36,12 +36,12 @@ def daqp_solver(q):
     return solve
 
 
-def lookup_rate(part, X, method, workers=1, repeats=3):
+def lookup_rate(part, X, method, repeats=3):
     part.evaluate_and_jacobian(X[:10], method=method)  # build outside the timing
     best = np.inf
     for _ in range(repeats):
         t = time.perf_counter()
-        part.evaluate_and_jacobian(X, method=method, workers=workers)
+        part.evaluate_and_jacobian(X, method=method)
         best = min(best, time.perf_counter() - t)
     return len(X) / best
 
@@ -68,14 +68,13 @@ def main():
         Xs = X[:2000]
         r_daqp = per_state_rate(daqp_solver(q), Xs)
         r_clar = per_state_rate(q.solve_at, Xs[:500])
-        for method, workers in (("scan", 1), ("tree", 1), ("tree", 2)):
+        for method in ("scan", "tree"):
             t = time.perf_counter()
             loc = part.locator(method)
             build = time.perf_counter() - t
-            rate = lookup_rate(part, X, method, workers)
+            rate = lookup_rate(part, X, method)
             depth = getattr(loc, "depth", "–")
-            label = method if workers == 1 else f"{method}, {workers} threads"
-            print(f"| {name} | {len(part)} | {part.n_laws} | {label} | {build:.3f} | {depth} | "
+            print(f"| {name} | {len(part)} | {part.n_laws} | {method} | {build:.3f} | {depth} | "
                   f"{loc.nbytes / 1024:.0f} | {rate:.3g} | {rate / r_daqp:.2g}× | {rate / r_clar:.3g}× |", flush=True)
         print(f"| {name} | | | daqp per state | | | | {r_daqp:.3g} | 1× | |")
         print(f"| {name} | | | clarabel per state | | | | {r_clar:.3g} | | 1× |", flush=True)

@@ -11,9 +11,7 @@ Work is done in chunks of points so memory stays bounded for any batch size, and
 is a vectorized numpy operation (no Python loop over points).
 """
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
@@ -23,6 +21,9 @@ __all__ = ["StackedHalfspaces", "BinarySearchTree", "LOCATORS"]
 
 #: Points processed at once (bounds the temporaries to a few tens of MB).
 CHUNK = 16_384
+
+#: Trees with at most this many inner nodes are descended through one product per chunk.
+SMALL_TREE = 64
 
 
 def _padded(regions):
@@ -235,36 +236,51 @@ class BinarySearchTree:
         return out
 
 
-    @cached_property
-    def _descent_tables(self):
-        """Unit-normalized node hyperplanes and a child table in which leaves are absorbing.
+    def _descent_tables(self, domain):
+        """Rows ``M x - c`` evaluated per chunk, and a child table in which leaves are absorbing.
 
-        Node ``n_inner + j`` is leaf ``j`` and maps to itself, so every point can take the same
-        number of steps (the depth) with no compaction of the batch between levels.
+        Rows ``0 … n-1`` are the unit-normalized node hyperplanes, row ``n`` reads ``+inf``
+        (every leaf looks there, so it steps to itself and leaves the margin alone), and the
+        rows after it are the feasible set's.  Node ``n + j`` is leaf ``j``: every point takes
+        the same number of steps (the depth), with no compaction of the batch between levels.
         """
+        D, d = domain
         norms = np.linalg.norm(self.h, axis=1)
         norms[norms == 0] = 1.0
         n = len(self.h)
+        M = np.vstack([self.h / norms[:, None], np.zeros((1, self.h.shape[1])), D])
+        c = np.concatenate([self.beta / norms, [-np.inf], d])
         child = np.where(self.children >= 0, self.children, n + (-1 - self.children))
         absorbing = np.repeat(np.arange(n, n + len(self.leaf_law))[:, None], 2, axis=1)
-        return self.h / norms[:, None], self.beta / norms, np.vstack([child, absorbing])
+        return M, c, np.vstack([child, absorbing])
 
-    def _descend(self, x):
-        """Leaf of each point (N,) and its smallest distance to a hyperplane on its path (N,)."""
-        H, beta, child = self._descent_tables
-        n, N = len(H), len(x)
-        flat = (H @ x.T - beta[:, None]).ravel()      # (n_inner, N): every node's side, one product
-        cols = np.arange(N)
+    def _descend(self, x, tables):
+        """Leaf (N,), smallest distance to a hyperplane on the path (N,), worst domain row (N,).
+
+        A small tree evaluates all its nodes with one product and reads each point's node
+        from it; a large one (more nodes than ``SMALL_TREE``) gathers each point's node row
+        per level instead, which costs the depth rather than the size of the tree.
+        """
+        M, c, child = tables
+        n, N = len(self.h), len(x)
         node = np.zeros(N, dtype=np.int64)
         margin = np.full(N, np.inf)
-        for _ in range(max(self.depth, 1)):   # a single-leaf tree still has its dummy root
-            inner = node < n
-            val = flat[np.minimum(node, n - 1) * N + cols]
-            np.minimum(margin, np.where(inner, np.abs(val), np.inf), out=margin)
-            node = child[node, ((val > 0) & inner).view(np.int8)]
-        return node - n, margin
+        small = n <= SMALL_TREE
+        if small:
+            P = M @ x.T - c[:, None]                   # every node's side and domain row, one product
+            flat, cols = P.ravel(), np.arange(N)
+        for _ in range(max(self.depth, 1)):            # a single-leaf tree still has its dummy root
+            row = np.minimum(node, n)
+            if small:
+                val = flat[row * N + cols]
+            else:
+                val = np.einsum("nk,nk->n", M[row], x) - c[row]
+            np.minimum(margin, np.abs(val), out=margin)
+            node = child[node, (val > 0).view(np.int8)]
+        worst = P[n + 1:].max(axis=0) if small else (M[n + 1:] @ x.T - c[n + 1:, None]).max(axis=0)
+        return node - n, margin, worst
 
-    def locate_law(self, X, tol, domain, law_ids, workers=1):
+    def locate_law(self, X, tol, domain, law_ids):
         """Law index per point (-1 outside), skipping the region test where the leaf decides.
 
         Exact for a *complete* partition with its exact feasible set ``domain`` (rows of unit
@@ -281,37 +297,23 @@ class BinarySearchTree:
         domain : (ndarray (m, nx), ndarray (m,))
             The feasible set's unit-normalized rows.
         law_ids : ndarray of int, shape (n_regions,)
-        workers : int
-            Threads over chunks (numpy releases the GIL in the array operations).
 
         Returns
         -------
         ndarray of int, shape (N,)
         """
-        D, d = domain
-        # Nodes evaluated by one product per chunk; large trees would make that (n_nodes, N)
-        # product too big, so the chunk shrinks with the tree.
-        chunk = max(1024, min(CHUNK, (1 << 22) // max(len(self.h), 1)))
+        tables = self._descent_tables(domain)
         out = np.empty(len(X), dtype=np.int64)
-
-        def run(s):
-            x = X[s:s + chunk]
-            leaf, margin = self._descend(x)
-            inside = (D @ x.T - d[:, None]).max(axis=0) <= tol
+        for s in range(0, len(X), CHUNK):
+            x = X[s:s + CHUNK]
+            leaf, margin, worst = self._descend(x, tables)
+            inside = worst <= tol
             law = np.where(inside, self.leaf_law[leaf], -1)
             exact = np.flatnonzero(inside & ((law < 0) | (margin <= tol)))
             if len(exact):
                 region = _best_candidate(x[exact], self.leaf_candidates[leaf[exact]], self.A_pad, self.b_pad, tol)
                 law[exact] = np.where(region >= 0, law_ids[np.maximum(region, 0)], -1)
-            out[s:s + chunk] = law
-
-        starts = range(0, len(X), chunk)
-        if workers > 1 and len(X) > chunk:
-            with ThreadPoolExecutor(max_workers=workers) as pool:
-                list(pool.map(run, starts))
-        else:
-            for s in starts:
-                run(s)
+            out[s:s + CHUNK] = law
         return out
 
 

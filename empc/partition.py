@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validation import as_count, as_points, as_positive
+from ._validation import as_points, as_positive
 from .exceptions import DimensionError, InfeasibleError
 from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
 from .polytope import Polytope
@@ -258,7 +258,7 @@ class Partition:
         return method in ("auto", "tree") and self.status is EnumerationStatus.COMPLETE \
             and self.feasible_set is not None
 
-    def evaluate_and_jacobian(self, points, *, method="auto", tol=1e-9, strict=False, workers=1):
+    def evaluate_and_jacobian(self, points, *, method="auto", tol=1e-9, strict=False):
         """``u*(x)`` (N, nu) and ``∂u*/∂x`` (N, nu, nx) from one point location; NaN outside.
 
         With the tree on a complete partition the location stops at the *law*: where all
@@ -271,15 +271,12 @@ class Partition:
         points : array_like, shape (N, nx)
         method, tol, strict
             As for :meth:`locate`.
-        workers : int
-            Threads for the tree's law-level lookup (large batches; other paths ignore it).
         """
         X = as_points(points, self.nx)
         if self._law_lookup_is_exact(method):
             tol = as_positive(tol, "tol", strict=False)
             dom = self.feasible_set._unit
-            workers = as_count(workers, "workers", minimum=1)
-            idx = self.locator("tree").locate_law(X, tol, (dom[0], dom[1]), self.law_ids, workers)
+            idx = self.locator("tree").locate_law(X, tol, (dom[0], dom[1]), self.law_ids)
             if strict and np.any(idx < 0):
                 bad = np.flatnonzero(idx < 0)
                 raise InfeasibleError(f"{len(bad)} point(s) lie outside the feasible set, first at row {bad[0]}")
