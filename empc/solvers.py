@@ -113,17 +113,22 @@ def _certified(c, A_ub, b_ub, A_eq, b_eq, x, fun, y, rtol=1e-9):
 
     Float cddlib was seen to return points that are infeasible, or feasible but not
     optimal, on degenerate LPs; an optimum is trusted only with a valid dual certificate.
+    Every test is relative to the magnitude of the terms it sums (row by row, and weighted
+    by the multipliers), so a far-away row with a huge right-hand side, which has a zero
+    multiplier, cannot loosen the tolerance of the others.
     """
     m = len(b_ub)
     A, b = A_ub, b_ub
     if A_eq is not None and len(b_eq):
         A = np.vstack([A_ub, A_eq, -A_eq])
         b = np.concatenate([b_ub, b_eq, -b_eq])
-    scale = 1.0 + np.abs(x).max() + np.abs(b).max() + np.abs(c).max()
-    tol = rtol * scale * (1.0 + np.abs(y).max())
-    primal = np.all(A[:m] @ x - b[:m] <= tol) and np.all(np.abs(A[m:] @ x - b[m:]) <= tol)
-    dual = np.all(y >= -tol) and np.all(np.abs(c + A.T @ y) <= tol)
-    gap = abs(fun + b @ y) <= tol
+    absA = np.abs(A)
+    row_scale = 1.0 + np.abs(b) + absA @ np.abs(x)
+    resid = A @ x - b
+    primal = np.all(resid[:m] <= rtol * row_scale[:m]) and np.all(np.abs(resid[m:]) <= rtol * row_scale[m:])
+    dual = np.all(y >= -rtol * (1.0 + np.abs(y).max())) and \
+        np.all(np.abs(c + A.T @ y) <= rtol * (1.0 + np.abs(c) + absA.T @ np.abs(y)))
+    gap = abs(c @ x + b @ y) <= rtol * (1.0 + np.abs(c) @ np.abs(x) + np.abs(b) @ np.abs(y))
     return bool(primal and dual and gap)
 
 

@@ -226,3 +226,28 @@ def test_bad_options(kwargs):
 def test_bad_problem_type():
     with pytest.raises(DimensionError):
         empc.solve_explicit(empc.examples.double_integrator())
+
+
+def test_thin_region_is_found_and_the_count_matches_ppopt():
+    """A critical region of Chebyshev radius 1e-4 that an over-loose LP certificate once hid.
+
+    PPOPT (geometric algorithm) finds 329 regions on this problem; so must we, including the
+    region of active set {0, 2, 4, 6, 47} around x_m, which uniform sampling would miss.
+    """
+    q = empc.examples.triple_integrator(N=10).to_mpqp()
+    part = empc.solve_explicit(q)
+    assert part.status is EnumerationStatus.COMPLETE
+    assert len(part.regions) == 329
+    x_m = np.array([-3.16162386, 0.0788853, -1.16458921])
+    j = part.locate(x_m[None], tol=0.0)[0]
+    assert j >= 0 and part.regions[j].active_set == (0, 2, 4, 6, 47)
+    np.testing.assert_allclose(part.evaluate(x_m[None])[0], q.solve_at(x_m).u, atol=1e-8)
+
+
+def test_lp_certificate_is_not_loosened_by_a_far_row():
+    from empc.solvers import _certified
+
+    # min -r  s.t.  r ≤ 1  and a far-away row 1e-12 r ≤ 1e12: the point r = 0 is not optimal
+    c, A, b = np.array([-1.0]), np.array([[1.0], [1e-12]]), np.array([1.0, 1e12])
+    assert not _certified(c, A, b, None, None, np.array([0.0]), 0.0, np.zeros(2))
+    assert _certified(c, A, b, None, None, np.array([1.0]), -1.0, np.array([1.0, 0.0]))
