@@ -8,9 +8,9 @@ import numpy as np
 from .exceptions import DimensionError
 
 
-def _as_float_array(x, name):
+def _as_float_array(x, name, copy=True):
     try:
-        arr = np.array(x, dtype=np.float64, copy=True)
+        arr = np.array(x, dtype=np.float64, copy=True) if copy else np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise DimensionError(f"{name} must be numeric array-like, got {type(x).__name__}") from exc
     return arr
@@ -61,14 +61,15 @@ def as_vector(x, name, size=None):
     return arr
 
 
-def as_points(X, dim, name="points", allow_single=True):
+def as_points(X, dim, name="points", allow_single=True, copy=True):
     """Return a batch of points as a float64 ``(N, dim)`` array.
 
     A single point of shape ``(dim,)`` is accepted when ``allow_single`` and returned as
     ``(1, dim)``; the caller decides whether to squeeze the result again.  Points must be
-    finite: NaN is not a valid state.
+    finite: NaN is not a valid state.  With ``copy=False`` a float64 input is returned as
+    is (a view), for read-only use on hot paths.
     """
-    arr = _as_float_array(X, name)
+    arr = _as_float_array(X, name, copy)
     if arr.ndim == 1 and allow_single and arr.shape[0] == dim:
         arr = arr.reshape(1, dim)
     if arr.ndim != 2 or arr.shape[1] != dim:

@@ -245,7 +245,7 @@ class Partition:
         -------
         idx : ndarray of int, shape (N,)
         """
-        X = as_points(points, self.nx)
+        X = as_points(points, self.nx, copy=False)
         tol = as_positive(tol, "tol", strict=False)
         out = self.locator(method).locate(X, tol)
         if strict and np.any(out < 0):
@@ -272,7 +272,7 @@ class Partition:
         method, tol, strict
             As for :meth:`locate`.
         """
-        X = as_points(points, self.nx)
+        X = as_points(points, self.nx, copy=False)
         if self._law_lookup_is_exact(method):
             tol = as_positive(tol, "tol", strict=False)
             dom = self.feasible_set._unit
@@ -310,7 +310,7 @@ class Partition:
 
     def value(self, points, **kwargs):
         """Value function ``V*(x)``, shape ``(N,)``; NaN outside."""
-        X = as_points(points, self.nx)
+        X = as_points(points, self.nx, copy=False)
         idx = self.locate(X, **kwargs)
         P, q, r = self._values
         safe = np.maximum(idx, 0)
