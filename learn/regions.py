@@ -342,31 +342,37 @@ def _planar(layers, domain, tol):
             active = np.vstack([active, grown])
         d = active.astype(float)
         M, m = A * d[:, :, None], a * d
+    centroids = np.array([V.mean(axis=0) for V in polys])
     regions = []
-    for V in polys:
-        centroid = V.mean(axis=0)
-        pat = _pattern_at(layers, centroid[None])[0]
+    for V, centroid, pat in zip(polys, centroids, _pattern_at(layers, centroids)):
         _, _, Wo, co = _maps(layers, pat)
         regions.append(ActivationRegion(pat, empc.Polytope(*_polygon_halfspaces(V)), Wo, co, centroid, V))
     return regions
 
 
 def _adjacency_by_probe(layers, regions, domain, step):
-    """Pairs of regions sharing a facet: probe just across the centre of each neuron facet."""
-    index = {tuple(r.pattern): i for i, r in enumerate(regions)}
-    pairs = set()
+    """Pairs of regions sharing an edge: probe just across the midpoint of every edge.
+
+    All probes go through the net in one batch; in general position the pattern found there
+    is the neighbour's (see the module docstring).
+    """
+    index = {r.pattern.tobytes(): i for i, r in enumerate(regions)}
+    probes, owners = [], []
     for i, r in enumerate(regions):
         V = r.vertices
-        for k in range(len(V)):
-            p, q = V[k], V[(k + 1) % len(V)]
-            e = q - p
-            normal = np.array([e[1], -e[0]]) / np.linalg.norm(e)   # outward for a ccw polygon
-            probe = 0.5 * (p + q) + step * normal
-            if not domain.contains(probe, 0.0):
-                continue
-            j = index.get(tuple(_pattern_at(layers, probe[None])[0]))
-            if j is not None and j != i:
-                pairs.add((min(i, j), max(i, j)))
+        E = np.roll(V, -1, axis=0) - V
+        length = np.linalg.norm(E, axis=1)
+        keep = length > 0
+        outward = np.column_stack([E[keep, 1], -E[keep, 0]]) / length[keep, None]   # ccw polygon
+        probes.append(0.5 * (V + np.roll(V, -1, axis=0))[keep] + step * outward)
+        owners.append(np.full(int(keep.sum()), i))
+    P, own = np.vstack(probes), np.concatenate(owners)
+    inside = domain.contains(P, 0.0)
+    pairs = set()
+    for i, pat in zip(own[inside], _pattern_at(layers, P[inside])):
+        j = index.get(pat.tobytes())
+        if j is not None and j != i:
+            pairs.add((min(i, j), max(i, j)))
     return pairs
 
 
