@@ -4,7 +4,7 @@ import numpy as np
 
 from ._validation import as_count, as_matrix, as_positive, as_system
 from .exceptions import ConvergenceError, DimensionError
-from .polytope import Polytope
+from .polytope import Polytope, as_polytope
 from .solvers import solve_lp
 
 __all__ = [
@@ -14,14 +14,6 @@ __all__ = [
     "n_step_feasible_set",
     "is_subset",
 ]
-
-
-def _check_polytope(P, name, dim):
-    if not isinstance(P, Polytope):
-        raise DimensionError(f"{name} must be a Polytope, got {type(P).__name__}")
-    if P.dim != dim:
-        raise DimensionError(f"{name} has dimension {P.dim}, expected {dim}")
-    return P
 
 
 def pre_set(A, B, target, U):
@@ -53,8 +45,8 @@ def pre_set(A, B, target, U):
     """
     A, B = as_system(A, B)
     nx, nu = B.shape
-    target = _check_polytope(target, "target", nx)
-    U = _check_polytope(U, "U", nu)
+    target = as_polytope(target, "target", nx)
+    U = as_polytope(U, "U", nu)
     lifted = Polytope(
         np.vstack([np.hstack([target.A @ A, target.A @ B]), np.hstack([np.zeros((U.n_constraints, nx)), U.A])]),
         np.concatenate([target.b, U.b]),
@@ -72,7 +64,7 @@ def is_subset(P, Q, tol=1e-9):
     tol : float
         Slack allowed on each row of ``Q``, relative to the row's norm.
     """
-    _check_polytope(Q, "Q", P.dim)
+    as_polytope(Q, "Q", P.dim)
     norms = np.linalg.norm(Q.A, axis=1)
     for a, b, s in zip(Q.A, Q.b, norms):
         res = solve_lp(-a, P.A, P.b)
@@ -135,8 +127,8 @@ def max_control_invariant_set(A, B, X, U, *, max_iter=100, tol=1e-9):
     Algorithm 10.2, with redundancy removal at every step.
     """
     A, B = as_system(A, B)
-    X = _check_polytope(X, "X", A.shape[0])
-    U = _check_polytope(U, "U", B.shape[1])
+    X = as_polytope(X, "X", A.shape[0])
+    U = as_polytope(U, "U", B.shape[1])
     max_iter = as_count(max_iter, "max_iter", minimum=1)
     tol = as_positive(tol, "tol")
     return _fixed_point(lambda om: pre_set(A, B, om, U), X, max_iter, tol, "the C∞ iteration")
@@ -183,12 +175,12 @@ def max_positive_invariant_set(A_cl, X, *, K=None, U=None, max_iter=100, tol=1e-
     A_cl = as_matrix(A_cl, "A_cl")
     nx = A_cl.shape[0]
     A_cl = as_matrix(A_cl, "A_cl", rows=nx, cols=nx)
-    X = _check_polytope(X, "X", nx)
+    X = as_polytope(X, "X", nx)
     if (K is None) != (U is None):
         raise DimensionError("K and U must be given together")
     if K is not None:
         K = as_matrix(K, "K", cols=nx)
-        X = X.intersect(_check_polytope(U, "U", K.shape[0]).affine_preimage(K))
+        X = X.intersect(as_polytope(U, "U", K.shape[0]).affine_preimage(K))
     max_iter = as_count(max_iter, "max_iter", minimum=1)
     tol = as_positive(tol, "tol")
     return _fixed_point(lambda om: om.affine_preimage(A_cl), X, max_iter, tol, "the O∞ iteration")

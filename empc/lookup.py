@@ -219,32 +219,24 @@ class BinarySearchTree:
         return sum(a.nbytes for a in (self.h, self.beta, self.children, self.leaf_candidates, self.A_pad, self.b_pad))
 
     def locate(self, X, tol):
+        tables = self._descent_tables()
         out = np.empty(len(X), dtype=np.int64)
         for s in range(0, len(X), CHUNK):
             x = X[s:s + CHUNK]
-            node = np.zeros(len(x), dtype=np.int64)
-            inner = np.ones(len(x), dtype=bool)
-            idx = np.arange(len(x))
-            while len(idx):
-                nd = node[idx]
-                go_right = np.einsum("nk,nk->n", self.h[nd], x[idx]) > self.beta[nd]
-                node[idx] = self.children[nd, go_right.astype(np.int64)]
-                inner[idx] = node[idx] >= 0
-                idx = idx[inner[idx]]
-            cand = self.leaf_candidates[-1 - node]
-            out[s:s + CHUNK] = _best_candidate(x, cand, self.A_pad, self.b_pad, tol)
+            leaf, _, _ = self._descend(x, tables)
+            out[s:s + CHUNK] = _best_candidate(x, self.leaf_candidates[leaf], self.A_pad, self.b_pad, tol)
         return out
 
 
-    def _descent_tables(self, domain):
+    def _descent_tables(self, domain=None):
         """Rows ``M x - c`` evaluated per chunk, and a child table in which leaves are absorbing.
 
         Rows ``0 … n-1`` are the unit-normalized node hyperplanes, row ``n`` reads ``+inf``
         (every leaf looks there, so it steps to itself and leaves the margin alone), and the
-        rows after it are the feasible set's.  Node ``n + j`` is leaf ``j``: every point takes
+        rows after it are the feasible set's ``domain = (D, d)``, if given.  Node ``n + j`` is leaf ``j``: every point takes
         the same number of steps (the depth), with no compaction of the batch between levels.
         """
-        D, d = domain
+        D, d = (np.zeros((0, self.h.shape[1])), np.zeros(0)) if domain is None else domain
         norms = np.linalg.norm(self.h, axis=1)
         norms[norms == 0] = 1.0
         n = len(self.h)
@@ -255,7 +247,8 @@ class BinarySearchTree:
         return M, c, np.vstack([child, absorbing])
 
     def _descend(self, x, tables):
-        """Leaf (N,), smallest distance to a hyperplane on the path (N,), worst domain row (N,).
+        """Leaf (N,), smallest distance to a hyperplane on the path (N,), worst domain row (N,)
+        (None without domain rows).
 
         A small tree evaluates all its nodes with one product and reads each point's node
         from it; a large one (more nodes than ``SMALL_TREE``) gathers each point's node row
@@ -277,6 +270,8 @@ class BinarySearchTree:
                 val = np.einsum("nk,nk->n", M[row], x) - c[row]
             np.minimum(margin, np.abs(val), out=margin)
             node = child[node, (val > 0).view(np.int8)]
+        if len(M) == n + 1:
+            return node - n, margin, None
         worst = P[n + 1:].max(axis=0) if small else (M[n + 1:] @ x.T - c[n + 1:, None]).max(axis=0)
         return node - n, margin, worst
 

@@ -8,7 +8,7 @@ import numpy as np
 from ._validation import as_count, as_matrix
 from .exceptions import DimensionError
 from .mpqp import MPQP, ConstraintLabel
-from .polytope import Polytope
+from .polytope import Polytope, as_polytope
 
 __all__ = ["LinearMPC"]
 
@@ -21,16 +21,6 @@ def _check_psd(M, name, strict):
     if (strict and lo <= thresh) or (not strict and lo < -thresh):
         raise DimensionError(f"{name} must be positive {'definite' if strict else 'semidefinite'}, "
                              f"smallest eigenvalue {lo:.3g}")
-
-
-def _check_set(P, name, dim, allow_none=False):
-    if P is None and allow_none:
-        return None
-    if not isinstance(P, Polytope):
-        raise DimensionError(f"{name} must be a Polytope, got {type(P).__name__}")
-    if P.dim != dim:
-        raise DimensionError(f"{name} has dimension {P.dim}, expected {dim}")
-    return P
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,10 +86,10 @@ class LinearMPC:
         _check_psd(QN, "QN", strict=False)
         _check_psd(R, "R", strict=True)
         N = as_count(self.N, "N", minimum=1)
-        X = _check_set(self.X, "X", nx)
-        U = _check_set(self.U, "U", nu)
-        Xf = _check_set(self.terminal_set, "terminal_set", nx, allow_none=True)
-        dom = X if self.domain is None else _check_set(self.domain, "domain", nx)
+        X = as_polytope(self.X, "X", nx)
+        U = as_polytope(self.U, "U", nu)
+        Xf = as_polytope(self.terminal_set, "terminal_set", nx, allow_none=True)
+        dom = X if self.domain is None else as_polytope(self.domain, "domain", nx)
         for name, val in dict(A=A, B=B, Q=Q, R=R, QN=QN, N=N, X=X, U=U, terminal_set=Xf, domain=dom).items():
             object.__setattr__(self, name, val)
 

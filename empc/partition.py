@@ -107,6 +107,13 @@ class Region:
         return 0.5 * np.einsum("ni,ij,nj->n", X, self.P, X) + X @ self.q + self.r
 
 
+def _raise_if_outside(idx):
+    """:class:`InfeasibleError` if any located index is -1 (outside the feasible set)."""
+    bad = np.flatnonzero(idx < 0)
+    if len(bad):
+        raise InfeasibleError(f"{len(bad)} point(s) lie outside the feasible set, first at row {bad[0]}")
+
+
 @dataclass(frozen=True, eq=False)
 class Partition:
     """The explicit solution of an mpQP: critical regions covering the feasible set.
@@ -248,9 +255,8 @@ class Partition:
         X = as_points(points, self.nx, copy=False)
         tol = as_positive(tol, "tol", strict=False)
         out = self.locator(method).locate(X, tol)
-        if strict and np.any(out < 0):
-            bad = np.flatnonzero(out < 0)
-            raise InfeasibleError(f"{len(bad)} point(s) lie outside the feasible set, first at row {bad[0]}")
+        if strict:
+            _raise_if_outside(out)
         return out
 
     def _law_lookup_is_exact(self, method):
@@ -277,9 +283,8 @@ class Partition:
             tol = as_positive(tol, "tol", strict=False)
             dom = self.feasible_set._unit
             idx = self.locator("tree").locate_law(X, tol, (dom[0], dom[1]), self.law_ids)
-            if strict and np.any(idx < 0):
-                bad = np.flatnonzero(idx < 0)
-                raise InfeasibleError(f"{len(bad)} point(s) lie outside the feasible set, first at row {bad[0]}")
+            if strict:
+                _raise_if_outside(idx)
             gains, offsets = self._distinct_laws
         else:
             idx = self.locate(X, method=method, tol=tol, strict=strict)

@@ -8,7 +8,7 @@ import numpy as np
 
 from .exceptions import DimensionError
 from .partition import Partition
-from .polytope import Polytope
+from .polytope import as_polytope
 
 __all__ = ["plot_polytope", "plot_partition", "plot_law", "plot_value", "plot_samples", "plot_trajectories"]
 
@@ -46,9 +46,7 @@ def plot_polytope(P, ax=None, **style):
     """
     from matplotlib.patches import Polygon
 
-    if not isinstance(P, Polytope):
-        raise DimensionError(f"P must be a Polytope, got {type(P).__name__}")
-    _check_2d(P.dim, "P")
+    _check_2d(as_polytope(P, "P").dim, "P")
     ax = _axes(ax)
     patch = Polygon(P.vertices(), closed=True, **{"alpha": 0.4, "edgecolor": "k", "linewidth": 0.8, **style})
     ax.add_patch(patch)

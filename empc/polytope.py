@@ -338,6 +338,23 @@ class Polytope:
         return f"Polytope(dim={self.dim}, n_constraints={self.n_constraints})"
 
 
+def as_polytope(P, name, dim=None, allow_none=False):
+    """Check that ``P`` is a :class:`Polytope` (of dimension ``dim`` if given) and return it.
+
+    Raises
+    ------
+    DimensionError
+        Naming the argument ``name``.
+    """
+    if P is None and allow_none:
+        return None
+    if not isinstance(P, Polytope):
+        raise DimensionError(f"{name} must be a Polytope, got {type(P).__name__}")
+    if dim is not None and P.dim != dim:
+        raise DimensionError(f"{name} has dimension {P.dim}, expected {dim}")
+    return P
+
+
 def chebyshev_ball(A, b):
     """Chebyshev center and radius of ``{A x ≤ b}`` (array-level helper).
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from ._validation import as_count, as_points, as_positive
 from .exceptions import DimensionError, EmpcError, UnboundedError
-from .polytope import Polytope
+from .polytope import as_polytope
 
 __all__ = ["hit_and_run", "paper_hit_and_run", "uniform_rejection", "grid", "SamplingError"]
 
@@ -17,8 +17,7 @@ class SamplingError(EmpcError, RuntimeError):
 
 
 def _check(P, rng):
-    if not isinstance(P, Polytope):
-        raise DimensionError(f"P must be a Polytope, got {type(P).__name__}")
+    as_polytope(P, "P")
     if not isinstance(rng, np.random.Generator):
         raise DimensionError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     if not P.is_bounded:
@@ -210,8 +209,7 @@ def grid(P, points_per_dim, *, tol=0.0):
     ndarray, shape (k, nx)
         Row-major order (the last coordinate varies fastest).
     """
-    if not isinstance(P, Polytope):
-        raise DimensionError(f"P must be a Polytope, got {type(P).__name__}")
+    as_polytope(P, "P")
     if not P.is_bounded:
         raise UnboundedError("P must be bounded to be gridded")
     points_per_dim = as_count(points_per_dim, "points_per_dim", minimum=2)

@@ -6,7 +6,7 @@ import numpy as np
 
 from ._validation import as_count, as_points, as_positive, as_system
 from .exceptions import DimensionError, InfeasibleError
-from .polytope import Polytope
+from .polytope import as_polytope
 from .solvers import LPStatus, solve_qp
 
 __all__ = ["Trajectories", "simulate", "normalized_cost", "SafetyProjection"]
@@ -147,10 +147,9 @@ class SafetyProjection:
 
     def __init__(self, A, B, safe_set, U, *, tol=1e-9):
         self.A, self.B = as_system(A, B)
-        for name, P, dim in (("safe_set", safe_set, self.A.shape[0]), ("U", U, self.B.shape[1])):
-            if not isinstance(P, Polytope) or P.dim != dim:
-                raise DimensionError(f"{name} must be a Polytope of dimension {dim}")
-        self.safe_set, self.U, self.tol = safe_set, U, as_positive(tol, "tol", strict=False)
+        self.safe_set = as_polytope(safe_set, "safe_set", self.A.shape[0])
+        self.U = as_polytope(U, "U", self.B.shape[1])
+        self.tol = as_positive(tol, "tol", strict=False)
         # Rows in u for a given x: [C_A B; U_A] u <= [C_b - C_A A x; U_b]
         self._G = np.vstack([safe_set.A @ self.B, U.A])
 

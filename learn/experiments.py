@@ -107,14 +107,17 @@ def _sample(C, n, rng, sampler):
     return SAMPLERS[sampler](C, n, rng=rng, x0=x0)
 
 
-def _policy(trained, i):
-    return lambda x: trained.predict(i, x)
-
-
-def _cost_summary(mpc, traj):
-    J = normalized_cost(mpc, traj)
-    sv, iv = traj.violations(mpc.X, mpc.U)
-    return J, int(sv.sum()), int(iv.sum())
+def _closed_loop(mpc, policies, x0, steps):
+    """J per trajectory averaged over ``policies``, with their constraint violations summed."""
+    Js, state_viol, input_viol = [], 0, 0
+    for policy in policies:
+        traj = simulate(mpc.A, mpc.B, policy, x0, steps)
+        Js.append(normalized_cost(mpc, traj))
+        sv, iv = traj.violations(mpc.X, mpc.U)
+        state_viol, input_viol = state_viol + int(sv.sum()), input_viol + int(iv.sum())
+    J = np.mean(Js, axis=0)
+    return {"mean": float(np.nanmean(J)), "per_trajectory": J.tolist(), "state_violations": state_viol,
+            "input_violations": input_viol}
 
 
 def run_experiment(config=ExperimentConfig(), *, callback=None):
@@ -189,24 +192,13 @@ def run_experiment(config=ExperimentConfig(), *, callback=None):
     projection = SafetyProjection(mpc.A, mpc.B, C, mpc.U)
     cost = {}
     for label, s, g in COST_SETTINGS:
-        idx = [i for i, (cs, cg, _) in enumerate(cells) if cs == s and cg == g]
-        if not idx:
-            continue
-        entry = {}
-        for variant, wrap in (("plain", lambda p: p), ("with_projection", lambda p: lambda x: projection(x, p(x)))):
-            Js, sv, iv = [], 0, 0
-            for i in idx:
-                J, a, b = _cost_summary(mpc, simulate(mpc.A, mpc.B, wrap(_policy(trained, i)), x0_cost,
-                                                      config.sim_steps))
-                Js.append(J)
-                sv, iv = sv + a, iv + b
-            per_traj = np.mean(Js, axis=0)
-            entry[variant] = {"mean": float(per_traj.mean()), "per_trajectory": per_traj.tolist(),
-                              "state_violations": sv, "input_violations": iv}
-        cost[label] = {**entry["plain"], "with_projection": entry["with_projection"]}
-    J, sv, iv = _cost_summary(mpc, simulate(mpc.A, mpc.B, partition.evaluate, x0_cost, config.sim_steps))
-    cost["mpc"] = {"mean": float(np.nanmean(J)), "per_trajectory": J.tolist(), "state_violations": sv,
-                   "input_violations": iv, "left_feasible_set": int(np.isnan(J).sum())}
+        nets = [partial(trained.predict, i) for i, (cs, cg, _) in enumerate(cells) if cs == s and cg == g]
+        if nets:
+            safe = [lambda x, net=net: projection(x, net(x)) for net in nets]
+            cost[label] = {**_closed_loop(mpc, nets, x0_cost, config.sim_steps),
+                           "with_projection": _closed_loop(mpc, safe, x0_cost, config.sim_steps)}
+    cost["mpc"] = _closed_loop(mpc, [partition.evaluate], x0_cost, config.sim_steps)
+    cost["mpc"]["left_feasible_set"] = int(np.isnan(cost["mpc"]["per_trajectory"]).sum())
 
     cfg = asdict(config)
     return {

@@ -22,7 +22,7 @@ import numpy as np
 
 import empc
 from empc.exceptions import DimensionError
-from empc.polytope import chebyshev_ball, minimal_rows
+from empc.polytope import as_polytope, chebyshev_ball, minimal_rows
 from empc.solvers import solve_lp
 
 from .models import relu_layers
@@ -243,9 +243,8 @@ def _facet_probe(H, h, row, step):
     b_ub = np.concatenate([h[others], [1e9]])
     res = solve_lp(np.r_[np.zeros(n), -1.0], A_ub, b_ub, np.r_[a, 0.0][None, :], np.array([h[row]]))
     if not res.optimal or -res.fun <= 0:
-        return None, 0.0
-    radius = -res.fun
-    return res.x[:n] + min(step, 0.01 * radius) * unit, radius
+        return None
+    return res.x[:n] + min(step, 0.01 * -res.fun) * unit
 
 
 def _traverse(layers, domain, tol, max_regions):
@@ -266,7 +265,7 @@ def _traverse(layers, domain, tol, max_regions):
         _, _, W, c = _maps(layers, pat)
         regions.append((me, ActivationRegion(pat, empc.Polytope(H, h), W, c, centre if centre is not None else point)))
         for row in np.flatnonzero(neuron >= 0):
-            probe, _ = _facet_probe(H, h, row, step)
+            probe = _facet_probe(H, h, row, step)
             if probe is None or not domain.contains(probe, 0.0):
                 continue
             nb = tuple(_pattern_at(layers, probe[None])[0])
@@ -324,21 +323,16 @@ def _planar(layers, domain, tol):
             split = np.flatnonzero((lo < -t) & (hi > t))
             if not len(split):
                 continue
-            new_polys, src = [], []
             for p in split:
                 f = vals[starts[p]: starts[p] + counts[p]]
                 neg, pos = _split_polygon(polys[p], f, t[p])
-                polys[p] = neg
-                active[p, j] = False
-                new_polys.append(pos)
-                src.append(p)
-            src = np.array(src)
-            polys.extend(new_polys)
-            A, a, M, m = A[np.r_[np.arange(len(A)), src]], a[np.r_[np.arange(len(a)), src]], \
-                M[np.r_[np.arange(len(M)), src]], m[np.r_[np.arange(len(m)), src]]
-            grown = np.zeros((len(src), active.shape[1]), dtype=bool)
-            grown[:] = active[src]
+                polys[p] = neg                   # the negative side keeps the index,
+                polys.append(pos)                # the positive side is appended
+            active[split, j] = False
+            grown = active[split].copy()
             grown[:, j] = True
+            order = np.r_[np.arange(len(A)), split]
+            A, a = A[order], a[order]
             active = np.vstack([active, grown])
         d = active.astype(float)
         M, m = A * d[:, :, None], a * d
@@ -409,8 +403,7 @@ def linear_regions(net, domain, *, engine="auto", tol=1e-9, max_regions=1_000_00
     """
     layers = _weights(net)
     nx = layers[0][0].shape[1]
-    if not isinstance(domain, empc.Polytope) or domain.dim != nx:
-        raise DimensionError(f"domain must be a Polytope of dimension {nx}")
+    as_polytope(domain, "domain", nx)
     if not domain.is_bounded or not domain.is_full_dimensional():
         raise DimensionError("domain must be bounded and full-dimensional")
     if engine == "auto":

@@ -141,8 +141,7 @@ def _check_inputs(datasets, gammas, seeds):
     if any((d.nx, d.nu) != (nx, nu) for d in datasets):
         raise DimensionError("all datasets must have the same state and input dimensions")
     E = len(datasets)
-    gammas = np.broadcast_to(np.asarray(gammas, dtype=float), (E,)).copy() if np.ndim(gammas) == 0 \
-        else np.asarray(gammas, dtype=float)
+    gammas = np.full(E, float(gammas)) if np.ndim(gammas) == 0 else np.asarray(gammas, dtype=float)
     if gammas.shape != (E,) or not np.all(np.isfinite(gammas)) or np.any(gammas < 0):
         raise DimensionError(f"gammas must be one non-negative number or one per dataset ({E}), got {gammas}")
     seeds = [as_count(s, "seeds") for s in seeds]
@@ -254,8 +253,8 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
     def full_loss(th_rows, nets):
         """Each net's loss on its whole training set (columns beyond the largest set cut)."""
         cols = sizes[nets].max()
-        flat = lambda A: A[nets][..., :cols].reshape(len(nets), A.shape[1], -1)  # noqa: E731
-        return sobolev_loss_and_grad(layout, th_rows, flat(S_full), flat(T), flat(Wt), cols, grad=False)
+        S, Tn, Wn = (A[nets][..., :cols].reshape(len(nets), A.shape[1], -1) for A in (S_full, T, Wt))
+        return sobolev_loss_and_grad(layout, th_rows, S, Tn, Wn, cols, grad=False)
 
     epochs = np.zeros(E, dtype=int)
     final_loss = np.full(E, np.nan)

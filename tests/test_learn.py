@@ -53,31 +53,30 @@ def test_loss_gradient_passes_gradcheck():
     x, u, du = (torch.tensor(a) for a in (d.x, d.u, d.du))
     params = tuple(p.detach().clone().requires_grad_(True) for p in net.parameters())
 
-    def functional(*ps):
-        return sobolev_loss_functional(ps, x, u, du, 0.7)
+    def loss(*ps):
+        return sobolev_loss(net_with(ps, (8, 8)), x, u, du, 0.7)
 
-    assert torch.autograd.gradcheck(functional, params, eps=1e-6, atol=1e-6)
-
-
-def sobolev_loss_functional(ps, x, u, du, gamma):
-    """The loss as a pure function of the parameter tensors (for gradcheck)."""
-    h, M = x, None
-    Ws, bs = ps[::2], ps[1::2]
-    for i, (W, b) in enumerate(zip(Ws, bs)):
-        M = W.expand(x.shape[0], -1, -1) if M is None else W @ M
-        h = h @ W.T + b
-        if i < len(Ws) - 1:
-            mask = (h > 0).to(h.dtype)
-            h, M = h * mask, M * mask.unsqueeze(-1)
-    return ((u - h) ** 2).sum() + gamma * ((du - M) ** 2).sum()
+    assert torch.autograd.gradcheck(loss, params, eps=1e-6, atol=1e-6)
+    loss(*params).backward()                  # and the loss really depends on every tensor
+    assert all(p.grad is not None and p.grad.abs().max() > 0 for p in params)
 
 
-def test_functional_loss_is_the_library_loss():
+def net_with(ps, hidden):
+    """The library's MLP with its parameters replaced by the tensors ``ps`` (W₁, b₁, W₂, …),
+    so that ``sobolev_loss`` itself is a function of them (for gradcheck)."""
+    net = mlp(2, 1, hidden)
+    for lin, W, b in zip(net[::2], ps[::2], ps[1::2]):
+        del lin.weight, lin.bias
+        lin.weight, lin.bias = W, b
+    return net
+
+
+def test_substituted_parameters_give_the_same_loss():
     net = random_net(4)
     d = random_data(np.random.default_rng(5), 9)
     x, u, du = (torch.tensor(a) for a in (d.x, d.u, d.du))
     ps = tuple(p.detach() for p in net.parameters())
-    assert torch.allclose(sobolev_loss(net, x, u, du, 0.7), sobolev_loss_functional(ps, x, u, du, 0.7))
+    assert torch.allclose(sobolev_loss(net, x, u, du, 0.7), sobolev_loss(net_with(ps, (8, 8)), x, u, du, 0.7))
 
 
 def test_ensemble_kernel_gradient_equals_autograd():
