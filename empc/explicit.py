@@ -32,7 +32,7 @@ from ._validation import as_count, as_positive, readonly
 from .exceptions import DimensionError, InfeasibleError, SolverError, UnboundedError
 from .mpqp import MPQP
 from .partition import EnumerationStatus, FacetSource, Partition, Region
-from .polytope import Polytope, chebyshev_ball, minimal_rows, vertices
+from .polytope import Polytope, chebyshev_ball, minimal_rows
 from .solvers import LPStatus, solve_lp, solve_qp
 
 __all__ = ["solve_explicit"]
@@ -137,49 +137,115 @@ class _Enumerator:
         self.boundary = []  # (a, β) of facets on the feasible set's boundary
         self.by_key = {}  # active set (prepared rows) -> region index, or None if not full-dim
         self.keys = []  # prepared-row active set of each region
+        self.facet_vertices = []  # per region, per facet: its vertices, shape (nv, nx)
+        self.laws_cache = {}  # active set -> _laws(active set)
+        self.prepared_row = {int(i): k for k, i in enumerate(prep.origin)}  # mpQP row -> prepared row
+        self.primal_source = [FacetSource("primal", int(i)) for i in prep.origin]
+        self.dual_source = [FacetSource("dual", int(i)) for i in prep.origin]
         self.rows_A = np.zeros((0, self.nx))
         self.rows_b = np.zeros(0)
-        self.rows_region = np.zeros(0, dtype=np.int64)
-        self.stats = dict(regions_tried=0, qp_fallbacks=0, degenerate_regions=0, facets=0,
+        self.row_starts = np.zeros(0, dtype=np.int64)  # first row of each region in rows_A
+        self.stats = dict(regions_tried=0, guesses_rejected=0, qp_fallbacks=0, degenerate_regions=0, facets=0,
                           facets_certified=0, pieces=0, unresolved_pieces=0)
 
     # ------------------------------------------------------------------ one region
     def _laws(self, A):
-        """Affine optimizer and multiplier laws of active set ``A`` (prepared rows) or None."""
+        """Affine optimizer and multiplier laws of active set ``A`` (prepared rows).
+
+        Returns ``Z, z0, L, l, degenerate, basis``; for an LICQ-violating ``A`` the laws are
+        those of a maximal independent subset ``basis`` (pivoted QR).
+        """
+        if A in self.laws_cache:
+            return self.laws_cache[A]
+        laws = self.laws_cache[A] = self._solve_laws(A)
+        return laws
+
+    def _solve_laws(self, A):
         p = self.prep
         A = np.asarray(A, dtype=np.int64)
-        GA = p.G[A]
-        degenerate = False
-        basis = A
+        basis, degenerate = A, False
         if len(A):
-            if len(A) > self.nz or np.linalg.matrix_rank(GA, tol=1e-10) < len(A):
+            GA = p.G[A]
+            sv = np.linalg.svd(GA, compute_uv=False)
+            rank = int(np.sum(sv > 1e-10 * max(1.0, sv[0])))
+            if rank < len(A):
                 degenerate = True
                 _, _, piv = scipy.linalg.qr(GA.T, pivoting=True, mode="economic")
-                rank = np.linalg.matrix_rank(GA, tol=1e-10)
                 basis = A[np.sort(piv[:rank])]
-        GB = p.G[basis]
         if len(basis):
-            M = GB @ p.Hinv @ GB.T
-            LB = -np.linalg.solve(M, p.S[basis] + GB @ p.Hinv @ p.F)
-            lB = -np.linalg.solve(M, p.w[basis] + GB @ p.Hinv @ p.c)
+            GB = p.G[basis]
+            GBH = GB @ p.Hinv
+            rhs = np.linalg.solve(GBH @ GB.T, np.column_stack([p.S[basis] + GBH @ p.F, p.w[basis] + GBH @ p.c]))
+            LB, lB = -rhs[:, :-1], -rhs[:, -1]
+            Z = -p.Hinv @ (p.F + GB.T @ LB)
+            z0 = -p.Hinv @ (p.c + GB.T @ lB)
         else:
             LB, lB = np.zeros((0, self.nx)), np.zeros(0)
-        Z = -p.Hinv @ (p.F + GB.T @ LB)
-        z0 = -p.Hinv @ (p.c + GB.T @ lB)
+            Z, z0 = -p.Hinv @ p.F, -p.Hinv @ p.c
         return Z, z0, LB, lB, degenerate, basis
 
-    def _region(self, A):
-        """Critical region of active set ``A`` (sorted tuple of prepared rows), or None."""
+    def _may_be_optimal_at(self, A, x):
+        """False when active set ``A`` is clearly not optimal at ``x`` (one KKT solve, no LP).
+
+        Solves the equality-constrained QP of ``A`` at ``x`` and checks primal feasibility
+        and the multipliers' signs to within ``1e-3`` of the step.  An LICQ-violating ``A``
+        (a singular or nearly singular ``G_A H⁻¹ G_Aᵀ``) is not judged here: None.  A wrong
+        answer costs time only, as callers fall back to the regions found and the online QP.
+        """
+        p = self.prep
+        q = p.F @ x + p.c
+        tol = 1e-3 * self.step
+        if len(A):
+            Aarr = np.asarray(A, dtype=np.int64)
+            GA = p.G[Aarr]
+            GH = GA @ p.Hinv
+            M = GH @ GA.T
+            try:
+                C = np.linalg.cholesky(M)
+            except np.linalg.LinAlgError:
+                return None
+            if np.min(np.diag(C)) ** 2 < 1e-10 * np.max(np.diag(M)):
+                return None
+            lam = -scipy.linalg.cho_solve((C, True), p.w[Aarr] + p.S[Aarr] @ x + GH @ q)
+            if lam.min() < -tol * (1.0 + np.abs(lam).max()):
+                return False
+            z = -p.Hinv @ (q + GA.T @ lam)
+        else:
+            z = -p.Hinv @ q
+        return bool(np.max(p.G @ z - p.w - p.S @ x) <= tol)
+
+    def _region(self, A, probe=None):
+        """Critical region of active set ``A`` (sorted tuple of prepared rows), or None.
+
+        With a ``probe`` point, an active set that is clearly not optimal there returns None
+        before any LP and is not cached: the caller only wants a region containing the probe.
+        """
         if A in self.by_key:
             return self.by_key[A]
-        self.stats["regions_tried"] += 1
+        judged = None if probe is None else self._may_be_optimal_at(A, probe)
+        if judged is False:
+            self.stats["guesses_rejected"] += 1
+            return None
         p = self.prep
         Z, z0, L, l, degenerate, basis = self._laws(A)
         Aarr = np.asarray(A, dtype=np.int64)
-        inactive = np.setdiff1d(np.arange(len(p.w)), Aarr)
-        rows_A = [p.G[inactive] @ Z - p.S[inactive], p.Px]
-        rows_b = [p.w[inactive] - p.G[inactive] @ z0, p.px]
-        sources = [FacetSource("primal", int(p.origin[i])) for i in inactive] + list(p.psource)
+        inactive = np.ones(len(p.w), dtype=bool)
+        inactive[Aarr] = False
+        inactive = np.flatnonzero(inactive)
+        Gi = p.G[inactive]
+        rows_A = [Gi @ Z - p.S[inactive], p.Px]
+        rows_b = [p.w[inactive] - Gi @ z0, p.px]
+        sources = [self.primal_source[i] for i in inactive] + list(p.psource)
+        if not degenerate:
+            rows_A.append(-L)
+            rows_b.append(l)
+            sources += [self.dual_source[i] for i in Aarr]
+        if probe is not None and judged is None:  # the primal rows alone may exclude the probe
+            RA, Rb = np.vstack(rows_A[:2]), np.concatenate(rows_b[:2])
+            if np.any(RA @ probe - Rb > 1e-3 * self.step * np.maximum(np.linalg.norm(RA, axis=1), 1e-12)):
+                self.stats["guesses_rejected"] += 1
+                return None
+        self.stats["regions_tried"] += 1
         if degenerate:
             # rows of A outside the basis must hold with equality identically, else the
             # region is lower-dimensional
@@ -195,28 +261,22 @@ class _Enumerator:
             pinv = np.linalg.pinv(p.G[Aarr].T)
             L = pinv @ -(p.H @ Z + p.F)
             l = pinv @ -(p.H @ z0 + p.c)
-        else:
-            rows_A.append(-L)
-            rows_b.append(l)
-            sources += [FacetSource("dual", int(p.origin[i])) for i in Aarr]
         RA, Rb = np.vstack(rows_A), np.concatenate(rows_b)
         norms = np.linalg.norm(RA, axis=1)
         nonzero = norms > 1e-12
         if np.any(Rb[~nonzero] < -1e-9):
             self.by_key[A] = None
             return None
-        RA, Rb = RA[nonzero] / norms[nonzero, None], Rb[nonzero] / norms[nonzero]
-        sources = [s for s, keep in zip(sources, nonzero) if keep]
+        kept = np.flatnonzero(nonzero)
+        RA, Rb = RA[kept] / norms[kept, None], Rb[kept] / norms[kept]
         center, radius = chebyshev_ball(RA, Rb)
         if center is None or radius <= self.region_tol:
             self.by_key[A] = None
             return None
-        keep = minimal_rows(RA, Rb, ball=(center, radius))
+        keep, V, incidence = minimal_rows(RA, Rb, ball=(center, radius), with_vertices=True)
         # a kept row may coincide with dropped rows of other origins: keep every source
-        facet_sources = []
-        for i in keep:
-            same = np.flatnonzero((np.abs(RA @ RA[i] - 1.0) < 1e-9) & (np.abs(Rb - Rb[i]) < 1e-9))
-            facet_sources.append(tuple(sorted({sources[j] for j in same})))
+        same = (np.abs(RA[keep] @ RA.T - 1.0) < 1e-9) & (np.abs(Rb[keep, None] - Rb) < 1e-9)
+        facet_sources = [tuple(sorted({sources[j] for j in kept[row]})) for row in same]
         F, Y, c, H = self.mpqp.F, self.mpqp.Y, self.mpqp.c, self.mpqp.H
         Pv = Z.T @ H @ Z + F.T @ Z + Z.T @ F + Y
         region = Region(
@@ -230,11 +290,12 @@ class _Enumerator:
         index = len(self.regions)
         self.regions.append(region)
         self.keys.append(A)
+        self.facet_vertices.append([V[on] for on in incidence])
         self.by_key[A] = index
         self.stats["degenerate_regions"] += degenerate
         self.rows_A = np.vstack([self.rows_A, region.polytope.A])
         self.rows_b = np.concatenate([self.rows_b, region.polytope.b])
-        self.rows_region = np.concatenate([self.rows_region, np.full(len(keep), index)])
+        self.row_starts = np.append(self.row_starts, len(self.rows_b) - len(keep))
         return index
 
     def _dual_cone(self, A, Z, z0):
@@ -256,8 +317,7 @@ class _Enumerator:
         if not len(self.rows_b):
             return None
         viol = self.rows_A @ x - self.rows_b
-        worst = np.full(len(self.regions), -np.inf)
-        np.maximum.at(worst, self.rows_region, viol)
+        worst = np.maximum.reduceat(viol, self.row_starts)  # each region's rows are contiguous
         j = int(np.argmin(worst))
         return j if worst[j] <= 1e-3 * self.step else None
 
@@ -265,19 +325,47 @@ class _Enumerator:
         P = self.regions[index].polytope
         return bool(np.all(P.A @ x - P.b <= (1e-3 * self.step if tol is None else tol)))
 
-    def _region_at(self, x, guesses=()):
-        """Index of a critical region containing ``x``, None if ``x`` is infeasible, else -1.
-
-        Tries the guessed active sets, then the regions found so far, then the online QP.
-        """
+    def _guessed_region_at(self, x, guesses):
+        """Index of the first region of the ``guesses`` (active sets) that contains ``x``, or None."""
         for guess in guesses:
-            j = self._region(guess)
+            j = self._region(guess, probe=x)
             if j is not None and self._contains(j, x):
                 return j
+        return None
+
+    def _region_at(self, x):
+        """Index of a critical region containing ``x``, None if ``x`` is infeasible, else -1.
+
+        Tries the regions found so far, then the online QP.
+        """
         j = self._known_region_at(x)
         if j is not None:
             return j
         return self._region_from_qp(x)
+
+    def _on_feasible_boundary(self, x):
+        """Whether the facet point ``x`` lies on the boundary of the feasible parameter set.
+
+        A relative-interior point of a facet lies on the boundary of the (convex) feasible set
+        only if the whole facet does, so one LP at the facet's center decides that nothing
+        lies across it: the infeasibility margin is zero there, and negative inside.
+        """
+        return self._infeasibility_margin(self.prep.w + self.prep.S @ x) > -0.1 * self.region_tol
+
+    def _infeasibility_margin(self, h):
+        """``min t  s.t.  G z ≤ h + t``, clipped below at -1: positive iff ``G z ≤ h`` is infeasible.
+
+        Always feasible and bounded, so cddlib's optimum comes with a certificate, where a
+        plain feasibility LP on an infeasible point would need HiGHS to decide (15× slower).
+        """
+        m = len(h)
+        A = np.vstack([np.hstack([self.prep.G, -np.ones((m, 1))]), np.r_[np.zeros(self.nz), -1.0]])
+        c = np.zeros(self.nz + 1)
+        c[-1] = 1.0
+        res = solve_lp(c, A, np.r_[h, 1.0])
+        if not res.optimal:
+            raise SolverError("the infeasibility-margin LP, always feasible and bounded, was not solved")
+        return res.fun
 
     def _region_from_qp(self, x):
         """Region around ``x`` from the active set of the online QP there.
@@ -293,7 +381,7 @@ class _Enumerator:
             # facet at a sharp angle to the domain's boundary need not lie on the boundary
             return OUTSIDE_DOMAIN
         h = p.w + p.S @ x
-        if not solve_lp(np.zeros(self.nz), p.G, h).optimal:
+        if self._infeasibility_margin(h) > 0:
             return None
         res = None
         for tol in (1e-12, 1e-10, 1e-8):  # near the feasible set's boundary tight tolerances can stall
@@ -325,8 +413,13 @@ class _Enumerator:
         """
         step = min(self.step, radius / 10)  # stay clear of the piece's other facets
         infeasible = outside = 0
-        for _ in range(5):
-            j = self._region_at(center + step * a, guesses)
+        for attempt in range(5):
+            x = center + step * a
+            j = self._guessed_region_at(x, guesses) if attempt == 0 else None
+            if j is None:
+                if attempt == 0 and self._on_feasible_boundary(center):
+                    return None
+                j = self._region_at(x)
             if j is None:
                 infeasible += 1
                 if infeasible == 2:  # confirmed with a step 10× smaller
@@ -353,14 +446,14 @@ class _Enumerator:
         x = res.x[:n]
         return x - (a @ x - beta) * a, -res.fun  # exactly onto the hyperplane
 
-    def _certified(self, region, f, neighbour, guesses):
+    def _certified(self, region, f, neighbour, plain):
         """Facet-to-facet holds across a nondegenerate single-source facet (Tøndel et al. 2003).
 
         The neighbour must be the plain guess (the facet's constraint entered or left), satisfy
         LICQ, and own the mirror facet with the complementary single source.
         """
         nb = self.regions[neighbour]
-        if not guesses or nb.degenerate or self.keys[neighbour] != guesses[0]:
+        if plain is None or nb.degenerate or self.keys[neighbour] != plain:
             return False
         a, beta = region.polytope.A[f], region.polytope.b[f]
         src = region.facet_sources[f][0]
@@ -368,43 +461,57 @@ class _Enumerator:
         match = np.flatnonzero((np.abs(nb.polytope.A @ a + 1.0) < 1e-8) & (np.abs(nb.polytope.b + beta) < 1e-8))
         return any(nb.facet_sources[j] == (FacetSource(mirror, src.index),) for j in match)
 
-    def _guesses(self, key, sources):
-        """Likely neighbour active sets across a facet with one primal or dual source.
+    def _plain_guess(self, key, sources):
+        """The neighbour's likely active set across a facet with one primal or dual source.
 
-        The facet's constraint enters (primal) or leaves (dual).  When entering makes the set
-        violate LICQ (e.g. a first-step state bound parallel to an input bound), the neighbour
-        usually trades it for one of the current constraints, so those swaps are tried next.
+        The facet's constraint enters (primal) or leaves (dual), Tøndel et al. 2003; None for
+        a facet with several or other sources.
         """
         if len(sources) != 1 or sources[0].kind not in ("primal", "dual"):
-            return []
-        i = int(np.flatnonzero(self.prep.origin == sources[0].index)[0])
+            return None
+        i = self.prepared_row[sources[0].index]
         if sources[0].kind == "dual":
-            return [tuple(j for j in key if j != i)]
-        grown = tuple(sorted(set(key) | {i}))
-        G = self.prep.G
-        if len(grown) <= self.nz and np.linalg.matrix_rank(G[list(grown)], tol=1e-10) == len(grown):
-            return [grown]
-        return [grown] + [tuple(j for j in grown if j != drop) for drop in key]
+            return tuple(j for j in key if j != i)
+        return tuple(sorted(key + (i,)))
 
-    def _facet_vertices(self, region, f, center):
-        """Vertices of facet ``f`` of ``region``, shape ``(nv, nx)``; ``center`` is inside it.
+    def _guesses(self, key, plain):
+        """The plain guess, then, if it violates LICQ, the swaps of one current constraint.
 
-        Computed in coordinates of the facet's hyperplane, ``x = center + N y``.
+        When entering makes the set violate LICQ (e.g. a first-step state bound parallel to
+        an input bound), the neighbour usually trades the new constraint for one of the
+        current ones.  A generator: the swaps are formed only when the plain guess failed.
         """
-        P = region.polytope
-        a = P.A[f]
-        N = scipy.linalg.null_space(a[None, :])  # (nx, nx-1) orthonormal tangent basis
-        At = P.A @ N
-        # rows (nearly) parallel to the facet do not bound it (the center satisfies them strictly)
-        rows = (np.arange(P.n_constraints) != f) & (np.linalg.norm(At, axis=1) > 1e-9)
-        Y = vertices(At[rows], P.b[rows] - P.A[rows] @ center, np.zeros(self.nx - 1))
-        return center + Y @ N.T
+        if plain is None:
+            return
+        yield plain
+        if len(plain) > len(key) and self._laws(plain)[4]:
+            for drop in key:
+                yield tuple(j for j in plain if j != drop)
+
+    def _facet_centers(self, index):
+        """A relative-interior point of each facet of region ``index`` and its clearance.
+
+        The centroid of a facet's vertices lies in the facet's relative interior; its
+        distance, within the facet's hyperplane, to the other rows bounds the facet's
+        Chebyshev radius from below.  No LP.  Returns shapes ``(k, nx)`` and ``(k,)``.
+        """
+        P = self.regions[index].polytope
+        A, b = P.A, P.b
+        X = np.array([V.mean(axis=0) for V in self.facet_vertices[index]])
+        X -= (np.sum(A * X, axis=1) - b)[:, None] * A  # exactly onto each facet's hyperplane
+        # tangent[f, j] = ‖aⱼ - (aⱼ·a_f) a_f‖, formed directly: √(1 - cos²) loses half the digits
+        tangent = np.linalg.norm(A[None, :, :] - (A @ A.T)[:, :, None] * A[:, None, :], axis=2)
+        bounds = tangent > 1e-9  # excludes each facet itself and rows parallel to it
+        with np.errstate(divide="ignore"):
+            clearance = np.where(bounds, (b[None, :] - X @ A.T) / np.where(bounds, tangent, 1.0), np.inf)
+        return X, clearance.min(axis=1)
 
     def _explore(self, index):
         """Find every region across every interior facet of region ``index``."""
         region = self.regions[index]
         key = self.keys[index]
         PA, Pb = region.polytope.A, region.polytope.b
+        facet_centers, clearances = self._facet_centers(index)
         for f, sources in enumerate(region.facet_sources):
             if any(s.kind in ("domain", "parameter") for s in sources):
                 self.boundary.append((PA[f], Pb[f]))
@@ -412,11 +519,12 @@ class _Enumerator:
             if time.perf_counter() > self.deadline:
                 return
             self.stats["facets"] += 1
-            guesses = [] if region.degenerate else self._guesses(key, sources)
+            plain = None if region.degenerate else self._plain_guess(key, sources)
             a, beta = PA[f], Pb[f]
             others = np.arange(len(Pb)) != f
             pieces = [(PA[others], Pb[others])]
             first = True
+            V = self.facet_vertices[index][f]
             budget = self.max_pieces
             while pieces:
                 budget -= 1
@@ -424,11 +532,13 @@ class _Enumerator:
                     self.stats["unresolved_pieces"] += len(pieces)
                     break
                 QA, Qb = pieces.pop()
-                center, r = self._facet_center(QA, Qb, a, beta)
+                center, r = (facet_centers[f], clearances[f]) if first else (None, 0.0)
+                if r <= 100 * self.region_tol:  # a thin facet or piece: its exact Chebyshev ball
+                    center, r = self._facet_center(QA, Qb, a, beta)
                 if center is None or r <= self.region_tol:
                     continue
                 self.stats["pieces"] += 1
-                j = self._region_across(center, a, guesses if first else (), r)
+                j = self._region_across(center, a, self._guesses(key, plain) if first else (), r)
                 if j is None:
                     if first:  # beyond the feasible set: by convexity the whole facet is
                         self.boundary.append((a, beta))
@@ -442,10 +552,9 @@ class _Enumerator:
                 nb = self.regions[j].polytope
                 if first:
                     first = False
-                    if self._certified(region, f, j, guesses):
+                    if self._certified(region, f, j, plain):
                         self.stats["facets_certified"] += 1
                         break
-                    V = self._facet_vertices(region, f, center)
                     if np.all(V @ nb.A.T - nb.b <= 1e-7 * self.scale):
                         self.stats["facets_certified"] += 1  # every facet vertex is in nb
                         break
@@ -487,7 +596,6 @@ class _Enumerator:
             before = len(self.regions)
             self._explore(index)
             queue.extend(range(before, len(self.regions)))
-            queue.extend(i for i in range(before) if i not in explored and i not in queue)
         self.stats["seconds"] = time.perf_counter() - t0
         return status
 

@@ -384,7 +384,7 @@ def chebyshev_ball(A, b):
     return res.x[:n], r
 
 
-def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None):
+def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
     """Indices of the irredundant rows of ``{A x ≤ b}``.
 
     Parameters
@@ -396,11 +396,18 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None):
         ``bᵢ + tol‖aᵢ‖``.
     ball : tuple (center, radius), optional
         The Chebyshev ball, when the caller already has it.
+    with_vertices : bool
+        Also return the vertices and which kept row each lies on (the set must be bounded).
 
     Returns
     -------
-    keep : ndarray of int
+    keep : ndarray of int, shape (k,)
         Sorted row indices; of duplicated rows only the first tightest is kept.
+    V : ndarray, shape (nv, n)
+        Only with ``with_vertices``: the vertices (a vertex where more than ``n`` facets meet
+        may be listed more than once).
+    incidence : ndarray of bool, shape (k, nv)
+        Only with ``with_vertices``: ``incidence[f, v]`` when vertex ``v`` lies on row ``keep[f]``.
 
     Raises
     ------
@@ -409,12 +416,15 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None):
 
     Notes
     -----
-    Three stages, cheapest first: (1) zero rows and exact duplicates (after scaling to unit
-    normals) are dropped; (2) rays shot from the Chebyshev center along each row's normal
-    certify rows whose hyperplane is hit first as facets, with no LP; (3) each remaining row
-    is tested with one LP, removing redundant rows as they are found (removing a redundant row
-    does not change the set, so later tests may use the smaller system).  See Fukuda,
-    *Polyhedral computation*, §7 (redundancy removal).
+    Stages, cheapest first: (1) zero rows and exact duplicates (after scaling to unit
+    normals) are dropped; (2) with an interior point, Qhull's convex hull of the dual points
+    ``aᵢ / (bᵢ - aᵢᵀc)`` (Barber, Dobkin & Huhdanpaa 1996) decides every row whose dual
+    point is clearly a hull vertex (a facet) or clearly inside (redundant); without Qhull,
+    rays shot from the Chebyshev center along each row's normal certify the rows whose
+    hyperplane they hit first; (3) each row left undecided (a dual point within rounding of
+    the hull's boundary) is tested with one LP, removing redundant rows as they are found
+    (removing a redundant row does not change the set, so later tests may use the smaller
+    system).  See Fukuda, *Polyhedral computation*, §7 (redundancy removal).
     """
     m, n = A.shape
     norms = np.linalg.norm(A, axis=1)
@@ -423,7 +433,7 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None):
         raise InfeasibleError("the polytope is empty (a zero row has negative right-hand side)")
     idx = np.flatnonzero(nonzero)
     if len(idx) == 0:
-        return idx
+        return (idx, np.zeros((0, n)), np.zeros((0, 0), dtype=bool)) if with_vertices else idx
     An = A[idx] / norms[idx, None]
     bn = b[idx] / norms[idx]
     # (1) duplicates: same direction (compared on one set of quantized keys, so sorting and
@@ -438,20 +448,17 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None):
     center, radius = chebyshev_ball(An, bn) if ball is None else ball
     if center is None:
         raise InfeasibleError("the polytope is empty")
-    # (2) ray shooting: along direction aᵢ, the first hyperplane hit is a facet when unique
-    facet = np.zeros(len(idx), dtype=bool)
-    if radius > tol:
-        slack = bn - An @ center
-        speed = An @ An.T  # speed[j, i] = aⱼ·aᵢ, the approach rate of hyperplane j along aᵢ
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(speed > 1e-12, slack[:, None] / speed, np.inf)
-        t_sorted = np.sort(t, axis=0)
-        first_hit = np.argmin(t, axis=0)
-        unique = (t_sorted[1] - t_sorted[0]) > 1e-9 * np.maximum(1.0, np.abs(t_sorted[0]))
-        facet[first_hit[unique]] = True
-    # (3) one LP per undecided row, on the rows still kept
-    alive = np.ones(len(idx), dtype=bool)
-    for i in np.flatnonzero(~facet):
+    # (2) rows decided without an LP: ``alive`` may still be a facet, ``facet`` surely is
+    hull = _dual_hull(An, bn, center) if n >= 2 and tol < radius < np.inf else None
+    if hull is not None:
+        facet, undecided, V, incidence = hull
+        alive = facet | undecided
+    else:
+        alive = np.ones(len(idx), dtype=bool)
+        facet = _first_hits(An, bn, center) if radius > tol and len(idx) > 1 else ~alive
+        undecided = ~facet
+    # (3) one LP per undecided row, on the rows still alive
+    for i in np.flatnonzero(undecided):
         alive[i] = False
         rows = np.flatnonzero(alive)
         # relaxing row i (b + 1) keeps the LP bounded when row i is a facet of a bounded set
@@ -460,7 +467,63 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None):
         res = solve_lp(-An[i], A_lp, b_lp)
         if not (res.optimal and -res.fun <= bn[i] + tol):
             alive[i] = True
-    return np.sort(idx[alive])
+    order = np.argsort(idx[alive])
+    keep = idx[alive][order]
+    if not with_vertices:
+        return keep
+    if hull is None or np.any(alive & ~facet):
+        # Qhull's incidence does not cover rows it found coplanar: recompute from the facets
+        V = vertices(An[alive], bn[alive], center)
+        scale = max(1.0, np.abs(V).max()) if len(V) else 1.0
+        incidence = np.abs(An[alive] @ V.T - bn[alive, None]) <= 1e-9 * scale
+    else:
+        incidence = incidence[alive]
+    return keep, V, incidence[order]
+
+
+def _dual_hull(An, bn, center):
+    """Facets of the bounded ``{An x ≤ bn}`` from Qhull's hull of its dual points.
+
+    Returns ``(facet, undecided, V, incidence)``: rows whose dual point is a hull vertex, rows
+    within ``1e-9`` (relative) of the hull's boundary without being one, the vertices, shape
+    ``(nv, n)``, and ``incidence[i, v]`` for facet rows ``i`` through vertex ``v``; ``None``
+    when Qhull fails or the set is unbounded (the origin is then not inside the dual hull).
+    """
+    from scipy.spatial import HalfspaceIntersection, QhullError
+
+    if not np.all(bn - An @ center > 0):
+        return None  # the center must be strictly inside
+    try:
+        with np.errstate(divide="ignore", invalid="ignore"):  # unbounded: vertices at infinity
+            hs = HalfspaceIntersection(np.hstack([An, -bn[:, None]]), center)
+    except (QhullError, ValueError):
+        return None
+    E, P, V = hs.dual_equations, hs.dual_points, hs.intersections
+    if not (np.all(E[:, -1] < 0) and np.all(np.isfinite(V))):
+        return None
+    # each intersection is one dual facet; its points (hull vertices, never merely coplanar
+    # points) are the primal rows through the vertex
+    rows = list(hs.dual_facets)
+    incidence = np.zeros((len(bn), len(rows)), dtype=bool)
+    incidence[np.concatenate(rows), np.repeat(np.arange(len(rows)), [len(r) for r in rows])] = True
+    facet = incidence.any(axis=1)
+    distance = (P @ E[:, :-1].T + E[:, -1]).max(axis=1)  # ≤ 0; = 0 on the hull's boundary
+    undecided = ~facet & (distance > -1e-9 * np.abs(P).max())
+    return facet, undecided, V, incidence
+
+
+def _first_hits(An, bn, center):
+    """Rows certified as facets by rays from ``center`` along each row's normal (no LP)."""
+    slack = bn - An @ center
+    speed = An @ An.T  # speed[j, i] = aⱼ·aᵢ, the approach rate of hyperplane j along aᵢ
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(speed > 1e-12, slack[:, None] / speed, np.inf)
+    t_sorted = np.sort(t, axis=0)
+    first_hit = np.argmin(t, axis=0)
+    unique = (t_sorted[1] - t_sorted[0]) > 1e-9 * np.maximum(1.0, np.abs(t_sorted[0]))
+    facet = np.zeros(len(bn), dtype=bool)
+    facet[first_hit[unique]] = True
+    return facet
 
 
 def _fourier_motzkin(A, b, j, tol=DEFAULT_TOL):
