@@ -109,35 +109,37 @@ def _interior_point(prep, nx):
     return res.x[nz:nz + nx]
 
 
-def _bounding_scale(prep, nx):
-    """Largest side of the feasible parameter set's bounding box (2·nx LPs in (z, x))."""
+def _bounding_box(prep, nx):
+    """Bounding box ``lo ≤ x ≤ hi`` of the feasible parameter set (2·nx LPs in (z, x))."""
     m, nz = prep.G.shape
     A = np.block([[prep.G, -prep.S], [np.zeros((len(prep.px), nz)), prep.Px]])
     b = np.concatenate([prep.w, prep.px])
-    sides = []
+    lo, hi = np.zeros(nx), np.zeros(nx)
     for j in range(nx):
         e = np.zeros(nz + nx)
         e[nz + j] = 1.0
-        lo, hi = solve_lp(e, A, b), solve_lp(-e, A, b)
-        if lo.status is LPStatus.UNBOUNDED or hi.status is LPStatus.UNBOUNDED:
+        low, high = solve_lp(e, A, b), solve_lp(-e, A, b)
+        if low.status is LPStatus.UNBOUNDED or high.status is LPStatus.UNBOUNDED:
             raise UnboundedError("the feasible parameter set is unbounded: give the MPQP a bounded domain")
-        sides.append(-hi.fun - lo.fun)
-    return max(max(sides), 1e-12)
+        lo[j], hi[j] = low.fun, -high.fun
+    return lo, hi
 
 
 class _Enumerator:
-    def __init__(self, mpqp, prep, *, scale, region_tol, step, active_tol, max_regions, time_limit,
+    def __init__(self, mpqp, prep, *, box, scale, region_tol, step, active_tol, max_regions, time_limit,
                  max_pieces=2000):
         self.mpqp, self.prep, self.scale = mpqp, prep, scale
+        self.box_mid, self.box_half = (box[0] + box[1]) / 2, (box[1] - box[0]) / 2
         self.max_pieces = max_pieces
         self.nx, self.nz = mpqp.nx, mpqp.nz
         self.region_tol, self.step, self.active_tol = region_tol, step, active_tol
         self.max_regions, self.time_limit = max_regions, time_limit
         self.regions = []  # list of Region
-        self.boundary = []  # (a, β) of facets on the feasible set's boundary
+        self.boundary = {}  # rounded (a, β) -> (a, β): hyperplanes supporting the feasible set
         self.by_key = {}  # active set (prepared rows) -> region index, or None if not full-dim
         self.keys = []  # prepared-row active set of each region
         self.facet_vertices = []  # per region, per facet: its vertices, shape (nv, nx)
+        self.covered = set()  # (region, facet) known to be a covered facet of an explored region
         self.laws_cache = {}  # active set -> _laws(active set)
         self.prepared_row = {int(i): k for k, i in enumerate(prep.origin)}  # mpQP row -> prepared row
         self.primal_source = [FacetSource("primal", int(i)) for i in prep.origin]
@@ -214,6 +216,10 @@ class _Enumerator:
             z = -p.Hinv @ q
         return bool(np.max(p.G @ z - p.w - p.S @ x) <= tol)
 
+    def _licq(self, A):
+        """Whether the rows ``A`` of ``G`` are linearly independent (the laws' rank test, cached)."""
+        return not self._laws(A)[4]
+
     def _region(self, A, probe=None):
         """Critical region of active set ``A`` (sorted tuple of prepared rows), or None.
 
@@ -267,7 +273,13 @@ class _Enumerator:
         if np.any(Rb[~nonzero] < -1e-9):
             self.by_key[A] = None
             return None
-        kept = np.flatnonzero(nonzero)
+        # Rows whose hyperplane lies beyond the feasible set's bounding box cannot bound the
+        # region (a subset of that box).  Dropping them is exact, and it removes the rows of
+        # constraints constant on the region (G_i Z = S_i up to rounding), whose normalized
+        # direction is noise at a distance of ~1e12, the source of cddlib's wrong optima.
+        reach = RA @ self.box_mid + np.abs(RA) @ self.box_half
+        near = nonzero & (Rb <= reach + 1e-6 * self.scale * norms)
+        kept = np.flatnonzero(near)
         RA, Rb = RA[kept] / norms[kept, None], Rb[kept] / norms[kept]
         center, radius = chebyshev_ball(RA, Rb)
         if center is None or radius <= self.region_tol:
@@ -475,7 +487,7 @@ class _Enumerator:
         return tuple(sorted(key + (i,)))
 
     def _guesses(self, key, plain):
-        """The plain guess, then, if it violates LICQ, the swaps of one current constraint.
+        """The plain guess, or, if it violates LICQ, the swaps of one current constraint first.
 
         When entering makes the set violate LICQ (e.g. a first-step state bound parallel to
         an input bound), the neighbour usually trades the new constraint for one of the
@@ -483,10 +495,12 @@ class _Enumerator:
         """
         if plain is None:
             return
-        yield plain
-        if len(plain) > len(key) and self._laws(plain)[4]:
-            for drop in key:
-                yield tuple(j for j in plain if j != drop)
+        if len(plain) < len(key) or self._licq(plain):
+            yield plain
+            return
+        for drop in key:
+            yield tuple(j for j in plain if j != drop)
+        yield plain  # a degenerate neighbour, rarely full-dimensional
 
     def _facet_centers(self, index):
         """A relative-interior point of each facet of region ``index`` and its clearance.
@@ -506,6 +520,29 @@ class _Enumerator:
             clearance = np.where(bounds, (b[None, :] - X @ A.T) / np.where(bounds, tangent, 1.0), np.inf)
         return X, clearance.min(axis=1)
 
+    def _plane_key(self, a, beta):
+        return tuple(np.round(np.r_[a, beta / self.scale] * 1e9).astype(np.int64))
+
+    def _add_boundary(self, a, beta):
+        """Record that the hyperplane ``aᵀx = β`` supports the feasible set.
+
+        A facet on the boundary of the (convex) feasible set lies in a supporting hyperplane,
+        so every later facet in the same hyperplane is on the boundary too: no LP for it.
+        """
+        self.boundary.setdefault(self._plane_key(a, beta), (a, beta))
+
+    def _mark_mirror_covered(self, index, a, beta, j):
+        """Mark the facets of region ``j`` that equal a covered facet of region ``index``.
+
+        A facet of ``j`` on the hyperplane ``-aᵀx = -β`` whose vertices all lie in region
+        ``index`` is covered by it (the two facets coincide), so exploring ``j`` skips it.
+        """
+        nb, P = self.regions[j].polytope, self.regions[index].polytope
+        mirror = np.flatnonzero((np.abs(nb.A @ a + 1.0) < 1e-9) & (np.abs(nb.b + beta) < 1e-9 * self.scale))
+        for g in mirror:
+            if np.all(self.facet_vertices[j][g] @ P.A.T - P.b <= 1e-7 * self.scale):
+                self.covered.add((j, int(g)))
+
     def _explore(self, index):
         """Find every region across every interior facet of region ``index``."""
         region = self.regions[index]
@@ -513,11 +550,13 @@ class _Enumerator:
         PA, Pb = region.polytope.A, region.polytope.b
         facet_centers, clearances = self._facet_centers(index)
         for f, sources in enumerate(region.facet_sources):
-            if any(s.kind in ("domain", "parameter") for s in sources):
-                self.boundary.append((PA[f], Pb[f]))
+            if any(s.kind in ("domain", "parameter") for s in sources) or self._plane_key(PA[f], Pb[f]) in self.boundary:
+                self._add_boundary(PA[f], Pb[f])
                 continue  # boundary of the feasible set
             if time.perf_counter() > self.deadline:
                 return
+            if (index, f) in self.covered:
+                continue  # the same facet of an explored neighbour was crossed from there
             self.stats["facets"] += 1
             plain = None if region.degenerate else self._plain_guess(key, sources)
             a, beta = PA[f], Pb[f]
@@ -541,7 +580,7 @@ class _Enumerator:
                 j = self._region_across(center, a, self._guesses(key, plain) if first else (), r)
                 if j is None:
                     if first:  # beyond the feasible set: by convexity the whole facet is
-                        self.boundary.append((a, beta))
+                        self._add_boundary(a, beta)
                         break
                     continue
                 if j == OUTSIDE_DOMAIN:
@@ -552,11 +591,10 @@ class _Enumerator:
                 nb = self.regions[j].polytope
                 if first:
                     first = False
-                    if self._certified(region, f, j, plain):
+                    if self._certified(region, f, j, plain) or np.all(V @ nb.A.T - nb.b <= 1e-7 * self.scale):
+                        # the mirror test, or every facet vertex is in nb: the facet is covered
                         self.stats["facets_certified"] += 1
-                        break
-                    if np.all(V @ nb.A.T - nb.b <= 1e-7 * self.scale):
-                        self.stats["facets_certified"] += 1  # every facet vertex is in nb
+                        self._mark_mirror_covered(index, a, beta, j)
                         break
                 # the piece minus the neighbour, as disjoint pieces Q ∩ {g₁ ≤ h₁, …, g_k ≥ h_k};
                 # only rows that cut the facet (some facet vertex violates them) can matter
@@ -649,16 +687,17 @@ def solve_explicit(mpqp, *, region_tol=1e-8, step=1e-6, active_tol=None, max_reg
     if not (isinstance(time_limit, (int, float)) and time_limit > 0):
         raise DimensionError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
     prep = _prepare(mpqp, 1e-12)
-    scale = _bounding_scale(prep, mpqp.nx)
+    box = _bounding_box(prep, mpqp.nx)
+    scale = max(float(np.max(box[1] - box[0])), 1e-12)
     x0 = _interior_point(prep, mpqp.nx)
     abs_step = step * scale
     active = abs_step / 100 if active_tol is None else as_positive(active_tol, "active_tol")
-    enum = _Enumerator(mpqp, prep, scale=scale, region_tol=region_tol * scale, step=abs_step, active_tol=active,
+    enum = _Enumerator(mpqp, prep, box=box, scale=scale, region_tol=region_tol * scale, step=abs_step, active_tol=active,
                        max_regions=max_regions, time_limit=float(time_limit))
     status = enum.run(x0)
     enum.stats["scale"] = scale
     feasible = None
     if status is EnumerationStatus.COMPLETE:
-        A, b = (np.array(v) for v in zip(*enum.boundary))
+        A, b = (np.array(v) for v in zip(*enum.boundary.values()))
         feasible = Polytope(A, b).minimal()
     return Partition(tuple(enum.regions), mpqp, status, dict(enum.stats), feasible)
