@@ -140,6 +140,7 @@ class _Enumerator:
         self.keys = []  # prepared-row active set of each region
         self.facet_vertices = []  # per region, per facet: its vertices, shape (nv, nx)
         self.covered = set()  # (region, facet) known to be a covered facet of an explored region
+        self.row_bases = {}  # active set -> orthonormal basis of its rows of G, shape (nz, k)
         self.laws_cache = {}  # active set -> _laws(active set)
         self.prepared_row = {int(i): k for k, i in enumerate(prep.origin)}  # mpQP row -> prepared row
         self.primal_source = [FacetSource("primal", int(i)) for i in prep.origin]
@@ -208,7 +209,7 @@ class _Enumerator:
                 return None
             if np.min(np.diag(C)) ** 2 < 1e-10 * np.max(np.diag(M)):
                 return None
-            lam = -scipy.linalg.cho_solve((C, True), p.w[Aarr] + p.S[Aarr] @ x + GH @ q)
+            lam = -np.linalg.solve(M, p.w[Aarr] + p.S[Aarr] @ x + GH @ q)
             if lam.min() < -tol * (1.0 + np.abs(lam).max()):
                 return False
             z = -p.Hinv @ (q + GA.T @ lam)
@@ -216,9 +217,20 @@ class _Enumerator:
             z = -p.Hinv @ q
         return bool(np.max(p.G @ z - p.w - p.S @ x) <= tol)
 
-    def _licq(self, A):
-        """Whether the rows ``A`` of ``G`` are linearly independent (the laws' rank test, cached)."""
-        return not self._laws(A)[4]
+    def _independent_of(self, key, i):
+        """Whether row ``i`` of ``G`` is independent of the (independent) rows ``key``.
+
+        Then ``key ∪ {i}`` satisfies LICQ.  Tested by the residual of ``G_i`` off an
+        orthonormal basis of the rows of ``key`` (cached per active set).
+        """
+        G = self.prep.G
+        if len(key) >= self.nz:
+            return False
+        if key not in self.row_bases:
+            self.row_bases[key] = np.linalg.qr(G[list(key)].T)[0] if key else np.zeros((self.nz, 0))
+        Q = self.row_bases[key]
+        g = G[i]
+        return bool(np.linalg.norm(g - Q @ (Q.T @ g)) > 1e-10 * max(1.0, np.linalg.norm(g)))
 
     def _region(self, A, probe=None):
         """Critical region of active set ``A`` (sorted tuple of prepared rows), or None.
@@ -443,20 +455,22 @@ class _Enumerator:
             step /= 10
         return OUTSIDE_DOMAIN if outside == 5 else -1
 
-    def _facet_center(self, A, b, a, beta):
-        """Chebyshev center and radius of ``{A x ≤ b, aᵀx = β}`` measured in the hyperplane."""
-        tangent = A - np.outer(A @ a, a)
-        tn = np.linalg.norm(tangent, axis=1)
-        n = self.nx
-        A_lp = np.vstack([np.hstack([A, tn[:, None]]), np.r_[np.zeros(n), 1.0]])
-        b_lp = np.concatenate([b, [1e9]])
-        c = np.zeros(n + 1)
-        c[-1] = -1.0
-        res = solve_lp(c, A_lp, b_lp, np.r_[a, 0.0][None, :], np.array([beta]))
-        if not res.optimal:
+    def _facet_center(self, A, b, a, beta, origin):
+        """Chebyshev center and radius of ``{A x ≤ b, aᵀx = β}`` measured in the hyperplane.
+
+        Solved in coordinates of the hyperplane, ``x = x₀ + N y`` with ``x₀`` the projection
+        of ``origin`` (a point near the facet) and ``N`` an orthonormal basis of the tangent
+        space: an LP with inequalities only, which cddlib solves reliably where an equality
+        row made it miss the certificate.
+        """
+        x0 = origin - (a @ origin - beta) * a
+        if self.nx == 1:  # the facet is the point x0
+            return (x0, np.inf) if np.all(A @ x0 <= b + 1e-9 * self.scale) else (None, -np.inf)
+        N = scipy.linalg.null_space(a[None, :])
+        y, r = chebyshev_ball(A @ N, b - A @ x0)
+        if y is None:
             return None, -np.inf
-        x = res.x[:n]
-        return x - (a @ x - beta) * a, -res.fun  # exactly onto the hyperplane
+        return x0 + N @ y, r
 
     def _certified(self, region, f, neighbour, plain):
         """Facet-to-facet holds across a nondegenerate single-source facet (Tøndel et al. 2003).
@@ -495,7 +509,7 @@ class _Enumerator:
         """
         if plain is None:
             return
-        if len(plain) < len(key) or self._licq(plain):
+        if len(plain) < len(key) or self._independent_of(key, set(plain).difference(key).pop()):
             yield plain
             return
         for drop in key:
@@ -521,7 +535,7 @@ class _Enumerator:
         return X, clearance.min(axis=1)
 
     def _plane_key(self, a, beta):
-        return tuple(np.round(np.r_[a, beta / self.scale] * 1e9).astype(np.int64))
+        return np.round(a * 1e9).astype(np.int64).tobytes() + np.int64(round(beta / self.scale * 1e9)).tobytes()
 
     def _add_boundary(self, a, beta):
         """Record that the hyperplane ``aᵀx = β`` supports the feasible set.
@@ -573,7 +587,7 @@ class _Enumerator:
                 QA, Qb = pieces.pop()
                 center, r = (facet_centers[f], clearances[f]) if first else (None, 0.0)
                 if r <= 100 * self.region_tol:  # a thin facet or piece: its exact Chebyshev ball
-                    center, r = self._facet_center(QA, Qb, a, beta)
+                    center, r = self._facet_center(QA, Qb, a, beta, facet_centers[f])
                 if center is None or r <= self.region_tol:
                     continue
                 self.stats["pieces"] += 1
