@@ -10,8 +10,11 @@ extra (``ppopt`` with the size-limited ``gurobipy`` that PPOPT installs, and ``d
 """
 
 import argparse
+import importlib.metadata
 import multiprocessing as mp
+import os
 import platform
+import signal
 import time
 
 import numpy as np
@@ -30,6 +33,10 @@ ALGORITHMS = ["geometric", "graph", "combinatorial", "geometric_parallel", "grap
 
 
 def _ppopt_worker(name, algorithm, queue):
+    os.setpgrp()  # its own process group, so a timeout also stops PPOPT's pool workers
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)  # PPOPT and Gurobi print progress; keep the table readable
+    os.dup2(devnull, 2)
     from ppopt.mp_solvers.solve_mpqp import mpqp_algorithm, solve_mpqp
     from ppopt.mpqp_program import MPQP_Program
 
@@ -48,7 +55,7 @@ def run_ppopt(name, algorithm, timeout):
     proc.start()
     proc.join(timeout)
     if proc.is_alive():
-        proc.terminate()
+        os.killpg(proc.pid, signal.SIGKILL)  # the worker and any pool processes it started
         proc.join()
         return None
     return queue.get() if not queue.empty() else None
@@ -68,11 +75,9 @@ def main():
     ap.add_argument("--timeout", type=float, default=300.0, help="seconds per PPOPT algorithm run")
     ap.add_argument("--quick", action="store_true", help="only the paper's problem, serial algorithms")
     args = ap.parse_args()
-    import ppopt
-
     names = list(PROBLEMS)[:1] if args.quick else list(PROBLEMS)
     algorithms = ALGORITHMS[:3] if args.quick else ALGORITHMS
-    print(f"# empc {empc.__version__} vs PPOPT {ppopt.__version__ if hasattr(ppopt, '__version__') else '?'}; "
+    print(f"# empc {empc.__version__} vs PPOPT {importlib.metadata.version('ppopt')}; "
           f"python {platform.python_version()}, {platform.machine()}, {mp.cpu_count()} cores\n")
     print("| problem | empc regions | empc s | PPOPT best algorithm | PPOPT regions | PPOPT s | speed-up |")
     print("|---|---|---|---|---|---|---|")

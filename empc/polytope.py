@@ -361,16 +361,19 @@ def chebyshev_ball(A, b):
     Returns ``(None, -inf)`` when the set is empty and ``(center, inf)`` when the inscribed
     radius is unbounded.
     """
-    n = A.shape[1]
-    norms = np.linalg.norm(A, axis=1)
+    m, n = A.shape
     c = np.zeros(n + 1)
     c[-1] = -1.0
-    A_lp = np.hstack([A, norms[:, None]])
     # r ≥ -1 keeps the LP bounded below for empty-interior sets so the sign of r decides
     # emptiness; r ≤ big keeps it bounded for unbounded sets.
     big = 1e9
-    A_lp = np.vstack([A_lp, np.r_[np.zeros(n), -1.0], np.r_[np.zeros(n), 1.0]])
-    b_lp = np.concatenate([b, [1.0, big]])
+    A_lp = np.zeros((m + 2, n + 1))
+    A_lp[:m, :n] = A
+    A_lp[:m, n] = np.linalg.norm(A, axis=1)
+    A_lp[m, n], A_lp[m + 1, n] = -1.0, 1.0
+    b_lp = np.empty(m + 2)
+    b_lp[:m] = b
+    b_lp[m:] = 1.0, big
     res = solve_lp(c, A_lp, b_lp)
     if res.status is LPStatus.INFEASIBLE:
         return None, -np.inf

@@ -122,14 +122,16 @@ def _certified(c, A_ub, b_ub, A_eq, b_eq, x, fun, y, rtol=1e-9):
     if A_eq is not None and len(b_eq):
         A = np.vstack([A_ub, A_eq, -A_eq])
         b = np.concatenate([b_ub, b_eq, -b_eq])
-    absA = np.abs(A)
-    row_scale = 1.0 + np.abs(b) + absA @ np.abs(x)
+    absA, absb, absy = np.abs(A), np.abs(b), np.abs(y)
+    tol_rows = rtol * (1.0 + absb + absA @ np.abs(x))
     resid = A @ x - b
-    primal = np.all(resid[:m] <= rtol * row_scale[:m]) and np.all(np.abs(resid[m:]) <= rtol * row_scale[m:])
-    dual = np.all(y >= -rtol * (1.0 + np.abs(y).max())) and \
-        np.all(np.abs(c + A.T @ y) <= rtol * (1.0 + np.abs(c) + absA.T @ np.abs(y)))
-    gap = abs(c @ x + b @ y) <= rtol * (1.0 + np.abs(c) @ np.abs(x) + np.abs(b) @ np.abs(y))
-    return bool(primal and dual and gap)
+    if not (np.all(resid[:m] <= tol_rows[:m]) and np.all(np.abs(resid[m:]) <= tol_rows[m:])):
+        return False
+    if y.min(initial=0.0) < -rtol * (1.0 + absy.max(initial=0.0)):
+        return False
+    if np.any(np.abs(c + A.T @ y) > rtol * (1.0 + np.abs(c) + absA.T @ absy)):
+        return False
+    return bool(abs(c @ x + b @ y) <= rtol * (1.0 + np.abs(c) @ np.abs(x) + absb @ absy))
 
 
 def _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq):

@@ -2,6 +2,8 @@ import numpy as np
 import pytest
 
 from empc import DimensionError, InfeasibleError, Polytope, UnboundedError
+from empc.polytope import minimal_rows
+from empc.solvers import solve_lp
 
 
 def test_box_basics():
@@ -96,3 +98,41 @@ def test_polytope_is_immutable():
         P.A[0, 0] = 5.0
     with pytest.raises(AttributeError):
         P.A = np.eye(2)
+
+
+def _square_pyramid():
+    """Apex (0, 0, 1) over the square [-1, 1]² at z = 0: four facets meet at the apex."""
+    A = [[0, 0, -1]] + [[s * 1.0, 0, 1] for s in (1, -1)] + [[0, s * 1.0, 1] for s in (1, -1)]
+    return np.array(A, dtype=float), np.array([0, 1, 1, 1, 1], dtype=float)
+
+
+def test_minimal_rows_with_vertices_on_a_degenerate_vertex():
+    A, b = _square_pyramid()
+    # a weakly redundant row touching only the apex, a redundant row, an exact duplicate
+    A = np.vstack([A, [0, 0, 1], [1, 1, 0], A[1]])
+    b = np.concatenate([b, [1, 5], b[1:2]])
+    keep, V, incidence = minimal_rows(A, b, with_vertices=True)
+    assert keep.tolist() == [0, 1, 2, 3, 4]
+    expected = {(1, 1, 0), (1, -1, 0), (-1, 1, 0), (-1, -1, 0), (0, 0, 1)}
+    assert {tuple(np.round(v, 9) + 0.0) for v in V} == expected
+    for f, row in enumerate(keep):  # incidence says exactly which vertices lie on each facet
+        on = np.abs(A[row] @ V.T - b[row]) < 1e-9
+        assert np.array_equal(incidence[f], on)
+    apex = np.flatnonzero(np.all(np.abs(V - [0, 0, 1]) < 1e-9, axis=1))
+    assert incidence[:, apex].any(axis=1).sum() == 4  # the apex is on the four side facets
+
+
+def test_minimal_rows_agrees_with_lp_only_path_on_random_polytopes():
+    rng = np.random.default_rng(3)
+    for trial in range(30):
+        n = 2 + trial % 3
+        A = rng.standard_normal((25, n))
+        b = rng.uniform(0.5, 2.0, 25)
+        keep = minimal_rows(A, b)
+        # a row is a facet iff dropping it enlarges the set: maximize its normal without it
+        facets = []
+        for i in range(len(b)):
+            rest = np.arange(len(b)) != i
+            res = solve_lp(-A[i], np.vstack([A[rest], A[i]]), np.r_[b[rest], b[i] + 1])
+            facets.append(-res.fun > b[i] + 1e-9)
+        assert keep.tolist() == np.flatnonzero(facets).tolist()
