@@ -10,6 +10,16 @@ across each piece is located (in the regions found so far, else by solving the Q
 reading its active set), until no full-dimensional piece remains.  Degenerate active sets
 (violating LICQ) get their exact critical region as the projection of the dual cone.
 
+Where the time goes, and what keeps it small (measured in ``benchmarks/RESULTS.md``):
+
+* one region costs one LP (its Chebyshev ball) and one Qhull call, which gives its facets,
+  vertices and facet-vertex incidence at once (:func:`empc.polytope.minimal_rows`);
+* a facet is crossed at the centroid of its vertices (no LP), and a guessed neighbour is
+  first screened by one KKT solve at the point across, so a wrong guess costs no LP;
+* a facet on the feasible set's boundary costs one LP at its centre (its infeasibility
+  margin is zero), and none when its hyperplane is already known to support the set;
+* a facet covered from one side is not crossed again from the other.
+
 Notes
 -----
 P. Tøndel, T. A. Johansen, A. Bemporad, "An algorithm for multi-parametric quadratic
@@ -431,9 +441,11 @@ class _Enumerator:
     def _region_across(self, center, a, guesses, radius):
         """The region just across the facet point ``center`` (outward unit normal ``a``).
 
-        Returns its index, None when the other side is infeasible, or -1 when no region
-        found there reaches back to ``center`` even with steps down to 1e-4 of the default
-        (some region thinner than the step lies in between).
+        ``guesses`` (an iterable of active sets, consumed once) are tried at the first step
+        only; then the regions found so far and the online QP.  Returns the region's index,
+        None when the other side is infeasible, or -1 when no region found there reaches back
+        to ``center`` even with steps down to 1e-4 of the default (some region thinner than
+        the step lies in between).
         """
         step = min(self.step, radius / 10)  # stay clear of the piece's other facets
         infeasible = outside = 0
