@@ -85,9 +85,10 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
     A_eq : ndarray, shape (p, n), optional
     b_eq : ndarray, shape (p,), optional
     method : {"cdd", "highs"}
-        ``"cdd"`` tries cddlib's dual simplex first and falls back to HiGHS for any
-        non-optimal status and for any claimed optimum whose primal-dual certificate fails
-        (relative tolerance ``1e-9``), which float cddlib produces on degenerate LPs;
+        ``"cdd"`` tries cddlib's dual simplex first; a claimed optimum whose primal-dual
+        certificate fails (relative tolerance ``1e-9``), which float cddlib produces on
+        degenerate LPs, is re-solved by cddlib's criss-cross method, and HiGHS decides any
+        non-optimal status and any optimum still uncertified;
         ``"highs"`` uses HiGHS only.
 
     Returns
@@ -103,6 +104,10 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
         res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq)
         if res is not None and _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
             return LPResult(LPStatus.OPTIMAL, res[0], res[1])
+        if res is not None:  # an inexact optimum: cddlib's criss-cross method often gets it
+            res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq, criss_cross=True)
+            if res is not None and _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
+                return LPResult(LPStatus.OPTIMAL, res[0], res[1])
     elif method != "highs":
         raise ValueError(f"method must be 'cdd' or 'highs', got {method!r}")
     return _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq)

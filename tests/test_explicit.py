@@ -251,3 +251,36 @@ def test_lp_certificate_is_not_loosened_by_a_far_row():
     c, A, b = np.array([-1.0]), np.array([[1.0], [1e-12]]), np.array([1.0, 1e12])
     assert not _certified(c, A, b, None, None, np.array([0.0]), 0.0, np.zeros(2))
     assert _certified(c, A, b, None, None, np.array([1.0]), -1.0, np.array([1.0, 0.0]))
+
+
+# A Chebyshev LP of a thin facet piece met while solving coupled_masses N=5: cddlib's dual
+# simplex returns an optimum that fails its certificate, its criss-cross method a certified one.
+_INEXACT_LP_A = np.array([
+    [-0.0624003720395059, 0.07000790527464733, -0.17076091483411476, 0.19481838534028695],
+    [0.4809123860133181, 0.08420754626895091, 0.19033212512845035, 0.524017129229162],
+    [0.508900593197901, 0.07651699115997894, 0.36906549871895805, 0.6332803534281046],
+    [0.5504431675193737, 0.059356910978149734, 0.5325724174228074, 0.7682085025233724],
+    [0.06092208734766725, -0.06852469457570241, 0.17186053364878504, 0.19479008578347942],
+    [0.06125150371919287, -0.06887651495695359, 0.17162892446555172, 0.19481326631849233],
+    [-0.0607981248688253, 0.0678466402823888, -0.1720455653204098, 0.19467731026391474],
+    [-0.08018328759557475, 0.09011799409793425, -0.2217554553548204, 0.2524402789760258],
+    [0.0, 0.0, 0.0, -1.0],
+    [0.0, 0.0, 0.0, 1.0]])
+_INEXACT_LP_B = np.array([4.8057663511213988e-04, 1.4484096034079563e-01, 2.7981391311626180e-01,
+                          5.8326102293458826e-01, 8.7740689851401044e-05, 1.4603690449144224e-04,
+                          1.3531265600974507e-04, -3.3666466043746901e-04, 1.0, 1e9])
+
+
+def test_inexact_cddlib_optimum_is_resolved_by_criss_cross(monkeypatch):
+    from empc import _cdd, solvers
+
+    c, A, b = np.array([0.0, 0.0, 0.0, -1.0]), _INEXACT_LP_A, _INEXACT_LP_B
+    assert not solvers._certified(c, A, b, None, None, *_cdd.solve_lp(c, A, b))
+    reference = solvers.solve_lp(c, A, b, method="highs").fun
+
+    def no_highs(*args):
+        raise AssertionError("HiGHS should not be needed")
+
+    monkeypatch.setattr(solvers, "_solve_lp_highs", no_highs)
+    res = solvers.solve_lp(c, A, b)
+    assert res.optimal and abs(res.fun - reference) <= 1e-12
