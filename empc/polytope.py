@@ -396,7 +396,9 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
     b : ndarray, shape (m,)
     tol : float
         Row ``i`` is redundant when ``max aᵢᵀx`` over the remaining rows is at most
-        ``bᵢ + tol‖aᵢ‖``.
+        ``bᵢ + tol‖aᵢ‖``.  Qhull (stage 2 below) decides rows to about machine precision,
+        and ray shooting certifies facets however little they cut, so both are used only
+        for ``tol`` up to the default; a larger ``tol`` tests every row with an LP.
     ball : tuple (center, radius), optional
         The Chebyshev ball, when the caller already has it.
     with_vertices : bool
@@ -420,12 +422,13 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
     Notes
     -----
     Stages, cheapest first: (1) zero rows and exact duplicates (after scaling to unit
-    normals) are dropped; (2) with an interior point, Qhull's convex hull of the dual points
-    ``aᵢ / (bᵢ - aᵢᵀc)`` (Barber, Dobkin & Huhdanpaa 1996) decides every row whose dual
-    point is clearly a hull vertex (a facet) or clearly inside (redundant); without Qhull,
-    rays shot from the Chebyshev center along each row's normal certify the rows whose
-    hyperplane they hit first; (3) each row left undecided (a dual point within rounding of
-    the hull's boundary) is tested with one LP, removing redundant rows as they are found
+    normals) are dropped; (2) for ``tol`` up to the default, with an interior point,
+    Qhull's convex hull of the dual points ``aᵢ / (bᵢ - aᵢᵀc)`` (Barber, Dobkin & Huhdanpaa
+    1996) decides every row whose dual point is clearly a hull vertex (a facet) or clearly
+    inside (redundant); where Qhull is not used (n = 1, or it failed), rays shot from the
+    Chebyshev center along each row's normal certify the rows whose hyperplane they hit
+    first; (3) each row left undecided (e.g. a dual point within rounding of the hull's
+    boundary) is tested with one LP, removing redundant rows as they are found
     (removing a redundant row does not change the set, so later tests may use the smaller
     system).  See Fukuda, *Polyhedral computation*, §7 (redundancy removal).
     """
@@ -452,13 +455,14 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
     if center is None:
         raise InfeasibleError("the polytope is empty")
     # (2) rows decided without an LP: ``alive`` may still be a facet, ``facet`` surely is
-    hull = _dual_hull(An, bn, center) if n >= 2 and tol < radius < np.inf else None
+    exact = tol <= DEFAULT_TOL
+    hull = _dual_hull(An, bn, center) if exact and n >= 2 and tol < radius < np.inf else None
     if hull is not None:
         facet, undecided, V, incidence = hull
         alive = facet | undecided
     else:
         alive = np.ones(len(idx), dtype=bool)
-        facet = _first_hits(An, bn, center) if radius > tol and len(idx) > 1 else ~alive
+        facet = _first_hits(An, bn, center) if exact and radius > tol and len(idx) > 1 else ~alive
         undecided = ~facet
     # (3) one LP per undecided row, on the rows still alive
     for i in np.flatnonzero(undecided):

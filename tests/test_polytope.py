@@ -136,3 +136,10 @@ def test_minimal_rows_agrees_with_lp_only_path_on_random_polytopes():
             res = solve_lp(-A[i], np.vstack([A[rest], A[i]]), np.r_[b[rest], b[i] + 1])
             facets.append(-res.fun > b[i] + 1e-9)
         assert keep.tolist() == np.flatnonzero(facets).tolist()
+
+
+def test_minimal_tolerance_drops_a_barely_cutting_row_only_when_asked():
+    square = Polytope.from_box([-1, -1], [1, 1])
+    cut = Polytope(np.vstack([square.A, [1.0, 1.0]]), np.r_[square.b, 2.0 - 1e-5])  # clips a corner
+    assert cut.minimal().n_constraints == 5
+    assert cut.minimal(tol=1e-3).n_constraints == 4
