@@ -1,0 +1,96 @@
+"""What limits the S100, γ = 1 cell: eight training configurations on the same data.
+
+Run:  python benchmarks/study_s100.py [--epochs 50000] [--only NAME ...]
+
+The data are those of ``ExperimentConfig(set_sizes=(100,))``: ten training sets of 100 states
+from C∞ by the paper's sampler, one test set of 100 states, labels and gains by lookup; net
+``i`` starts from seed ``i`` in every configuration.  Each configuration trains the ten nets
+with γ = 1 and prints one JSON line: the NMSE in dB (10·log10 of the mean over nets, the
+paper's quantity), per net, and each net's training loss at the end.  About 3–7 minutes per
+configuration at the full 50,000 epochs on one core.  Results: ``benchmarks/RESULTS.md``
+("what limits S100 at γ = 1").
+"""
+
+import argparse
+import contextlib
+import json
+import time
+
+import numpy as np
+
+import empc
+import learn.train
+from learn.data import Dataset, label_by_lookup
+from learn.experiments import _sample
+from learn.metrics import nmse, to_db
+from learn.models import init_parameters
+from learn.train import TrainConfig, train_ensemble
+
+#: name -> (input scale s, kink-through-samples init, TrainConfig keywords).  Inputs are
+#: divided by s and the gains multiplied by s, with γ/s² so that the loss is unchanged.
+CONFIGURATIONS = {
+    "default": (1.0, False, {}),
+    "32-32": (1.0, False, dict(hidden=(32, 32))),
+    "16-16-16": (1.0, False, dict(hidden=(16, 16, 16))),
+    "step 3e-3 to 1e-5": (1.0, False, dict(lr=3e-3, lr_final=1e-5)),
+    "inputs / 5": (5.0, False, {}),
+    "inputs / 5, step 3e-3 to 1e-5": (5.0, False, dict(lr=3e-3, lr_final=1e-5)),
+    "kinks through samples": (1.0, True, {}),
+    "kinks through samples, step 3e-3 to 1e-5": (1.0, True, dict(lr=3e-3, lr_final=1e-5)),
+}
+
+
+@contextlib.contextmanager
+def kinks_through_samples(datasets):
+    """Make ``train_ensemble`` start each net with its first-layer kinks through its samples.
+
+    The weights are drawn as usual; then the bias of each first-layer unit is set so that its
+    hyperplane passes through a training state drawn at random (with the net's own rng).
+    """
+    queue = list(datasets)
+
+    def init(nx, nu, hidden, rng):
+        params = init_parameters(nx, nu, hidden, rng)
+        X = queue.pop(0).x
+        W, _ = params[0]
+        params[0] = (W, -np.sum(W * X[rng.integers(0, len(X), len(W))], axis=1))
+        return params
+
+    original = learn.train.init_parameters
+    learn.train.init_parameters = init
+    try:
+        yield
+    finally:
+        learn.train.init_parameters = original
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--epochs", type=int, default=50_000)
+    ap.add_argument("--only", nargs="*", choices=list(CONFIGURATIONS), help="run only these configurations")
+    args = ap.parse_args()
+
+    mpc = empc.examples.double_integrator(N=3)
+    partition = empc.solve_explicit(mpc.mpqp)
+    C = empc.max_control_invariant_set(mpc.A, mpc.B, mpc.X, mpc.U)
+    rng = np.random.default_rng(0)  # the draws of run_experiment(ExperimentConfig(set_sizes=(100,)))
+    train = [label_by_lookup(partition, _sample(C, 100, rng, "paper")) for _ in range(10)]
+    test = label_by_lookup(partition, _sample(C, 100, rng, "paper"))
+
+    for name in args.only or CONFIGURATIONS:
+        scale, kinks, settings = CONFIGURATIONS[name]
+        data = [Dataset(d.x / scale, d.u, d.du * scale) for d in train]
+        start = time.perf_counter()
+        with kinks_through_samples(data) if kinks else contextlib.nullcontext():
+            nets = train_ensemble(data, 1.0 / scale**2, list(range(10)),
+                                  TrainConfig(max_epochs=args.epochs, **settings))
+        per_net = np.array([nmse(nets.predict(i, test.x / scale), test.u) for i in range(10)])
+        print(json.dumps({"configuration": name, "nmse_db": round(float(to_db(per_net.mean())), 2),
+                          "per_net_db": np.round(to_db(per_net), 1).tolist(),
+                          "final_loss": np.round(nets.final_loss, 2).tolist(),
+                          "converged": int(nets.converged.sum()),
+                          "seconds": round(time.perf_counter() - start, 1)}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
