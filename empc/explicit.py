@@ -155,6 +155,7 @@ class _Enumerator:
         self.prepared_row = {int(i): k for k, i in enumerate(prep.origin)}  # mpQP row -> prepared row
         self.primal_source = [FacetSource("primal", int(i)) for i in prep.origin]
         self.dual_source = [FacetSource("dual", int(i)) for i in prep.origin]
+        self.margin_lp = None  # (c, A) of the infeasibility-margin LP, built on first use
         self.rows_A = np.zeros((0, self.nx))
         self.rows_b = np.zeros(0)
         self.row_starts = np.zeros(0, dtype=np.int64)  # first row of each region in rows_A
@@ -397,9 +398,10 @@ class _Enumerator:
         plain feasibility LP on an infeasible point would need HiGHS to decide (15× slower).
         """
         m = len(h)
-        A = np.vstack([np.hstack([self.prep.G, -np.ones((m, 1))]), np.r_[np.zeros(self.nz), -1.0]])
-        c = np.zeros(self.nz + 1)
-        c[-1] = 1.0
+        if self.margin_lp is None:  # (G | -1) and t ≥ -1; only h changes from call to call
+            A = np.vstack([np.hstack([self.prep.G, -np.ones((m, 1))]), np.r_[np.zeros(self.nz), -1.0]])
+            self.margin_lp = (np.r_[np.zeros(self.nz), 1.0], A)
+        c, A = self.margin_lp
         res = solve_lp(c, A, np.r_[h, 1.0])
         if not res.optimal:
             raise SolverError("the infeasibility-margin LP, always feasible and bounded, was not solved")
@@ -471,7 +473,7 @@ class _Enumerator:
             step /= 10
         return OUTSIDE_DOMAIN if outside == 5 else -1
 
-    def _facet_center(self, A, b, a, beta, origin):
+    def _piece_center(self, A, b, a, beta, origin):
         """Chebyshev center and radius of ``{A x ≤ b, aᵀx = β}`` measured in the hyperplane.
 
         Solved in coordinates of the hyperplane, ``x = x₀ + N y`` with ``x₀`` the projection
@@ -497,11 +499,15 @@ class _Enumerator:
         nb = self.regions[neighbour]
         if plain is None or nb.degenerate or self.keys[neighbour] != plain:
             return False
-        a, beta = region.polytope.A[f], region.polytope.b[f]
         src = region.facet_sources[f][0]
         mirror = {"primal": "dual", "dual": "primal"}[src.kind]
-        match = np.flatnonzero((np.abs(nb.polytope.A @ a + 1.0) < 1e-8) & (np.abs(nb.polytope.b + beta) < 1e-8))
-        return any(nb.facet_sources[j] == (FacetSource(mirror, src.index),) for j in match)
+        match = self._mirror_facets(neighbour, region.polytope.A[f], region.polytope.b[f])
+        return any(nb.facet_sources[g] == (FacetSource(mirror, src.index),) for g in match)
+
+    def _mirror_facets(self, j, a, beta):
+        """Facets of region ``j`` on the hyperplane ``aᵀx = β`` with the opposite normal."""
+        nb = self.regions[j].polytope
+        return np.flatnonzero((np.abs(nb.A @ a + 1.0) < 1e-9) & (np.abs(nb.b + beta) < 1e-9 * self.scale))
 
     def _plain_guess(self, key, sources):
         """The neighbour's likely active set across a facet with one primal or dual source.
@@ -567,9 +573,8 @@ class _Enumerator:
         A facet of ``j`` on the hyperplane ``-aᵀx = -β`` whose vertices all lie in region
         ``index`` is covered by it (the two facets coincide), so exploring ``j`` skips it.
         """
-        nb, P = self.regions[j].polytope, self.regions[index].polytope
-        mirror = np.flatnonzero((np.abs(nb.A @ a + 1.0) < 1e-9) & (np.abs(nb.b + beta) < 1e-9 * self.scale))
-        for g in mirror:
+        P = self.regions[index].polytope
+        for g in self._mirror_facets(j, a, beta):
             if np.all(self.facet_vertices[j][g] @ P.A.T - P.b <= 1e-7 * self.scale):
                 self.covered.add((j, int(g)))
 
@@ -580,9 +585,11 @@ class _Enumerator:
         PA, Pb = region.polytope.A, region.polytope.b
         facet_centers, clearances = self._facet_centers(index)
         for f, sources in enumerate(region.facet_sources):
-            if any(s.kind in ("domain", "parameter") for s in sources) or self._plane_key(PA[f], Pb[f]) in self.boundary:
+            if any(s.kind in ("domain", "parameter") for s in sources):
                 self._add_boundary(PA[f], Pb[f])
                 continue  # boundary of the feasible set
+            if self._plane_key(PA[f], Pb[f]) in self.boundary:
+                continue  # in a hyperplane known to support the feasible set
             if time.perf_counter() > self.deadline:
                 return
             if (index, f) in self.covered:
@@ -603,7 +610,7 @@ class _Enumerator:
                 QA, Qb = pieces.pop()
                 center, r = (facet_centers[f], clearances[f]) if first else (None, 0.0)
                 if r <= 100 * self.region_tol:  # a thin facet or piece: its exact Chebyshev ball
-                    center, r = self._facet_center(QA, Qb, a, beta, facet_centers[f])
+                    center, r = self._piece_center(QA, Qb, a, beta, facet_centers[f])
                 if center is None or r <= self.region_tol:
                     continue
                 self.stats["pieces"] += 1

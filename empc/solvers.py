@@ -101,12 +101,11 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
         If the backend fails to decide the problem.
     """
     if method == "cdd":
-        res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq)
-        if res is not None and _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
-            return LPResult(LPStatus.OPTIMAL, res[0], res[1])
-        if res is not None:  # an inexact optimum: cddlib's criss-cross method often gets it
-            res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq, criss_cross=True)
-            if res is not None and _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
+        for criss_cross in (False, True):  # an inexact optimum: criss-cross often gets it right
+            res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq, criss_cross=criss_cross)
+            if res is None:
+                break  # not an optimum: HiGHS decides
+            if _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
                 return LPResult(LPStatus.OPTIMAL, res[0], res[1])
     elif method != "highs":
         raise ValueError(f"method must be 'cdd' or 'highs', got {method!r}")
