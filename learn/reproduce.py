@@ -127,11 +127,14 @@ def main(argv=None):
                         help=f"hidden widths (default {' '.join(map(str, DEFAULT_HIDDEN))})")
     parser.add_argument("--lr-final", type=float, default=None,
                         help="decay Adam's step size geometrically to this by the epoch cap (default: constant)")
+    parser.add_argument("--keep-best", action="store_true",
+                        help="keep each net's iterate with the lowest training loss (default: the last)")
     parser.add_argument("--no-progress", action="store_true", help="do not draw the progress bar")
     args = parser.parse_args(argv)
     make = ExperimentConfig.quick if args.quick else ExperimentConfig
     train = make().train
-    train = replace(train, hidden=tuple(args.hidden) if args.hidden else train.hidden, lr_final=args.lr_final)
+    train = replace(train, hidden=tuple(args.hidden) if args.hidden else train.hidden, lr_final=args.lr_final,
+                    keep_best=args.keep_best)
     config = make(seed=args.seed, sampler=args.sampler, train=train)
     steps = max(-(-s // config.train.batch_size) for s in config.set_sizes) * config.train.max_epochs
     results = run_experiment(config, callback=None if args.no_progress else _ProgressBar(steps))

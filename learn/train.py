@@ -55,6 +55,10 @@ class TrainConfig:
     betas : tuple of float
     eps : float
         Adam's other constants (torch's defaults).
+    keep_best : bool
+        Return each net's parameters at the end of the epoch with the lowest loss on its
+        training set, instead of those at the end of training (the paper's protocol, and the
+        default).  Decided on training data only.
     """
 
     hidden: tuple = DEFAULT_HIDDEN
@@ -65,6 +69,7 @@ class TrainConfig:
     stop_loss: float = 0.01
     betas: tuple = (0.9, 0.999)
     eps: float = 1e-8
+    keep_best: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(as_count(h, "hidden", minimum=1) for h in self.hidden))
@@ -257,6 +262,8 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
         return sobolev_loss_and_grad(layout, th_rows, S, Tn, Wn, cols, grad=False)
 
     epochs = np.zeros(E, dtype=int)
+    best_loss = np.full(E, np.inf)
+    best_theta = theta.copy()
     final_loss = np.full(E, np.nan)
     converged = np.zeros(E, dtype=bool)
     beta1, beta2 = config.betas
@@ -283,15 +290,19 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
             if not len(ends):
                 continue
             full = full_loss(th[ends], active[ends])
+            if config.keep_best:
+                better = full < best_loss[active[ends]]
+                best_loss[active[ends[better]]] = full[better]
+                best_theta[active[ends[better]]] = th[ends[better]]
             ep = t // nba[ends]
             done = (full <= config.stop_loss) | (ep >= config.max_epochs)
             if not done.any():
                 continue
             rows = ends[done]
             nets = active[rows]
-            theta[nets] = th[rows]
+            theta[nets] = best_theta[nets] if config.keep_best else th[rows]
             epochs[nets] = ep[done]
-            final_loss[nets] = full[done]
+            final_loss[nets] = best_loss[nets] if config.keep_best else full[done]
             converged[nets] = full[done] <= config.stop_loss
             keep = np.setdiff1d(np.arange(len(active)), rows)
             active, idx, nba = active[keep], idx[keep], nba[keep]
@@ -333,7 +344,7 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
     opt = torch.optim.Adam(net.parameters(), lr=config.lr, betas=config.betas, eps=config.eps)
     x, u, du = (torch.tensor(a) for a in (dataset.x, dataset.u, dataset.du))
     n, B, gamma = len(dataset), config.batch_size, float(gammas[0])
-    full = np.nan
+    full, best, best_params = np.nan, np.inf, None
     for epoch in range(1, config.max_epochs + 1):
         for group in opt.param_groups:
             group["lr"] = float(config.lr_at(epoch - 1))
@@ -345,8 +356,15 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
             opt.step()
         with torch.no_grad():
             full = float(sobolev_loss(net, x, u, du, gamma))
+        if full < best:
+            best = full
+            best_params = [(lin.weight.detach().numpy().copy(), lin.bias.detach().numpy().copy()) for lin in net[::2]]
         if full <= config.stop_loss:
             break
     params = [(lin.weight.detach().numpy().copy(), lin.bias.detach().numpy().copy()) for lin in net[::2]]
-    return TrainedNets((dataset.nx, *config.hidden, dataset.nu), [params], np.array([epoch]), np.array([full]),
-                       np.array([full <= config.stop_loss]), time.perf_counter() - start)
+    if config.keep_best:
+        params, full_reported = best_params, best
+    else:
+        full_reported = full
+    return TrainedNets((dataset.nx, *config.hidden, dataset.nu), [params], np.array([epoch]),
+                       np.array([full_reported]), np.array([full <= config.stop_loss]), time.perf_counter() - start)

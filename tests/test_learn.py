@@ -1,5 +1,7 @@
 """learn: the net's Jacobian, the loss gradient, the ensemble trainer against the plain loop."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -115,9 +117,9 @@ def small_problem():
     return [affine_data(rng, 10), affine_data(rng, 25), random_data(rng, 12)]
 
 
-@pytest.mark.parametrize("lr_final", [None, 1e-5])
-def test_ensemble_equals_each_net_trained_alone_and_the_plain_loop(small_problem, lr_final):
-    config = TrainConfig(hidden=(8, 8), max_epochs=40, lr_final=lr_final)
+@pytest.mark.parametrize("lr_final, keep_best", [(None, False), (1e-5, False), (None, True)])
+def test_ensemble_equals_each_net_trained_alone_and_the_plain_loop(small_problem, lr_final, keep_best):
+    config = TrainConfig(hidden=(8, 8), max_epochs=40, lr_final=lr_final, keep_best=keep_best)
     gammas, seeds = [0.0, 1.0, 0.5], [11, 12, 13]
     together = train_ensemble(small_problem, gammas, seeds, config, chunk_steps=7)
     for i in range(3):
@@ -130,6 +132,21 @@ def test_ensemble_equals_each_net_trained_alone_and_the_plain_loop(small_problem
             np.testing.assert_allclose(b, b1, atol=1e-10)
         assert together.epochs[i] == plain.epochs[0] == alone.epochs[0]
         assert together.final_loss[i] == pytest.approx(plain.final_loss[0], rel=1e-8)
+
+
+def test_keep_best_returns_the_epoch_with_the_lowest_training_loss(small_problem):
+    """Trained for 1..E epochs, the best iterate is the net of the epoch with the lowest loss."""
+    E = 12
+    config = TrainConfig(hidden=(8, 8), max_epochs=E, lr=0.05)  # a large step: the loss goes up and down
+    best = train_ensemble(small_problem, 1.0, [4, 5, 6], replace(config, keep_best=True))
+    last = [train_ensemble(small_problem, 1.0, [4, 5, 6], replace(config, max_epochs=e)) for e in range(1, E + 1)]
+    for i in range(3):
+        losses = np.array([run.final_loss[i] for run in last])
+        e = int(np.argmin(losses))
+        assert losses[-1] > losses[e], "the test needs a loss that rises after its minimum"
+        assert best.final_loss[i] == losses[e]
+        for (W, b), (W1, b1) in zip(best.params[i], last[e].params[i]):
+            assert np.array_equal(W, W1) and np.array_equal(b, b1)
 
 
 def test_each_net_stops_at_its_own_epoch(small_problem):

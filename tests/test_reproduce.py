@@ -16,8 +16,15 @@ def test_quick_reproduce_writes_everything(tmp_path, capsys):
             assert set(cell) >= {"mean", "std"} and len(cell["per_net"]) == 3
     for label in ("S25_gamma1", "S100_gamma0", "mpc"):
         assert "mean" in res["cost"][label]
-    assert res["config"]["train"]["max_epochs"] == 300
+    assert res["config"]["train"]["max_epochs"] == 300 and res["config"]["train"]["keep_best"] is False
     assert {"numpy", "torch", "python"} <= set(res["versions"]) and res["wall_time_s"] > 0
     tables = (tmp_path / "tables.md").read_text()
     assert "Table 1" in tables and "-9.89" in tables and "13.3483" in tables
     assert "Table 1" in capsys.readouterr().out
+
+
+def test_training_options_reach_the_recorded_config(tmp_path):
+    argv = ["--quick", "--out", str(tmp_path), "--no-progress", "--keep-best", "--lr-final", "1e-4", "--hidden", "8", "8"]
+    assert main(argv) == 0
+    train = json.loads((tmp_path / "results.json").read_text())["config"]["train"]
+    assert train["keep_best"] is True and train["lr_final"] == 1e-4 and train["hidden"] == [8, 8]
