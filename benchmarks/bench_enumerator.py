@@ -3,10 +3,13 @@
 Run:  python benchmarks/bench_enumerator.py [--timeout SECONDS] [--quick]
 
 For each problem PPOPT's algorithms (geometric, graph, combinatorial; serial and parallel) are
-each run in a subprocess with a timeout; the peer is the fastest run among those that found
-the most regions (an incomplete partition is no peer).  Prints a
-Markdown table with region counts of both, wall times and the ratio.  Needs the ``bench``
-extra (``ppopt`` with the size-limited ``gurobipy`` that PPOPT installs, and ``daqp``).
+each run with each pair of its LP and QP backends installed here (LP: GLPK through cvxopt,
+Gurobi; QP: daqp, Gurobi), every run in a subprocess with a timeout; the peer is the fastest
+run among those that found the most regions (an incomplete partition is no peer).  A run is
+given at most three times the best time so far plus five seconds, so that slow pairs do not
+hold the benchmark up.  Prints a Markdown table with region counts of both, wall times and the
+ratio.  Needs the ``bench`` extra (``ppopt`` with the size-limited ``gurobipy`` that PPOPT
+installs, ``cvxopt`` and ``daqp``).
 """
 
 import argparse
@@ -30,28 +33,33 @@ PROBLEMS = {
 }
 ALGORITHMS = ["geometric", "graph", "combinatorial", "geometric_parallel", "graph_parallel",
               "combinatorial_parallel"]
+#: (LP, QP) backends of PPOPT, fastest first on the problems measured (benchmarks/RESULTS.md)
+BACKENDS = [("glpk", "daqp"), ("glpk", "gurobi"), ("gurobi", "daqp"), ("gurobi", "gurobi")]
 
 
-def _ppopt_worker(name, algorithm, queue):
+def _ppopt_worker(name, algorithm, backend, queue):
     os.setpgrp()  # its own process group, so a timeout also stops PPOPT's pool workers
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)  # PPOPT and Gurobi print progress; keep the table readable
     os.dup2(devnull, 2)
     from ppopt.mp_solvers.solve_mpqp import mpqp_algorithm, solve_mpqp
     from ppopt.mpqp_program import MPQP_Program
+    from ppopt.solver import Solver
 
     q = PROBLEMS[name]().to_mpqp()
+    lp, qp = backend
     prog = MPQP_Program(q.G.copy(), q.w.reshape(-1, 1).copy(), q.c.reshape(-1, 1).copy(), q.F.copy(), q.H.copy(),
-                        q.domain.A.copy(), q.domain.b.reshape(-1, 1).copy(), q.S.copy())
+                        q.domain.A.copy(), q.domain.b.reshape(-1, 1).copy(), q.S.copy(),
+                        solver=Solver({"lp": lp, "qp": qp}))
     t = time.perf_counter()
     sol = solve_mpqp(prog, getattr(mpqp_algorithm, algorithm))
     queue.put((time.perf_counter() - t, len(sol.critical_regions)))
 
 
-def run_ppopt(name, algorithm, timeout):
+def run_ppopt(name, algorithm, backend, timeout):
     ctx = mp.get_context("fork")
     queue = ctx.Queue()
-    proc = ctx.Process(target=_ppopt_worker, args=(name, algorithm, queue))
+    proc = ctx.Process(target=_ppopt_worker, args=(name, algorithm, backend, queue))
     proc.start()
     proc.join(timeout)
     if proc.is_alive():
@@ -77,18 +85,21 @@ def main():
     args = ap.parse_args()
     names = list(PROBLEMS)[:1] if args.quick else list(PROBLEMS)
     algorithms = ALGORITHMS[:3] if args.quick else ALGORITHMS
-    print(f"# empc {empc.__version__} vs PPOPT {importlib.metadata.version('ppopt')}; "
+    peers = ", ".join(f"{p} {importlib.metadata.version(p)}" for p in ("ppopt", "cvxopt", "daqp", "gurobipy"))
+    print(f"# empc {empc.__version__} vs {peers}; "
           f"python {platform.python_version()}, {platform.machine()}, {mp.cpu_count()} cores\n")
-    print("| problem | empc regions | empc s | PPOPT best algorithm | PPOPT regions | PPOPT s | speed-up |")
+    print("| problem | empc regions | empc s | PPOPT fastest (algorithm, LP/QP) | PPOPT regions | PPOPT s | speed-up |")
     print("|---|---|---|---|---|---|---|")
     for name in names:
         q = PROBLEMS[name]().to_mpqp()
         t_empc, part = time_empc(q)
         results = {}
-        for alg in algorithms:
-            r = run_ppopt(name, alg, args.timeout)
-            if r is not None:
-                results[alg] = r
+        for backend in BACKENDS:
+            for alg in algorithms:
+                best = min((t for t, _ in results.values()), default=np.inf)
+                r = run_ppopt(name, alg, backend, min(args.timeout, 3 * best + 5))
+                if r is not None:
+                    results[f"{alg}, {'/'.join(backend)}"] = r
         if results:
             # the peer is the fastest run among those that found the most regions: some of
             # PPOPT's parallel variants return incomplete partitions quickly
