@@ -111,3 +111,22 @@ def readonly(arr):
     out = np.array(arr, dtype=np.float64, copy=True)
     out.setflags(write=False)
     return out
+
+
+class KeepsArraysReadOnly:
+    """Mixin for the frozen dataclasses: their read-only arrays stay read-only through pickling.
+
+    numpy does not pickle the ``writeable`` flag, so without this a copy made by
+    :mod:`pickle` (or sent to another process) would hold writable arrays.
+    """
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_read_only_arrays"] = [k for k, v in state.items() if isinstance(v, np.ndarray) and not v.flags.writeable]
+        return state
+
+    def __setstate__(self, state):
+        state = dict(state)
+        for name in state.pop("_read_only_arrays", ()):
+            state[name].setflags(write=False)
+        self.__dict__.update(state)

@@ -5,7 +5,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ._validation import as_count, as_matrix
+from ._validation import KeepsArraysReadOnly, as_count, as_matrix
 from .exceptions import DimensionError
 from .mpqp import MPQP, ConstraintLabel
 from .polytope import Polytope, as_polytope
@@ -24,7 +24,7 @@ def _check_psd(M, name, strict):
 
 
 @dataclass(frozen=True, eq=False)
-class LinearMPC:
+class LinearMPC(KeepsArraysReadOnly):
     r"""Finite-horizon linear MPC (the paper's problem, eq. (3)).
 
     .. math::

@@ -6,7 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validation import as_count, as_matrix, as_points, as_vector, readonly
+from ._validation import KeepsArraysReadOnly, as_count, as_matrix, as_points, as_vector, readonly
 from .exceptions import DimensionError, InfeasibleError
 from .polytope import Polytope
 from .solvers import LPStatus, solve_qp
@@ -54,7 +54,7 @@ class QPSolution(NamedTuple):
 
 
 @dataclass(frozen=True, eq=False)
-class MPQP:
+class MPQP(KeepsArraysReadOnly):
     r"""A multiparametric QP in the parameter ``x ∈ ℝⁿˣ``.
 
     .. math::

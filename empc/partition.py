@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validation import as_points, as_positive
+from ._validation import KeepsArraysReadOnly, as_points, as_positive
 from .exceptions import DimensionError, InfeasibleError
 from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
 from .polytope import Polytope
@@ -42,7 +42,7 @@ class EnumerationStatus(Enum):
 
 
 @dataclass(frozen=True, eq=False)
-class Region:
+class Region(KeepsArraysReadOnly):
     r"""A full-dimensional critical region with its affine laws.
 
     On the region, :math:`z^*(x) = Z x + z_0`, the applied input is
@@ -115,7 +115,7 @@ def _raise_if_outside(idx):
 
 
 @dataclass(frozen=True, eq=False)
-class Partition:
+class Partition(KeepsArraysReadOnly):
     """The explicit solution of an mpQP: critical regions covering the feasible set.
 
     Attributes

@@ -6,7 +6,7 @@ from functools import cached_property
 import numpy as np
 
 from . import _cdd
-from ._validation import as_matrix, as_points, as_positive, as_vector, readonly
+from ._validation import KeepsArraysReadOnly, as_matrix, as_points, as_positive, as_vector, readonly
 from .exceptions import DimensionError, InfeasibleError, UnboundedError
 from .solvers import LPStatus, solve_lp
 
@@ -17,7 +17,7 @@ DEFAULT_TOL = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
-class Polytope:
+class Polytope(KeepsArraysReadOnly):
     """A convex polyhedron ``{x ∈ ℝⁿ : A x ≤ b}``.
 
     Parameters

@@ -5,14 +5,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from empc import InfeasibleError, Partition
-from empc._validation import as_matrix, as_points, readonly
+from empc._validation import KeepsArraysReadOnly, as_matrix, as_points, readonly
 from empc.exceptions import DimensionError
 
 __all__ = ["Dataset", "label_by_lookup", "label_by_online_qp"]
 
 
 @dataclass(frozen=True, eq=False)
-class Dataset:
+class Dataset(KeepsArraysReadOnly):
     """States with the optimal inputs and their gradients (read-only arrays).
 
     Attributes

@@ -21,6 +21,7 @@ from functools import cached_property
 import numpy as np
 
 import empc
+from empc._validation import KeepsArraysReadOnly
 from empc.exceptions import DimensionError
 from empc.polytope import as_polytope, chebyshev_ball, minimal_rows
 from empc.solvers import solve_lp
@@ -32,7 +33,7 @@ __all__ = ["ActivationRegion", "NetRegions", "PartitionComparison", "linear_regi
 
 
 @dataclass(frozen=True, eq=False)
-class ActivationRegion:
+class ActivationRegion(KeepsArraysReadOnly):
     """One activation region of a net inside the domain.
 
     Attributes
@@ -162,7 +163,7 @@ def _region_halfspaces(layers, pattern, domain):
 
 
 @dataclass(frozen=True, eq=False)
-class NetRegions:
+class NetRegions(KeepsArraysReadOnly):
     """The activation regions of a net in a domain, with their adjacency.
 
     Attributes

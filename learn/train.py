@@ -104,7 +104,8 @@ class TrainedNets:
     epochs : ndarray of int, shape (E,)
         Epochs each net trained for.
     final_loss : ndarray, shape (E,)
-        Its loss on its whole training set at the end.
+        The loss of the returned parameters on the net's whole training set (those at the
+        end, or with ``keep_best`` those of the best epoch).
     converged : ndarray of bool, shape (E,)
         Whether it stopped by reaching ``stop_loss`` (otherwise by the epoch cap).
     wall_time : float

@@ -1,0 +1,53 @@
+"""Pickled copies (as sent to other processes) keep the read-only arrays read-only."""
+
+import pickle
+
+import numpy as np
+import pytest
+
+import empc
+import learn
+from empc._validation import KeepsArraysReadOnly
+
+
+def _arrays(obj, path="obj", seen=None):
+    """(path, array) for every array held by ``obj`` and the library objects inside it."""
+    seen = set() if seen is None else seen
+    if id(obj) in seen:
+        return
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        yield path, obj
+    elif isinstance(obj, KeepsArraysReadOnly):
+        for name, value in vars(obj).items():
+            yield from _arrays(value, f"{path}.{name}", seen)
+    elif isinstance(obj, (tuple, list)):
+        for i, value in enumerate(obj):
+            yield from _arrays(value, f"{path}[{i}]", seen)
+
+
+@pytest.fixture(scope="module")
+def objects(di_partition):
+    mpc, part = di_partition
+    C = empc.max_control_invariant_set(mpc.A, mpc.B, mpc.X, mpc.U)
+    X = empc.hit_and_run(C, 20, rng=np.random.default_rng(0), thin=5)
+    data = learn.label_by_lookup(part, X)
+    nets = learn.train_ensemble([data], 1.0, [0], learn.TrainConfig(hidden=(4,), max_epochs=2))
+    regions = learn.linear_regions(nets.net(0), C)
+    part.locate(X)  # caches lookup structures inside the partition
+    return dict(polytope=C, mpc=mpc, mpqp=mpc.mpqp, partition=part, region=part.regions[0], dataset=data,
+                net_regions=regions, activation_region=regions.regions[0])
+
+
+@pytest.mark.parametrize("name", ["polytope", "mpc", "mpqp", "partition", "region", "dataset", "net_regions",
+                                  "activation_region"])
+def test_pickled_copy_keeps_flags_and_values(objects, name):
+    obj = objects[name]
+    before = dict(_arrays(obj))
+    after = dict(_arrays(pickle.loads(pickle.dumps(obj))))
+    assert before.keys() == after.keys() and before
+    read_only = [path for path, a in before.items() if not a.flags.writeable]
+    assert read_only, "the object should hold read-only arrays"
+    for path, a in before.items():
+        assert after[path].flags.writeable == a.flags.writeable, path
+        np.testing.assert_array_equal(after[path], a)
