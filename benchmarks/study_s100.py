@@ -82,7 +82,7 @@ def main():
     mpc = empc.examples.double_integrator(N=3)
     partition = empc.solve_explicit(mpc.mpqp)
     C = empc.max_control_invariant_set(mpc.A, mpc.B, mpc.X, mpc.U)
-    rng = np.random.default_rng(args.seed)  # seed 0: the draws of run_experiment(ExperimentConfig(set_sizes=(100,)))
+    rng = np.random.default_rng(args.seed)  # the draws of run_experiment(ExperimentConfig(set_sizes=(100,), seed=S))
     train = [label_by_lookup(partition, _sample(C, 100, rng, "paper")) for _ in range(10)]
     test = label_by_lookup(partition, _sample(C, 100, rng, "paper"))
     draws = [label_by_lookup(partition, _sample(C, 100, rng, "paper")) for _ in range(args.test_draws)]
@@ -102,9 +102,9 @@ def main():
             return float(to_db(per_net.mean())), per_net
 
         cell, per_net = cell_db(test)
-        result = {"configuration": name, "seed": args.seed, "nmse_db": round(cell, 2), "per_net_db": np.round(to_db(per_net), 1).tolist(),
-                  "final_loss": np.round(nets.final_loss, 2).tolist(), "converged": int(nets.converged.sum()),
-                  "seconds": round(seconds, 1)}
+        result = {"configuration": name, "seed": args.seed, "nmse_db": round(cell, 2),
+                  "per_net_db": np.round(to_db(per_net), 1).tolist(), "final_loss": np.round(nets.final_loss, 2).tolist(),
+                  "converged": int(nets.converged.sum()), "seconds": round(seconds, 1)}
         if draws:
             cells = np.array([cell_db(d)[0] for d in draws])
             result["test_draws_db"] = {"mean": round(float(cells.mean()), 2), "std": round(float(cells.std()), 2),

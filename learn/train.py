@@ -80,6 +80,8 @@ class TrainConfig:
         as_count(self.max_epochs, "max_epochs", minimum=1)
         as_positive(self.stop_loss, "stop_loss", strict=False)
         as_positive(self.eps, "eps")
+        if not isinstance(self.keep_best, (bool, np.bool_)):
+            raise DimensionError(f"keep_best must be True or False, got {self.keep_best!r}")
         if len(self.betas) != 2 or not all(0 <= b < 1 for b in self.betas):
             raise DimensionError(f"betas must be two numbers in [0, 1), got {self.betas}")
 

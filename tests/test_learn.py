@@ -179,6 +179,8 @@ def test_bad_arguments(small_problem):
         TrainConfig(lr=0)
     with pytest.raises(empc.DimensionError, match="betas"):
         TrainConfig(betas=(0.9, 1.0))
+    with pytest.raises(empc.DimensionError, match="keep_best"):
+        TrainConfig(keep_best="yes")
     with pytest.raises(empc.DimensionError, match="gammas"):
         train_ensemble(small_problem, [-1.0, 0, 0], [1, 2, 3])
     with pytest.raises(empc.DimensionError, match="seeds"):
