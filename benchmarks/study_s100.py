@@ -1,10 +1,12 @@
-"""What limits the S100, γ = 1 cell: training configurations on the same data.
+"""What limits the S100, γ = 1 cell (or another set size's): training configurations on the same data.
 
 Run:  python benchmarks/study_s100.py [--epochs 50000] [--only NAME ...] [--test-draws K] [--seed S]
+                                      [--set-size 100]
 
-The data are those of ``ExperimentConfig(set_sizes=(100,))`` (with ``--seed S``, those of
-``ExperimentConfig(set_sizes=(100,), seed=S)``): ten training sets of 100 states from C∞ by
-the paper's sampler, one test set of 100 states, labels and gains by lookup.  Net ``i``
+The data are those of ``ExperimentConfig(set_sizes=(100,))`` (with ``--seed S`` and
+``--set-size M``, those of ``ExperimentConfig(set_sizes=(M,), seed=S)``): ten training sets of
+100 (M) states from C∞ by the paper's sampler, one test set of 100 states, labels and gains by
+lookup.  Net ``i``
 starts from seed ``1_000_003·S + i`` in every configuration.  Each configuration trains the
 ten nets with γ = 1 and prints one JSON line: the NMSE in dB (10·log10 of the mean over nets,
 the paper's quantity), per net, and each net's training loss at the end.  About 3–7 minutes
@@ -26,7 +28,7 @@ import numpy as np
 import empc
 import learn.train
 from learn.data import Dataset, label_by_lookup
-from learn.experiments import _sample
+from learn.experiments import PAPER_RESULTS, _sample
 from learn.metrics import nmse, to_db
 from learn.models import init_parameters
 from learn.train import TrainConfig, train_ensemble
@@ -77,17 +79,19 @@ def main():
     ap.add_argument("--only", nargs="*", choices=list(CONFIGURATIONS), help="run only these configurations")
     ap.add_argument("--test-draws", type=int, default=0, help="further test sets to score the nets on")
     ap.add_argument("--seed", type=int, default=0, help="data seed (0: the data of empc-reproduce)")
+    ap.add_argument("--set-size", type=int, default=100, help="training states per net (the paper: 25, 50, 100)")
     args = ap.parse_args()
 
     mpc = empc.examples.double_integrator(N=3)
     partition = empc.solve_explicit(mpc.mpqp)
     C = empc.max_control_invariant_set(mpc.A, mpc.B, mpc.X, mpc.U)
-    rng = np.random.default_rng(args.seed)  # the draws of run_experiment(ExperimentConfig(set_sizes=(100,), seed=S))
-    train = [label_by_lookup(partition, _sample(C, 100, rng, "paper")) for _ in range(10)]
+    rng = np.random.default_rng(args.seed)  # the draws of run_experiment(ExperimentConfig(set_sizes=(M,), seed=S))
+    train = [label_by_lookup(partition, _sample(C, args.set_size, rng, "paper")) for _ in range(10)]
     test = label_by_lookup(partition, _sample(C, 100, rng, "paper"))
     draws = [label_by_lookup(partition, _sample(C, 100, rng, "paper")) for _ in range(args.test_draws)]
     uniform = label_by_lookup(partition, empc.uniform_rejection(C, 10_000, rng=rng)) if draws else None
 
+    paper = PAPER_RESULTS["table1"].get(str(args.set_size), {}).get("best_db")
     for name in args.only or CONFIGURATIONS:
         scale, kinks, settings = CONFIGURATIONS[name]
         data = [Dataset(d.x / scale, d.u, d.du * scale) for d in train]
@@ -102,14 +106,15 @@ def main():
             return float(to_db(per_net.mean())), per_net
 
         cell, per_net = cell_db(test)
-        result = {"configuration": name, "seed": args.seed, "nmse_db": round(cell, 2),
+        result = {"configuration": name, "seed": args.seed, "set_size": args.set_size, "nmse_db": round(cell, 2),
                   "per_net_db": np.round(to_db(per_net), 1).tolist(), "final_loss": np.round(nets.final_loss, 2).tolist(),
                   "converged": int(nets.converged.sum()), "seconds": round(seconds, 1)}
         if draws:
             cells = np.array([cell_db(d)[0] for d in draws])
             result["test_draws_db"] = {"mean": round(float(cells.mean()), 2), "std": round(float(cells.std()), 2),
-                                       "min": round(float(cells.min()), 2), "max": round(float(cells.max()), 2),
-                                       "share_at_or_below_paper": round(float(np.mean(cells <= -34.3113)), 3)}
+                                       "min": round(float(cells.min()), 2), "max": round(float(cells.max()), 2)}
+            if paper is not None:  # the paper's Table 1 (its best γ is 1 at every set size)
+                result["test_draws_db"]["share_at_or_below_paper"] = round(float(np.mean(cells <= paper)), 3)
             result["uniform_10000_db"] = round(cell_db(uniform)[0], 2)
         print(json.dumps(result), flush=True)
 
