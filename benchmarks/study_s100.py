@@ -1,4 +1,4 @@
-"""What limits the S100, γ = 1 cell (or another set size's): training configurations on the same data.
+"""What limits a γ = 1 cell (S100 by default): training configurations on the same data.
 
 Run:  python benchmarks/study_s100.py [--epochs 50000] [--only NAME ...] [--test-draws K] [--seed S]
                                       [--set-size 100]
