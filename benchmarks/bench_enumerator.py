@@ -69,7 +69,7 @@ def run_ppopt(name, algorithm, backend, timeout):
     return queue.get() if not queue.empty() else None
 
 
-def time_empc(q, repeats=3):
+def time_empc(q, repeats=5):
     best, part = np.inf, None
     for _ in range(repeats):
         t = time.perf_counter()
