@@ -113,20 +113,47 @@ def readonly(arr):
     return out
 
 
-class KeepsArraysReadOnly:
-    """Mixin for the frozen dataclasses: their read-only arrays stay read-only through pickling.
+def read_only_view(arr):
+    """A read-only view of ``arr`` (same dtype, no copy; ``arr`` itself keeps its flag)."""
+    view = np.asarray(arr).view()
+    view.setflags(write=False)
+    return view
 
-    numpy does not pickle the ``writeable`` flag, so without this a copy made by
-    :mod:`pickle` (or sent to another process) would hold writable arrays.
+
+def _read_only_paths(value, path=()):
+    """Paths (index tuples) to the read-only arrays in ``value`` and its nested tuples/lists."""
+    if isinstance(value, np.ndarray):
+        if not value.flags.writeable:
+            yield path
+    elif isinstance(value, (tuple, list)):
+        for i, item in enumerate(value):
+            yield from _read_only_paths(item, path + (i,))
+
+
+class KeepsArraysReadOnly:
+    """Mixin for the frozen dataclasses (value types, DESIGN.md rule 3): read-only arrays.
+
+    Classes without a ``__post_init__`` of their own get one that replaces each writable array
+    field by a read-only view (the caller's array keeps its flag).  Pickling keeps the flags:
+    numpy does not pickle ``writeable``, so without this a copy made by :mod:`pickle` (or sent
+    to another process) would hold writable arrays.
     """
+
+    def __post_init__(self):
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray) and value.flags.writeable:
+                object.__setattr__(self, name, read_only_view(value))
 
     def __getstate__(self):
         state = dict(self.__dict__)
-        state["_read_only_arrays"] = [k for k, v in state.items() if isinstance(v, np.ndarray) and not v.flags.writeable]
+        state["_read_only_arrays"] = [(k,) + p for k, v in state.items() for p in _read_only_paths(v)]
         return state
 
     def __setstate__(self, state):
         state = dict(state)
-        for name in state.pop("_read_only_arrays", ()):
-            state[name].setflags(write=False)
+        for name, *index in state.pop("_read_only_arrays", ()):
+            arr = state[name]
+            for i in index:
+                arr = arr[i]
+            arr.setflags(write=False)
         self.__dict__.update(state)

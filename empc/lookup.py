@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validation import KeepsArraysReadOnly
 from .polytope import vertices
 
 __all__ = ["StackedHalfspaces", "BinarySearchTree", "LOCATORS"]
@@ -70,7 +71,7 @@ def _best_of(X, cand, A_pad, b_pad, tol):
 
 
 @dataclass(frozen=True, eq=False)
-class StackedHalfspaces:
+class StackedHalfspaces(KeepsArraysReadOnly):
     """All regions' halfspaces in one matrix, with a bounding-box prefilter.
 
     For a chunk of points, the boxes of all regions are tested at once; the halfspaces are
@@ -116,7 +117,7 @@ class StackedHalfspaces:
 
 
 @dataclass(frozen=True, eq=False)
-class BinarySearchTree:
+class BinarySearchTree(KeepsArraysReadOnly):
     """Binary search tree over the partition's distinct hyperplanes (Tøndel et al. 2003).
 
     Each inner node holds a hyperplane ``hᵀx ≤ β`` (left) / ``> β`` (right).  A node is split

@@ -5,7 +5,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ._validation import KeepsArraysReadOnly, as_count, as_matrix
+from ._validation import KeepsArraysReadOnly, as_count, as_matrix, read_only_view
 from .exceptions import DimensionError
 from .mpqp import MPQP, ConstraintLabel
 from .polytope import Polytope, as_polytope
@@ -122,7 +122,7 @@ class LinearMPC(KeepsArraysReadOnly):
         for k in range(N):  # block row k is x_{k+1}
             for j in range(k + 1):
                 Gamma[k * nx:(k + 1) * nx, j * nu:(j + 1) * nu] = powers[k - j] @ self.B
-        return Phi, Gamma
+        return read_only_view(Phi), read_only_view(Gamma)
 
     def to_mpqp(self):
         r"""Condense into the :class:`MPQP` ``min ½zᵀHz + xᵀFᵀz + ½xᵀYx  s.t.  Gz ≤ w + Sx``.

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validation import KeepsArraysReadOnly, as_points, as_positive
+from ._validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
 from .exceptions import DimensionError, InfeasibleError
 from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
 from .polytope import Polytope
@@ -155,12 +155,12 @@ class Partition(KeepsArraysReadOnly):
         Two regions share a law when ``[K | k]`` agree to ``1e-9`` relative to their scale.
         """
         if not self.regions:
-            return np.zeros(0, dtype=int)
+            return read_only_view(np.zeros(0, dtype=int))
         laws = np.array([np.concatenate([r.K.ravel(), r.k]) for r in self.regions])
         scale = max(1.0, np.abs(laws).max())
         keys = np.round(laws / (1e-9 * scale)).astype(np.int64)
         _, ids = np.unique(keys, axis=0, return_inverse=True)
-        return ids.ravel()
+        return read_only_view(ids.ravel())
 
     @property
     def n_laws(self):

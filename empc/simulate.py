@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_count, as_points, as_positive, as_system
+from ._validation import KeepsArraysReadOnly, as_count, as_points, as_positive, as_system
 from .exceptions import DimensionError, InfeasibleError
 from .polytope import as_polytope
 from .solvers import LPStatus, solve_qp
@@ -13,7 +13,7 @@ __all__ = ["Trajectories", "simulate", "normalized_cost", "SafetyProjection"]
 
 
 @dataclass(frozen=True, eq=False)
-class Trajectories:
+class Trajectories(KeepsArraysReadOnly):
     """Closed-loop trajectories of a batch of initial states.
 
     Attributes

@@ -148,6 +148,6 @@ def set_parameters(net, params):
         for lin, (W, b) in zip(linears, params):
             if W.shape != tuple(lin.weight.shape) or b.shape != tuple(lin.bias.shape):
                 raise DimensionError(f"parameter shapes {W.shape}, {b.shape} do not fit {lin}")
-            lin.weight.copy_(torch.as_tensor(W))
-            lin.bias.copy_(torch.as_tensor(b))
+            lin.weight.copy_(torch.tensor(W))
+            lin.bias.copy_(torch.tensor(b))
     return net

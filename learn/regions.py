@@ -21,7 +21,7 @@ from functools import cached_property
 import numpy as np
 
 import empc
-from empc._validation import KeepsArraysReadOnly
+from empc._validation import KeepsArraysReadOnly, read_only_view
 from empc.exceptions import DimensionError
 from empc.polytope import as_polytope, chebyshev_ball, minimal_rows
 from empc.solvers import solve_lp
@@ -72,7 +72,7 @@ class ActivationRegion(KeepsArraysReadOnly):
     def bounds(self):
         """Bounding box ``(lo, hi)`` from the vertices."""
         V = self.vertices
-        return V.min(axis=0), V.max(axis=0)
+        return read_only_view(V.min(axis=0)), read_only_view(V.max(axis=0))
 
 
 def _shoelace(V):
@@ -426,7 +426,7 @@ def linear_regions(net, domain, *, engine="auto", tol=1e-9, max_regions=1_000_00
 
 # ---------------------------------------------------------------------------- comparison
 @dataclass(frozen=True, eq=False)
-class PartitionComparison:
+class PartitionComparison(KeepsArraysReadOnly):
     """A net against an explicit-MPC partition on their common refinement.
 
     Attributes

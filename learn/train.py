@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from empc._validation import as_count, as_positive
+from empc._validation import KeepsArraysReadOnly, as_count, as_positive, readonly
 from empc.exceptions import DimensionError
 
 from .data import Dataset
@@ -94,15 +94,15 @@ class TrainConfig:
 
 
 @dataclass(frozen=True, eq=False)
-class TrainedNets:
+class TrainedNets(KeepsArraysReadOnly):
     """The outcome of training: parameters and stopping record of each net.
 
     Attributes
     ----------
     widths : tuple of int
         ``(nx, *hidden, nu)``.
-    params : list of list of (ndarray, ndarray)
-        Per net, ``[(W_1, b_1), …]`` with ``W_l`` of shape (out, in).
+    params : tuple of tuple of (ndarray, ndarray)
+        Per net, ``((W_1, b_1), …)`` with ``W_l`` of shape (out, in) (read-only).
     epochs : ndarray of int, shape (E,)
         Epochs each net trained for.
     final_loss : ndarray, shape (E,)
@@ -115,11 +115,16 @@ class TrainedNets:
     """
 
     widths: tuple
-    params: list
+    params: tuple
     epochs: np.ndarray
     final_loss: np.ndarray
     converged: np.ndarray
     wall_time: float = field(default=0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "params", tuple(tuple((readonly(W), readonly(b)) for W, b in net)
+                                                 for net in self.params))
+        super().__post_init__()
 
     def __len__(self):
         return len(self.params)

@@ -35,12 +35,26 @@ def objects(di_partition):
     nets = learn.train_ensemble([data], 1.0, [0], learn.TrainConfig(hidden=(4,), max_epochs=2))
     regions = learn.linear_regions(nets.net(0), C)
     part.locate(X)  # caches lookup structures inside the partition
+    traj = empc.simulate.simulate(mpc.A, mpc.B, part.evaluate, X[:3], 2)
     return dict(polytope=C, mpc=mpc, mpqp=mpc.mpqp, partition=part, region=part.regions[0], dataset=data,
-                net_regions=regions, activation_region=regions.regions[0])
+                net_regions=regions, activation_region=regions.regions[0], nets=nets, trajectories=traj,
+                comparison=learn.compare_with_partition(regions, part), tree=part.locator("tree"),
+                stacked=part.locator("scan"))
 
 
-@pytest.mark.parametrize("name", ["polytope", "mpc", "mpqp", "partition", "region", "dataset", "net_regions",
-                                  "activation_region"])
+NAMES = ["polytope", "mpc", "mpqp", "partition", "region", "dataset", "net_regions", "activation_region", "nets",
+         "trajectories", "comparison", "tree", "stacked"]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_array_is_read_only(objects, name):
+    """DESIGN.md rule 3: value types hold read-only arrays (the partition's caches aside)."""
+    arrays = dict(_arrays(objects[name]))
+    writable = [path for path, a in arrays.items() if a.flags.writeable and "._" not in path]
+    assert arrays and not writable
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_pickled_copy_keeps_flags_and_values(objects, name):
     obj = objects[name]
     before = dict(_arrays(obj))
