@@ -140,7 +140,7 @@ class KeepsArraysReadOnly:
     """
 
     def __post_init__(self):
-        for name, value in vars(self).items():
+        for name, value in list(vars(self).items()):
             if isinstance(value, np.ndarray) and value.flags.writeable:
                 object.__setattr__(self, name, read_only_view(value))
 

@@ -48,7 +48,7 @@ NAMES = ["polytope", "mpc", "mpqp", "partition", "region", "dataset", "net_regio
 
 @pytest.mark.parametrize("name", NAMES)
 def test_every_array_is_read_only(objects, name):
-    """DESIGN.md rule 3: value types hold read-only arrays (the partition's caches aside)."""
+    """DESIGN.md rule 3: value types hold read-only arrays (private caches aside)."""
     arrays = dict(_arrays(objects[name]))
     writable = [path for path, a in arrays.items() if a.flags.writeable and "._" not in path]
     assert arrays and not writable
