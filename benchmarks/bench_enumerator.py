@@ -14,6 +14,7 @@ installs, ``cvxopt`` and ``daqp``).
 
 import argparse
 import importlib.metadata
+import importlib.util
 import multiprocessing as mp
 import os
 import platform
@@ -85,7 +86,11 @@ def main():
     args = ap.parse_args()
     names = list(PROBLEMS)[:1] if args.quick else list(PROBLEMS)
     algorithms = ALGORITHMS[:3] if args.quick else ALGORITHMS
-    peers = ", ".join(f"{p} {importlib.metadata.version(p)}" for p in ("ppopt", "cvxopt", "daqp", "gurobipy"))
+    peers = ("ppopt", "cvxopt", "daqp", "gurobipy")
+    missing = [p for p in peers if importlib.util.find_spec(p) is None]
+    if missing:  # a missing backend would only make PPOPT's runs fail quietly, and the peer slower
+        raise SystemExit(f"missing benchmark peers: {', '.join(missing)} (python -m pip install -e '.[bench]')")
+    peers = ", ".join(f"{p} {importlib.metadata.version(p)}" for p in peers)
     print(f"# empc {empc.__version__} vs {peers}; "
           f"python {platform.python_version()}, {platform.machine()}, {mp.cpu_count()} cores\n")
     print("| problem | empc regions | empc s | PPOPT fastest (algorithm, LP/QP) | PPOPT regions | PPOPT s | speed-up |")
