@@ -6,8 +6,8 @@ For each problem PPOPT's algorithms (geometric, graph, combinatorial; serial and
 each run with each pair of its LP and QP backends installed here (LP: GLPK through cvxopt,
 Gurobi; QP: daqp, Gurobi), every run in a subprocess with a timeout; the peer is the fastest
 run among those that found the most regions (an incomplete partition is no peer).  A run is
-given at most three times the best time so far plus five seconds, so that slow pairs do not
-hold the benchmark up.  Prints a Markdown table with region counts of both, wall times and the
+given at most three times the best time so far among the runs with the most regions, plus
+five seconds, so that slow pairs do not hold the benchmark up.  Prints a Markdown table with region counts of both, wall times and the
 ratio.  Needs the ``bench`` extra (``ppopt`` with the size-limited ``gurobipy`` that PPOPT
 installs, ``cvxopt`` and ``daqp``).
 """
@@ -101,7 +101,10 @@ def main():
         results = {}
         for backend in BACKENDS:
             for alg in algorithms:
-                best = min((t for t, _ in results.values()), default=np.inf)
+                # the bound comes from the runs with the most regions so far: a fast, incomplete
+                # parallel run must not cut off a slower complete one
+                most = max((n for _, n in results.values()), default=0)
+                best = min((t for t, n in results.values() if n == most), default=np.inf)
                 r = run_ppopt(name, alg, backend, min(args.timeout, 3 * best + 5))
                 if r is not None:
                     results[f"{alg}, {'/'.join(backend)}"] = r
