@@ -67,6 +67,13 @@ class _Prepared:
     px: np.ndarray
     psource: tuple  # FacetSource of each parameter row
     nu: int
+    # Shared by the laws of every active set A (Borrelli et al. 2017, §6.2.2): with
+    # M = G H⁻¹ Gᵀ, the multipliers are λ_A(x) = -M_AA⁻¹ (Rx_A x + Rc_A), and every row's
+    # slack G z(x) - w - S x = -(Rx + M_{:A} L) x - (Rc + M_{:A} l) follows by one product.
+    HinvGT: np.ndarray  # (nz, m') H⁻¹ Gᵀ
+    M: np.ndarray  # (m', m') G H⁻¹ Gᵀ
+    Rx: np.ndarray  # (m', nx) S + G H⁻¹ F
+    Rc: np.ndarray  # (m',) w + G H⁻¹ c
 
 
 def _prepare(mpqp, tol):
@@ -97,8 +104,13 @@ def _prepare(mpqp, tol):
     psrc += [FacetSource("parameter", int(i)) for i in xr]
     nx = mpqp.nx
     Hinv = np.linalg.inv(mpqp.H)
-    return _Prepared(mpqp.H, 0.5 * (Hinv + Hinv.T), mpqp.F, mpqp.c, Gn[z_rows], wn[z_rows], Sn[z_rows],
-                     z_rows, np.vstack(Px).reshape(-1, nx), np.concatenate(px), tuple(psrc), mpqp.nu)
+    Hinv = 0.5 * (Hinv + Hinv.T)
+    G, w, S = Gn[z_rows], wn[z_rows], Sn[z_rows]
+    HinvGT = Hinv @ G.T
+    M = G @ HinvGT
+    return _Prepared(mpqp.H, Hinv, mpqp.F, mpqp.c, G, w, S, z_rows, np.vstack(Px).reshape(-1, nx),
+                     np.concatenate(px), tuple(psrc), mpqp.nu, HinvGT, 0.5 * (M + M.T),
+                     S + HinvGT.T @ mpqp.F, w + HinvGT.T @ mpqp.c)
 
 
 def _interior_point(prep, nx):
@@ -135,6 +147,25 @@ def _bounding_box(prep, nx):
     return lo, hi
 
 
+@dataclass(frozen=True)
+class _Laws:
+    """The affine laws of one active set.
+
+    ``λ_B(x) = L x + l`` for the rows ``basis`` (the active set, or a maximal independent
+    subset of it when it violates LICQ), and every row's slack as ``slack_A x ≤ slack_b``
+    (``G z(x) - w - S x ≤ 0``), shapes ``(m', nx)`` and ``(m',)``.  ``screenable`` is False
+    when ``G_A H⁻¹ G_Aᵀ`` is too ill-conditioned to judge a point with.
+    """
+
+    L: np.ndarray
+    l: np.ndarray
+    slack_A: np.ndarray
+    slack_b: np.ndarray
+    degenerate: bool
+    screenable: bool
+    basis: np.ndarray
+
+
 class _Enumerator:
     def __init__(self, mpqp, prep, *, box, scale, region_tol, step, active_tol, max_regions, time_limit,
                  max_pieces=2000):
@@ -148,7 +179,7 @@ class _Enumerator:
         self.boundary = {}  # rounded (a, β) -> (a, β): hyperplanes supporting the feasible set
         self.by_key = {}  # active set (prepared rows) -> region index, or None if not full-dim
         self.keys = []  # prepared-row active set of each region
-        self.facet_vertices = []  # per region, per facet: its vertices, shape (nv, nx)
+        self.vertices = []  # per region: its vertices V, shape (nv, nx), and incidence (facets, nv)
         self.covered = set()  # (region, facet) known to be a covered facet of an explored region
         self.row_bases = {}  # active set -> orthonormal basis of its rows of G, shape (nz, k)
         self.laws_cache = {}  # active set -> _laws(active set)
@@ -164,69 +195,63 @@ class _Enumerator:
 
     # ------------------------------------------------------------------ one region
     def _laws(self, A):
-        """Affine optimizer and multiplier laws of active set ``A`` (prepared rows).
-
-        Returns ``Z, z0, L, l, degenerate, basis``; for an LICQ-violating ``A`` the laws are
-        those of a maximal independent subset ``basis`` (pivoted QR).
-        """
-        if A in self.laws_cache:
-            return self.laws_cache[A]
-        laws = self.laws_cache[A] = self._solve_laws(A)
+        """Affine laws of active set ``A`` (sorted tuple of prepared rows), cached: a :class:`_Laws`."""
+        laws = self.laws_cache.get(A)
+        if laws is None:
+            laws = self.laws_cache[A] = self._solve_laws(A)
         return laws
 
     def _solve_laws(self, A):
         p = self.prep
         A = np.asarray(A, dtype=np.int64)
-        basis, degenerate = A, False
+        basis, degenerate, screenable = A, False, True
         if len(A):
-            GA = p.G[A]
-            sv = np.linalg.svd(GA, compute_uv=False)
-            rank = int(np.sum(sv > 1e-10 * max(1.0, sv[0])))
-            if rank < len(A):
-                degenerate = True
-                _, _, piv = scipy.linalg.qr(GA.T, pivoting=True, mode="economic")
-                basis = A[np.sort(piv[:rank])]
+            MA = p.M[np.ix_(A, A)]
+            try:
+                C = np.linalg.cholesky(MA)
+                screenable = np.min(np.diag(C)) ** 2 >= 1e-10 * np.max(np.diag(MA))
+            except np.linalg.LinAlgError:
+                screenable = False
+            if not screenable:  # nearly dependent rows: decide the rank on G_A itself
+                GA = p.G[A]
+                sv = np.linalg.svd(GA, compute_uv=False)
+                rank = int(np.sum(sv > 1e-10 * max(1.0, sv[0])))
+                if rank < len(A):
+                    degenerate = True
+                    _, _, piv = scipy.linalg.qr(GA.T, pivoting=True, mode="economic")
+                    basis = A[np.sort(piv[:rank])]
         if len(basis):
-            GB = p.G[basis]
-            GBH = GB @ p.Hinv
-            rhs = np.linalg.solve(GBH @ GB.T, np.column_stack([p.S[basis] + GBH @ p.F, p.w[basis] + GBH @ p.c]))
-            LB, lB = -rhs[:, :-1], -rhs[:, -1]
-            Z = -p.Hinv @ (p.F + GB.T @ LB)
-            z0 = -p.Hinv @ (p.c + GB.T @ lB)
+            sol = np.linalg.solve(p.M[np.ix_(basis, basis)], np.column_stack([p.Rx[basis], p.Rc[basis]]))
+            L, l = -sol[:, :-1], -sol[:, -1]
+            MB = p.M[:, basis]
+            slack_A, slack_b = -(p.Rx + MB @ L), p.Rc + MB @ l
         else:
-            LB, lB = np.zeros((0, self.nx)), np.zeros(0)
-            Z, z0 = -p.Hinv @ p.F, -p.Hinv @ p.c
-        return Z, z0, LB, lB, degenerate, basis
+            L, l = np.zeros((0, self.nx)), np.zeros(0)
+            slack_A, slack_b = -p.Rx, p.Rc.copy()
+        return _Laws(L, l, slack_A, slack_b, degenerate, screenable, basis)
+
+    def _optimizer_laws(self, laws):
+        """``Z, z0`` of ``z(x) = Z x + z0`` from the multiplier laws of the basis rows."""
+        p = self.prep
+        HGB = p.HinvGT[:, laws.basis]
+        return -p.Hinv @ p.F - HGB @ laws.L, -p.Hinv @ p.c - HGB @ laws.l
 
     def _may_be_optimal_at(self, A, x):
-        """False when active set ``A`` is clearly not optimal at ``x`` (one KKT solve, no LP).
+        """False when active set ``A`` is clearly not optimal at ``x`` (no LP).
 
-        Solves the equality-constrained QP of ``A`` at ``x`` and checks primal feasibility
-        and the multipliers' signs to within ``1e-3`` of the step.  An LICQ-violating ``A``
-        (a singular or nearly singular ``G_A H⁻¹ G_Aᵀ``) is not judged here: None.  A wrong
-        answer costs time only, as callers fall back to the regions found and the online QP.
+        Evaluates the (cached) laws of ``A`` at ``x``: primal feasibility and the multipliers'
+        signs to within ``1e-3`` of the step.  An LICQ-violating ``A`` (a singular or nearly
+        singular ``G_A H⁻¹ G_Aᵀ``) is not judged here: None.  A wrong answer costs time only,
+        as callers fall back to the regions found and the online QP.
         """
-        p = self.prep
-        q = p.F @ x + p.c
+        laws = self._laws(A)
+        if not laws.screenable:
+            return None
         tol = 1e-3 * self.step
-        if len(A):
-            Aarr = np.asarray(A, dtype=np.int64)
-            GA = p.G[Aarr]
-            GH = GA @ p.Hinv
-            M = GH @ GA.T
-            try:
-                C = np.linalg.cholesky(M)
-            except np.linalg.LinAlgError:
-                return None
-            if np.min(np.diag(C)) ** 2 < 1e-10 * np.max(np.diag(M)):
-                return None
-            lam = -np.linalg.solve(M, p.w[Aarr] + p.S[Aarr] @ x + GH @ q)
-            if lam.min() < -tol * (1.0 + np.abs(lam).max()):
-                return False
-            z = -p.Hinv @ (q + GA.T @ lam)
-        else:
-            z = -p.Hinv @ q
-        return bool(np.max(p.G @ z - p.w - p.S @ x) <= tol)
+        lam = laws.L @ x + laws.l
+        if len(lam) and lam.min() < -tol * (1.0 + np.abs(lam).max()):
+            return False
+        return bool(np.max(laws.slack_A @ x - laws.slack_b) <= tol)
 
     def _independent_of(self, key, i):
         """Whether row ``i`` of ``G`` is independent of the (independent) rows ``key``.
@@ -256,14 +281,15 @@ class _Enumerator:
             self.stats["guesses_rejected"] += 1
             return None
         p = self.prep
-        Z, z0, L, l, degenerate, basis = self._laws(A)
+        laws = self._laws(A)
+        L, l, degenerate, basis = laws.L, laws.l, laws.degenerate, laws.basis
+        Z, z0 = self._optimizer_laws(laws)
         Aarr = np.asarray(A, dtype=np.int64)
         inactive = np.ones(len(p.w), dtype=bool)
         inactive[Aarr] = False
         inactive = np.flatnonzero(inactive)
-        Gi = p.G[inactive]
-        rows_A = [Gi @ Z - p.S[inactive], p.Px]
-        rows_b = [p.w[inactive] - Gi @ z0, p.px]
+        rows_A = [laws.slack_A[inactive], p.Px]
+        rows_b = [laws.slack_b[inactive], p.px]
         sources = [self.primal_source[i] for i in inactive] + list(p.psource)
         if not degenerate:
             rows_A.append(-L)
@@ -279,8 +305,7 @@ class _Enumerator:
             # rows of A outside the basis must hold with equality identically, else the
             # region is lower-dimensional
             rest = np.setdiff1d(Aarr, basis)
-            if (np.abs(p.G[rest] @ Z - p.S[rest]).max() > 1e-8
-                    or np.abs(p.w[rest] - p.G[rest] @ z0).max() > 1e-8):
+            if np.abs(laws.slack_A[rest]).max() > 1e-8 or np.abs(laws.slack_b[rest]).max() > 1e-8:
                 self.by_key[A] = None
                 return None
             DA, Db = self._dual_cone(Aarr, Z, z0)
@@ -325,7 +350,7 @@ class _Enumerator:
         index = len(self.regions)
         self.regions.append(region)
         self.keys.append(A)
-        self.facet_vertices.append([V[on] for on in incidence])
+        self.vertices.append((V, incidence))
         self.by_key[A] = index
         self.stats["degenerate_regions"] += degenerate
         self.rows_A = np.vstack([self.rows_A, region.polytope.A])
@@ -547,7 +572,8 @@ class _Enumerator:
         """
         P = self.regions[index].polytope
         A, b = P.A, P.b
-        X = np.array([V.mean(axis=0) for V in self.facet_vertices[index]])
+        V, incidence = self.vertices[index]
+        X = (incidence @ V) / incidence.sum(axis=1)[:, None]
         X -= (np.sum(A * X, axis=1) - b)[:, None] * A  # exactly onto each facet's hyperplane
         # tangent[f, j] = ‖aⱼ - (aⱼ·a_f) a_f‖, formed directly: √(1 - cos²) loses half the digits
         tangent = np.linalg.norm(A[None, :, :] - (A @ A.T)[:, :, None] * A[:, None, :], axis=2)
@@ -556,16 +582,18 @@ class _Enumerator:
             clearance = np.where(bounds, (b[None, :] - X @ A.T) / np.where(bounds, tangent, 1.0), np.inf)
         return X, clearance.min(axis=1)
 
-    def _plane_key(self, a, beta):
-        return np.round(a * 1e9).astype(np.int64).tobytes() + np.int64(round(beta / self.scale * 1e9)).tobytes()
+    def _plane_keys(self, A, b):
+        """A hashable key of each hyperplane ``aᵢᵀx = bᵢ`` (unit ``aᵢ``), rounded to 1e-9."""
+        K = np.hstack([np.round(A * 1e9), np.round(b / self.scale * 1e9)[:, None]]).astype(np.int64)
+        return [row.tobytes() for row in K]
 
-    def _add_boundary(self, a, beta):
-        """Record that the hyperplane ``aᵀx = β`` supports the feasible set.
+    def _add_boundary(self, key, a, beta):
+        """Record that the hyperplane ``aᵀx = β`` (with key ``key``) supports the feasible set.
 
         A facet on the boundary of the (convex) feasible set lies in a supporting hyperplane,
         so every later facet in the same hyperplane is on the boundary too: no LP for it.
         """
-        self.boundary.setdefault(self._plane_key(a, beta), (a, beta))
+        self.boundary.setdefault(key, (a, beta))
 
     def _mark_mirror_covered(self, index, a, beta, j):
         """Mark the facets of region ``j`` that equal a covered facet of region ``index``.
@@ -575,7 +603,8 @@ class _Enumerator:
         """
         P = self.regions[index].polytope
         for g in self._mirror_facets(j, a, beta):
-            if np.all(self.facet_vertices[j][g] @ P.A.T - P.b <= 1e-7 * self.scale):
+            V, incidence = self.vertices[j]
+            if np.all(V[incidence[g]] @ P.A.T - P.b <= 1e-7 * self.scale):
                 self.covered.add((j, int(g)))
 
     def _explore(self, index):
@@ -584,11 +613,13 @@ class _Enumerator:
         key = self.keys[index]
         PA, Pb = region.polytope.A, region.polytope.b
         facet_centers, clearances = self._facet_centers(index)
+        plane_keys = self._plane_keys(PA, Pb)
+        vertices, incidence = self.vertices[index]
         for f, sources in enumerate(region.facet_sources):
             if any(s.kind in ("domain", "parameter") for s in sources):
-                self._add_boundary(PA[f], Pb[f])
+                self._add_boundary(plane_keys[f], PA[f], Pb[f])
                 continue  # boundary of the feasible set
-            if self._plane_key(PA[f], Pb[f]) in self.boundary:
+            if plane_keys[f] in self.boundary:
                 continue  # in a hyperplane known to support the feasible set
             if time.perf_counter() > self.deadline:
                 return
@@ -600,7 +631,7 @@ class _Enumerator:
             others = np.arange(len(Pb)) != f
             pieces = [(PA[others], Pb[others])]
             first = True
-            V = self.facet_vertices[index][f]
+            V = vertices[incidence[f]]
             budget = self.max_pieces
             while pieces:
                 budget -= 1
@@ -617,7 +648,7 @@ class _Enumerator:
                 j = self._region_across(center, a, self._guesses(key, plain) if first else (), r)
                 if j is None:
                     if first:  # beyond the feasible set: by convexity the whole facet is
-                        self._add_boundary(a, beta)
+                        self._add_boundary(plane_keys[f], a, beta)
                         break
                     continue
                 if j == OUTSIDE_DOMAIN:
