@@ -469,14 +469,15 @@ class _Enumerator:
         return -1  # feasible, but no full-dimensional region found around x
 
     # ------------------------------------------------------------------ facets
-    def _region_across(self, center, a, guesses, radius):
+    def _region_across(self, center, a, guesses, radius, exclude=()):
         """The region just across the facet point ``center`` (outward unit normal ``a``).
 
         ``guesses`` (an iterable of active sets, consumed once) are tried at the first step
-        only; then the regions found so far and the online QP.  Returns the region's index,
-        None when the other side is infeasible, or -1 when no region found there reaches back
-        to ``center`` even with steps down to 1e-4 of the default (some region thinner than
-        the step lies in between).
+        only; then the regions found so far and the online QP.  Regions in ``exclude`` (those
+        already cut out of the facet: the point lies outside them, if only by rounding) are
+        not an answer.  Returns the region's index, None when the other side is infeasible,
+        or -1 when no region found there reaches back to ``center`` even with steps down to
+        1e-4 of the default (some region thinner than the step lies in between).
         """
         step = min(self.step, radius / 10)  # stay clear of the piece's other facets
         infeasible = outside = 0
@@ -493,7 +494,7 @@ class _Enumerator:
                     return None
             elif j == OUTSIDE_DOMAIN:
                 outside += 1
-            elif j >= 0 and self._contains(j, center):
+            elif j >= 0 and j not in exclude and self._contains(j, center):
                 return j
             step /= 10
         return OUTSIDE_DOMAIN if outside == 5 else -1
@@ -629,7 +630,7 @@ class _Enumerator:
             plain = None if region.degenerate else self._plain_guess(key, sources)
             a, beta = PA[f], Pb[f]
             others = np.arange(len(Pb)) != f
-            pieces = [(PA[others], Pb[others])]
+            pieces = [(PA[others], Pb[others], ())]  # (rows, rhs, regions the piece was cut out of)
             first = True
             V = vertices[incidence[f]]
             budget = self.max_pieces
@@ -638,14 +639,14 @@ class _Enumerator:
                 if budget < 0 or time.perf_counter() > self.deadline:
                     self.stats["unresolved_pieces"] += len(pieces)
                     break
-                QA, Qb = pieces.pop()
+                QA, Qb, cut_from = pieces.pop()
                 center, r = (facet_centers[f], clearances[f]) if first else (None, 0.0)
                 if r <= 100 * self.region_tol:  # a thin facet or piece: its exact Chebyshev ball
                     center, r = self._piece_center(QA, Qb, a, beta, facet_centers[f])
                 if center is None or r <= self.region_tol:
                     continue
                 self.stats["pieces"] += 1
-                j = self._region_across(center, a, self._guesses(key, plain) if first else (), r)
+                j = self._region_across(center, a, self._guesses(key, plain) if first else (), r, cut_from)
                 if j is None:
                     if first:  # beyond the feasible set: by convexity the whole facet is
                         self._add_boundary(plane_keys[f], a, beta)
@@ -667,9 +668,9 @@ class _Enumerator:
                 # the piece minus the neighbour, as disjoint pieces Q ∩ {g₁ ≤ h₁, …, g_k ≥ h_k};
                 # only rows that cut the facet (some facet vertex violates them) can matter
                 cutting = np.max(V @ nb.A.T - nb.b, axis=0) > 1e-9 * self.scale
-                acc_A, acc_b = QA, Qb
+                acc_A, acc_b, cut_from = QA, Qb, cut_from + (j,)
                 for g, h in zip(nb.A[cutting], nb.b[cutting]):
-                    pieces.append((np.vstack([acc_A, -g]), np.concatenate([acc_b, [-h]])))
+                    pieces.append((np.vstack([acc_A, -g]), np.concatenate([acc_b, [-h]]), cut_from))
                     acc_A, acc_b = np.vstack([acc_A, g]), np.concatenate([acc_b, [h]])
 
     # ------------------------------------------------------------------ the walk

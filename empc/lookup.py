@@ -156,7 +156,9 @@ class BinarySearchTree(KeepsArraysReadOnly):
     leaf_law: np.ndarray
 
     @classmethod
-    def build(cls, regions, region_vertices, law_ids, tol=1e-9):
+    def build(cls, regions, region_vertices, law_ids, tol=1e-9, max_nodes=None):
+        """The tree of ``regions`` (with their vertices and law ids), or None when it would
+        need more than ``max_nodes`` inner nodes (the build stops there)."""
         A_pad, b_pad = _padded(regions)
         # distinct hyperplanes, sign-normalized so that h and -h are one
         H = np.vstack([r.polytope.A for r in regions])
@@ -188,6 +190,8 @@ class BinarySearchTree(KeepsArraysReadOnly):
                 k = int(np.argmin(worst))
                 if worst[k] <= len(cand):
                     node = k
+            if node is not None and max_nodes is not None and len(nodes_h) >= max_nodes:
+                return None
             if node is None:
                 code = -1 - len(leaves)
                 leaves.append(cand)

@@ -14,6 +14,10 @@ from .polytope import Polytope
 
 __all__ = ["Region", "Partition", "EnumerationStatus", "FacetSource"]
 
+#: ``method="auto"`` gives up on the search tree when its build passes this many inner nodes
+#: per region (the largest benchmark tree, coupled_masses N=5, has 68) and uses the scan.
+AUTO_TREE_NODES_PER_REGION = 100
+
 
 class FacetSource(NamedTuple):
     """Which condition a facet of a critical region comes from.
@@ -218,18 +222,35 @@ class Partition(KeepsArraysReadOnly):
             ``"scan"``: stacked halfspaces with a bounding-box prefilter; ``"tree"``: binary
             search tree over the distinct hyperplanes (Tøndel, Johansen & Bemporad 2003);
             ``"auto"``: the tree, which was faster than the scan on every benchmark partition
-            (9 to 469 regions, ``benchmarks/bench_lookup.py``).
+            (9 to 469 regions, ``benchmarks/bench_lookup.py``), unless its build passes
+            ``AUTO_TREE_NODES_PER_REGION`` inner nodes per region; then the scan.  (Where many
+            hyperplanes cut many regions, as in higher dimensions, the tree explodes: 842,524
+            nodes and about 60 s to build for 905 regions in 6-D, against 2 s for the scan.)
         """
-        if method == "auto":
-            method = "tree"
-        if method not in LOCATORS:
-            raise DimensionError(f"method must be 'auto' or one of {sorted(LOCATORS)}, got {method!r}")
+        method = self._resolve(method)
         if method not in self._locators:
             if method == "tree":
                 self._locators[method] = BinarySearchTree.build(self.regions, self._vertices, self.law_ids)
             else:
                 self._locators[method] = StackedHalfspaces.build(self.regions, self._vertices)
         return self._locators[method]
+
+    def _resolve(self, method):
+        if method == "auto":
+            return "tree" if "tree" in self._locators else self._auto_method
+        if method not in LOCATORS:
+            raise DimensionError(f"method must be 'auto' or one of {sorted(LOCATORS)}, got {method!r}")
+        return method
+
+    @cached_property
+    def _auto_method(self):
+        """"tree" when the tree stays within the node budget (it is then cached), else "scan"."""
+        budget = AUTO_TREE_NODES_PER_REGION * len(self.regions)
+        tree = BinarySearchTree.build(self.regions, self._vertices, self.law_ids, max_nodes=budget)
+        if tree is None:
+            return "scan"
+        self._locators["tree"] = tree
+        return "tree"
 
     def locate(self, points, *, method="auto", tol=1e-9, strict=False):
         """Index of the region containing each point; -1 outside the feasible set.
@@ -261,8 +282,8 @@ class Partition(KeepsArraysReadOnly):
 
     def _law_lookup_is_exact(self, method):
         # The tree's law-level shortcut needs the regions to cover the recorded feasible set.
-        return method in ("auto", "tree") and self.status is EnumerationStatus.COMPLETE \
-            and self.feasible_set is not None
+        return self.status is EnumerationStatus.COMPLETE and self.feasible_set is not None \
+            and self._resolve(method) == "tree"
 
     def evaluate_and_jacobian(self, points, *, method="auto", tol=1e-9, strict=False):
         """``u*(x)`` (N, nu) and ``∂u*/∂x`` (N, nu, nx) from one point location; NaN outside.

@@ -117,9 +117,9 @@ def test_facet_sources_name_real_constraints(di_partition):
 
 
 # ----------------------------------------------------------------------------- random problems
-def random_mpc(seed):
+def random_mpc(seed, nx=2, N=None):
     rng = np.random.default_rng(seed)
-    nx, nu = 2, int(rng.integers(1, 3))
+    nu = int(rng.integers(1, 3))
     A = rng.normal(size=(nx, nx))
     A *= rng.uniform(0.6, 1.4) / max(abs(np.linalg.eigvals(A)))
     B = rng.normal(size=(nx, nu))
@@ -128,8 +128,8 @@ def random_mpc(seed):
     R = np.diag(rng.uniform(0.1, 2.0, size=nu))
     xb = rng.uniform(2.0, 6.0, size=nx)
     ub = rng.uniform(0.5, 2.0, size=nu)
-    return empc.LinearMPC(A, B, Q, R, N=int(rng.integers(2, 4)), X=Polytope.from_box(-xb, xb),
-                          U=Polytope.from_box(-ub, ub))
+    N = int(rng.integers(2, 4)) if N is None else N
+    return empc.LinearMPC(A, B, Q, R, N=N, X=Polytope.from_box(-xb, xb), U=Polytope.from_box(-ub, ub))
 
 
 def test_two_hundred_random_problems():
@@ -137,6 +137,18 @@ def test_two_hundred_random_problems():
         q = random_mpc(seed).to_mpqp()
         # facet pieces left unresolved (stats) are slivers: the area check proves coverage
         cross_check(q, 40, np.random.default_rng(seed), fd_regions=3, check_area=True)
+
+
+def test_a_sliver_under_the_containment_tolerance_does_not_stall_the_covering():
+    # In this 6-state problem two regions are separated by a slab thinner than region_tol,
+    # and one has a row nearly parallel to the other's facet.  The part of the facet beyond
+    # that row is a piece whose centre lies within the containment tolerance of the region
+    # it was cut out of.  That region used to be found again and cut out again, until the
+    # facet's budget of 2,000 pieces ran out: 12.7 s and 4 unresolved pieces, against 2.6 s
+    # and none now.
+    q = random_mpc(8, nx=6, N=2).to_mpqp()
+    part = cross_check(q, 2000, np.random.default_rng(8), fd_regions=5)
+    assert len(part.regions) == 905
 
 
 # ----------------------------------------------------------------------------- degeneracy

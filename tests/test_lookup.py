@@ -83,6 +83,25 @@ def test_tree_reports_structure(problem):
     assert tree.leaf_candidates.max() < len(part.regions)
 
 
+def test_auto_uses_the_tree_within_its_node_budget_and_the_scan_beyond(monkeypatch):
+    q = empc.examples.triple_integrator(N=5).to_mpqp()
+    X = sample_feasible(q, 2_000, np.random.default_rng(3))
+    within = empc.solve_explicit(q)
+    assert within._auto_method == "tree"
+    assert within.locator() is within.locator("tree")
+    # the tree needs 747 inner nodes for 121 regions: a budget of 1 per region is exceeded
+    monkeypatch.setattr(empc.partition, "AUTO_TREE_NODES_PER_REGION", 1)
+    beyond = empc.solve_explicit(q)
+    assert beyond._auto_method == "scan"
+    assert beyond.locator() is beyond.locator("scan")
+    assert "tree" not in beyond._locators  # the abandoned build is not kept
+    np.testing.assert_array_equal(beyond.locate(X), within.locate(X))
+    np.testing.assert_array_equal(beyond.evaluate_and_jacobian(X)[1], within.evaluate_and_jacobian(X)[1])
+    regions, V, ids = within.regions, within._vertices, within.law_ids
+    assert empc.lookup.BinarySearchTree.build(regions, V, ids, max_nodes=100) is None
+    assert len(empc.lookup.BinarySearchTree.build(regions, V, ids, max_nodes=747).h) == 747
+
+
 def test_large_batches_are_chunked():
     part = empc.solve_explicit(empc.examples.double_integrator().to_mpqp())
     X = np.random.default_rng(0).uniform(-5, 5, size=(70_000, 2))
