@@ -373,13 +373,13 @@ class _Enumerator:
         return DA, Db
 
     # ------------------------------------------------------------------ locating a point
-    def _known_region_at(self, x):
+    def _known_region_at(self, x, tol):
         if not len(self.rows_b):
             return None
         viol = self.rows_A @ x - self.rows_b
         worst = np.maximum.reduceat(viol, self.row_starts)  # each region's rows are contiguous
         j = int(np.argmin(worst))
-        return j if worst[j] <= 1e-3 * self.step else None
+        return j if worst[j] <= tol else None
 
     def _contains(self, index, x, tol=None):
         P = self.regions[index].polytope
@@ -393,28 +393,31 @@ class _Enumerator:
                 return j
         return None
 
-    def _region_at(self, x):
+    def _region_at(self, x, tol):
         """Index of a critical region containing ``x``, None if ``x`` is infeasible, else -1.
 
-        Tries the regions found so far, then the online QP.
+        Tries the regions found so far (containing ``x`` to within ``tol``), then the online QP.
         """
-        j = self._known_region_at(x)
+        j = self._known_region_at(x, tol)
         if j is not None:
             return j
         return self._region_from_qp(x)
 
-    def _on_feasible_boundary(self, x):
-        """Whether the facet point ``x`` lies on the boundary of the feasible parameter set.
+    def _interior_depth(self, x):
+        """How far inside the feasible parameter set the facet point ``x`` lies; 0 on its boundary.
 
         A relative-interior point of a facet lies on the boundary of the (convex) feasible set
         only if the whole facet does, so one LP at the facet's center decides that nothing
-        lies across it: the infeasibility margin is zero there, and negative inside.
+        lies across it: the infeasibility margin is zero there, and negative inside.  Inside,
+        its magnitude bounds how far ``x`` may move and stay feasible: the rows of ``[G  -S]``
+        have unit norm, so a step shorter than ``-margin`` keeps the same ``z`` feasible.
         """
         # On the benchmark problems the margin is at most 1.3e-14 (relative to the feasible
         # set's size) at boundary facets and at least 1.7e-7 inside: the threshold sits far
         # from both.  A boundary facet misjudged as inside costs time only (the walk then
         # finds nothing across); an inside one misjudged as boundary could hide a sliver.
-        return self._infeasibility_margin(self.prep.w + self.prep.S @ x) > -1e-4 * self.region_tol
+        margin = self._infeasibility_margin(self.prep.w + self.prep.S @ x)
+        return 0.0 if margin > -1e-4 * self.region_tol else -margin
 
     def _infeasibility_margin(self, h):
         """``min t  s.t.  G z ≤ h + t``, clipped below at -1: positive iff ``G z ≤ h`` is infeasible.
@@ -475,23 +478,30 @@ class _Enumerator:
         ``guesses`` (an iterable of active sets, consumed once) are tried at the first step
         only; then the regions found so far and the online QP.  Regions in ``exclude`` (those
         already cut out of the facet: the point lies outside them, if only by rounding) are
-        not an answer.  Returns the region's index, None when the other side is infeasible,
-        or -1 when no region found there reaches back to ``center`` even with steps down to
-        1e-4 of the default (some region thinner than the step lies in between).
+        not an answer.  Returns the region's index, None when ``center`` lies on the boundary
+        of the feasible set (nothing is across), or -1 when no region found there reaches
+        back to ``center`` even with steps down to 1e-4 of the first (some region thinner
+        than the step lies in between).
         """
         step = min(self.step, radius / 10)  # stay clear of the piece's other facets
-        infeasible = outside = 0
+        outside = 0
         for attempt in range(5):
             x = center + step * a
             j = self._guessed_region_at(x, guesses) if attempt == 0 else None
             if j is None:
-                if attempt == 0 and self._on_feasible_boundary(center):
-                    return None
-                j = self._region_at(x)
+                if attempt == 0:
+                    depth = self._interior_depth(center)
+                    if depth == 0.0:
+                        return None
+                    # the center is inside the feasible set: so is every point closer than
+                    # ``depth``, while a longer step may leave it where its boundary is near
+                    step = min(step, depth / 2)
+                    x = center + step * a
+                # a region found so far must contain x by more than the step is long, or a
+                # short step would be answered by the region the facet belongs to
+                j = self._region_at(x, 1e-3 * step)
             if j is None:
-                infeasible += 1
-                if infeasible == 2:  # confirmed with a step 10× smaller
-                    return None
+                pass  # left the feasible set all the same (rounding): try closer
             elif j == OUTSIDE_DOMAIN:
                 outside += 1
             elif j >= 0 and j not in exclude and self._contains(j, center):
@@ -646,7 +656,8 @@ class _Enumerator:
                 if center is None or r <= self.region_tol:
                     continue
                 self.stats["pieces"] += 1
-                j = self._region_across(center, a, self._guesses(key, plain) if first else (), r, cut_from)
+                j = self._region_across(center, a, self._guesses(key, plain) if first else (), r,
+                                        cut_from + (index,))
                 if j is None:
                     if first:  # beyond the feasible set: by convexity the whole facet is
                         self._add_boundary(plane_keys[f], a, beta)

@@ -167,7 +167,10 @@ class MPQP(KeepsArraysReadOnly):
         Returns
         -------
         Polytope
-            In minimal representation, computed by cddlib block elimination.
+            In minimal representation, by Fourier–Motzkin elimination of ``z``
+            (:meth:`Polytope.project`).  Its cost grows fast with ``nz``: 5 s for a 6-state
+            problem with ``nz = 4``, two minutes for ``nz = 6``.  After :func:`solve_explicit`,
+            ``Partition.domain`` holds the same set at no extra cost.
         """
         return self.feasible_set_lifted.project(range(self.nz, self.nz + self.nx))
 

@@ -14,6 +14,8 @@ __all__ = ["Polytope"]
 
 #: Default tolerance, in units of distance (rows are normalized before it is applied).
 DEFAULT_TOL = 1e-9
+#: Entries of the point-facet distance matrix formed at once in the dual-hull test (32 MiB).
+_DISTANCE_CHUNK = 2**22
 
 
 @dataclass(frozen=True, eq=False)
@@ -514,8 +516,16 @@ def _dual_hull(An, bn, center):
     incidence = np.zeros((len(bn), len(rows)), dtype=bool)
     incidence[np.concatenate(rows), np.repeat(np.arange(len(rows)), [len(r) for r in rows])] = True
     facet = incidence.any(axis=1)
-    distance = (P @ E[:, :-1].T + E[:, -1]).max(axis=1)  # ≤ 0; = 0 on the hull's boundary
-    undecided = ~facet & (distance > -1e-9 * np.abs(P).max())
+    # the largest signed distance of each other dual point to the hull's facets (≤ 0; = 0 on
+    # the boundary), in chunks: in higher dimensions the hull can have 10⁴ facets and more
+    others = np.flatnonzero(~facet)
+    distance = np.empty(len(others))
+    chunk = max(1, _DISTANCE_CHUNK // max(len(E), 1))
+    for s in range(0, len(others), chunk):
+        rows = others[s:s + chunk]
+        distance[s:s + chunk] = (P[rows] @ E[:, :-1].T + E[:, -1]).max(axis=1)
+    undecided = np.zeros(len(bn), dtype=bool)
+    undecided[others] = distance > -1e-9 * np.abs(P).max()
     return facet, undecided, V, incidence
 
 

@@ -139,16 +139,38 @@ def test_two_hundred_random_problems():
         cross_check(q, 40, np.random.default_rng(seed), fd_regions=3, check_area=True)
 
 
-def test_a_sliver_under_the_containment_tolerance_does_not_stall_the_covering():
-    # In this 6-state problem two regions are separated by a slab thinner than region_tol,
-    # and one has a row nearly parallel to the other's facet.  The part of the facet beyond
-    # that row is a piece whose centre lies within the containment tolerance of the region
-    # it was cut out of.  That region used to be found again and cut out again, until the
-    # facet's budget of 2,000 pieces ran out: 12.7 s and 4 unresolved pieces, against 2.6 s
-    # and none now.
+def test_random_three_state_problems_fill_their_feasible_set():
+    # completeness in 3-D: the regions' volumes add up to the feasible set's (Qhull volumes
+    # against the Fourier–Motzkin projection, independent of the enumerator)
+    for seed in range(40):
+        q = random_mpc(seed, nx=3).to_mpqp()
+        cross_check(q, 200, np.random.default_rng(seed), fd_regions=3, check_area=True)
+
+
+def test_six_state_problem_near_slivers_and_the_feasible_boundary():
+    # Two regression cases in one 6-state problem (905 regions):
+    # * two regions are separated by a slab thinner than region_tol, and one has a row nearly
+    #   parallel to the other's facet; the part of the facet beyond that row is a piece whose
+    #   centre lies within the containment tolerance of the region it was cut out of.  That
+    #   region used to be found again and cut out again until the facet's budget of 2,000
+    #   pieces ran out (12.7 s, against 2.6 s now);
+    # * facets whose centre lies inside the feasible set, but closer to its boundary than the
+    #   step across, were taken for boundary facets: their hyperplanes, which cut the feasible
+    #   set, entered Partition.domain: 1 in 200,000 box samples, one the online QP solves, lay
+    #   outside it.  Now the step stays inside the LP's margin.
     q = random_mpc(8, nx=6, N=2).to_mpqp()
-    part = cross_check(q, 2000, np.random.default_rng(8), fd_regions=5)
-    assert len(part.regions) == 905
+    part = empc.solve_explicit(q)
+    assert part.status is EnumerationStatus.COMPLETE and len(part.regions) == 905
+    K = q.feasible_set()  # Fourier–Motzkin, independent of the walk
+    lb, ub = K.bounding_box()
+    X = np.random.default_rng(8).uniform(lb - 0.1, ub + 0.1, size=(200_000, q.nx))
+    inside = K.contains(X, tol=1e-9)
+    np.testing.assert_array_equal(part.domain.contains(X, tol=1e-9), inside)
+    X = X[inside][:2000]
+    assert np.all(part.locate(X) >= 0)
+    u, J = part.evaluate_and_jacobian(X)
+    np.testing.assert_allclose(u, q.solve_many(X), atol=1e-6, rtol=0)
+    np.testing.assert_array_equal(J, part.jacobian(X))
 
 
 # ----------------------------------------------------------------------------- degeneracy

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+import empc
 from empc import DimensionError, InfeasibleError, Polytope, UnboundedError
 from empc.polytope import minimal_rows
 from empc.solvers import solve_lp
@@ -136,6 +137,21 @@ def test_minimal_rows_agrees_with_lp_only_path_on_random_polytopes():
             res = solve_lp(-A[i], np.vstack([A[rest], A[i]]), np.r_[b[rest], b[i] + 1])
             facets.append(-res.fun > b[i] + 1e-9)
         assert keep.tolist() == np.flatnonzero(facets).tolist()
+
+
+def test_dual_hull_test_in_chunks_gives_the_same_rows(monkeypatch):
+    # the point-to-facet distances are formed in chunks (in higher dimensions the full matrix
+    # reached 36,138 × 16,726); one row per chunk must give the same answer as one chunk
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((60, 4))
+    b = rng.uniform(0.5, 2.0, 60)
+    A = np.vstack([A, A[:5]])  # exact duplicates too
+    b = np.concatenate([b, b[:5] + 0.1])
+    whole = minimal_rows(A, b, with_vertices=True)
+    monkeypatch.setattr(empc.polytope, "_DISTANCE_CHUNK", 1)
+    chunked = minimal_rows(A, b, with_vertices=True)
+    for w, c in zip(whole, chunked):
+        np.testing.assert_array_equal(w, c)
 
 
 def test_minimal_tolerance_drops_a_barely_cutting_row_only_when_asked():
