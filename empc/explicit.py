@@ -476,9 +476,9 @@ class _Enumerator:
         """The region just across the facet point ``center`` (outward unit normal ``a``).
 
         ``guesses`` (an iterable of active sets, consumed once) are tried at the first step
-        only; then the regions found so far and the online QP.  Regions in ``exclude`` (those
-        already cut out of the facet: the point lies outside them, if only by rounding) are
-        not an answer.  Returns the region's index, None when ``center`` lies on the boundary
+        only; then the regions found so far and the online QP.  Regions in ``exclude`` (the
+        facet's own region and those already cut out of the facet: the point lies outside
+        them, if only by rounding) are not an answer.  Returns the region's index, None when ``center`` lies on the boundary
         of the feasible set (nothing is across), or -1 when no region found there reaches
         back to ``center`` even with steps down to 1e-4 of the first (some region thinner
         than the step lies in between).
@@ -500,11 +500,10 @@ class _Enumerator:
                 # a region found so far must contain x by more than the step is long, or a
                 # short step would be answered by the region the facet belongs to
                 j = self._region_at(x, 1e-3 * step)
-            if j is None:
-                pass  # left the feasible set all the same (rounding): try closer
-            elif j == OUTSIDE_DOMAIN:
+            # j None: x left the feasible set all the same (rounding); try closer
+            if j == OUTSIDE_DOMAIN:
                 outside += 1
-            elif j >= 0 and j not in exclude and self._contains(j, center):
+            elif j is not None and j >= 0 and j not in exclude and self._contains(j, center):
                 return j
             step /= 10
         return OUTSIDE_DOMAIN if outside == 5 else -1
@@ -613,8 +612,8 @@ class _Enumerator:
         ``index`` is covered by it (the two facets coincide), so exploring ``j`` skips it.
         """
         P = self.regions[index].polytope
+        V, incidence = self.vertices[j]
         for g in self._mirror_facets(j, a, beta):
-            V, incidence = self.vertices[j]
             if np.all(V[incidence[g]] @ P.A.T - P.b <= 1e-7 * self.scale):
                 self.covered.add((j, int(g)))
 

@@ -153,7 +153,7 @@ def test_six_state_problem_near_slivers_and_the_feasible_boundary():
     #   parallel to the other's facet; the part of the facet beyond that row is a piece whose
     #   centre lies within the containment tolerance of the region it was cut out of.  That
     #   region used to be found again and cut out again until the facet's budget of 2,000
-    #   pieces ran out (12.7 s, against 2.6 s now);
+    #   pieces ran out (12.7 s, against 2.9 s now);
     # * facets whose centre lies inside the feasible set, but closer to its boundary than the
     #   step across, were taken for boundary facets: their hyperplanes, which cut the feasible
     #   set, entered Partition.domain: 1 in 200,000 box samples, one the online QP solves, lay
