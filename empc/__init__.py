@@ -5,6 +5,7 @@ The data flow is ``LinearMPC → MPQP → solve_explicit → Partition → looku
 
 from . import examples, plotting, simulate
 from .exceptions import (
+                         ArgumentError,
                          ConvergenceError,
                          DimensionError,
                          EmpcError,
@@ -31,6 +32,7 @@ from .sampling import (
                          paper_hit_and_run,
                          uniform_rejection,
 )
+from .verification import VerificationReport
 
 __all__ = [
     "uniform_rejection",
@@ -42,6 +44,7 @@ __all__ = [
     "n_step_feasible_set",
     "max_positive_invariant_set",
     "max_control_invariant_set",
+    "ArgumentError",
     "ConstraintLabel",
     "ConvergenceError",
     "DimensionError",
@@ -58,6 +61,7 @@ __all__ = [
     "Region",
     "SolverError",
     "UnboundedError",
+    "VerificationReport",
     "examples",
     "plotting",
     "simulate",

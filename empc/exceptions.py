@@ -6,6 +6,7 @@ Every exception subclasses :class:`EmpcError` *and* a builtin, so callers may ca
 
 __all__ = [
     "EmpcError",
+    "ArgumentError",
     "DimensionError",
     "InfeasibleError",
     "UnboundedError",
@@ -21,6 +22,10 @@ class EmpcError(Exception):
 
 class DimensionError(EmpcError, ValueError):
     """An argument has the wrong shape, or contains NaN / inf, or is otherwise malformed."""
+
+
+class ArgumentError(EmpcError, TypeError):
+    """An argument has the wrong type (an option that must be a bool, a number, an MPQP, ...)."""
 
 
 class InfeasibleError(EmpcError, ValueError):

@@ -344,6 +344,27 @@ class Partition(KeepsArraysReadOnly):
         V[idx < 0] = np.nan
         return V
 
+    def verify(self, n=10_000, rng=None, **kwargs):
+        """Check the partition against the online QP at ``n`` sampled states (holes, overlaps, errors).
+
+        Parameters
+        ----------
+        n : int
+            Number of uniform draws around the domain (each region's interior point is added).
+        rng : numpy.random.Generator, optional
+            ``None`` uses ``np.random.default_rng(0)``.
+        **kwargs
+            ``margin``, ``atol``, ``tol``, ``overlap_margin``, ``boundary_tol``, ``feas_tol``:
+            see :func:`empc.verification.verify`, which says exactly what is counted.
+
+        Returns
+        -------
+        VerificationReport
+        """
+        from .verification import verify
+
+        return verify(self, n, rng, **kwargs)
+
     def save(self, path):
         """Write the partition and its problem to a versioned ``.npz`` file (see :mod:`empc.io`)."""
         from .io import save_partition

@@ -22,7 +22,7 @@ def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False
         # completeness in 2-D, exactly: the regions' areas add up to the feasible set's
         area = sum(r.polytope.volume() for r in part.regions)
         assert area == pytest.approx(mpqp.feasible_set().volume(), rel=1e-6)
-    else:
+    elif "unresolved_pieces" in part.stats:  # the geometric walk's own admission of a gap
         assert part.stats["unresolved_pieces"] == 0
     X = sample_feasible(mpqp, n_samples, rng)
     idx = part.locate(X)
@@ -251,14 +251,28 @@ def test_unbounded_and_infeasible_problems():
 
 
 @pytest.mark.parametrize("kwargs", [dict(region_tol=0), dict(step=-1), dict(max_regions=0),
-                                    dict(time_limit="soon"), dict(max_regions=2.5)])
-def test_bad_options(kwargs):
+                                    dict(max_regions=2.5), dict(time_limit=0), dict(time_limit=-1.0),
+                                    dict(method="simplex"), dict(method="geometric", exhaustive=True)])
+def test_bad_option_values(kwargs):
     with pytest.raises(DimensionError):
         empc.solve_explicit(_di_rows(), **kwargs)
 
 
+@pytest.mark.parametrize("kwargs", [dict(time_limit="soon"), dict(time_limit=True), dict(progress=1),
+                                    dict(exhaustive="yes"), dict(executor=4)])
+def test_bad_option_types(kwargs):
+    # time_limit=True is a bool, not one second
+    with pytest.raises(empc.ArgumentError):
+        empc.solve_explicit(_di_rows(), **kwargs)
+
+
+def test_time_limit_takes_numpy_numbers():
+    part = empc.solve_explicit(_di_rows(), time_limit=np.int64(5))
+    assert part.status is EnumerationStatus.COMPLETE and len(part.regions) == 9
+
+
 def test_bad_problem_type():
-    with pytest.raises(DimensionError):
+    with pytest.raises(empc.ArgumentError):
         empc.solve_explicit(empc.examples.double_integrator())
 
 

@@ -1,0 +1,171 @@
+"""Testing candidate active sets: what the search learns from one candidate (worker side).
+
+:func:`evaluate` runs on the driver or on a worker process; it needs only the
+:class:`~empc._mpldp.MPLDP` and a list of candidates, and returns one :class:`Outcome` each.
+Per candidate it costs the compiled kernel (:func:`empc._candidate.candidate_rows`) and at most
+one DAQP call, the Chebyshev LP of the candidate's critical set; a full-dimensional set also
+costs its minimal representation (``daqp.minrep``), which both the output region and the
+face-restricted moves need.
+"""
+
+import enum
+from typing import NamedTuple
+
+import numpy as np
+
+from . import _daqp
+from ._candidate import CONSTANT_INFEASIBLE, DEPENDENT, FREE, ROW_CONSTANT, ROW_IDENTICAL, candidate_rows
+from .polytope import chebyshev_ball
+
+#: A candidate whose Chebyshev LP is at least this far from feasible (in θ) is a dead end.
+#: Generous on purpose: a lower-dimensional set must be searched through, and rounding can make
+#: its radius slightly negative; a set judged feasible wrongly costs time only.
+FEASIBILITY_TOL = 1e-7
+#: DAQP's Chebyshev radius is trusted beyond this; closer to zero (DAQP's primal tolerance is
+#: 1e-6) cddlib's certified LP decides whether the set is empty, thin or full-dimensional.
+LP_TRUST = 1e-5
+#: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
+T_MAX = 4.0
+#: Coefficients of a linear dependency below this (relative) are not part of the circuit.
+CIRCUIT_TOL = 1e-9
+
+
+class Kind(enum.Enum):
+    """What a candidate active set turned out to be."""
+
+    DEPENDENT = "dependent"  # violates LICQ: only the circuit's constraints are dropped
+    INFEASIBLE = "infeasible"  # optimal nowhere: a dead end
+    THIN = "thin"  # optimal on a set too thin to output (lower-dimensional): searched through
+    REGION = "region"  # a full-dimensional critical region
+
+
+class RegionRows(NamedTuple):
+    """A full-dimensional critical set in ``θ``: its minimal rows and Chebyshev ball.
+
+    ``row_ids[i] < m`` is the λ row (if active) or μ row of mpLDP row ``row_ids[i]``; otherwise
+    row ``row_ids[i] - m`` of the parameter rows.  ``identical`` lists the inactive rows whose
+    slack is identically zero on the set (weakly active everywhere on it).
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    row_ids: np.ndarray
+    centre: np.ndarray
+    radius: float
+    identical: tuple
+
+
+class Outcome(NamedTuple):
+    """The verdict on one candidate and the moves it allows (constraints to add or drop)."""
+
+    kind: Kind
+    adds: tuple
+    drops: tuple
+    region: RegionRows | None
+
+
+class Workspace:
+    """Buffers for testing candidates of one mpLDP, reused from candidate to candidate."""
+
+    def __init__(self, problem, region_radius, exhaustive):
+        self.problem = problem
+        self.region_radius = region_radius
+        self.exhaustive = exhaustive
+        m, p, nt = problem.m, len(problem.theta_b), problem.ntheta
+        self.A_lp = np.zeros((m + p, nt + 1))
+        self.b_lp = np.zeros(m + p)
+        self.A_lp[m:, :nt] = problem.theta_A
+        self.A_lp[m:, nt] = 1.0
+        self.b_lp[m:] = problem.theta_b
+        self.flags = np.zeros(m, dtype=np.int8)
+        self.alpha = np.zeros(m)
+        self.is_active = np.zeros(m, dtype=bool)
+        self.everything = tuple(range(m))
+        self.lp_rechecks = 0  # Chebyshev LPs re-decided by cddlib near zero radius
+        self.lp_fallbacks = 0  # Chebyshev LPs DAQP did not finish, decided by least distance
+
+    def test(self, active):
+        """The :class:`Outcome` of one candidate (a sorted tuple of mpLDP rows)."""
+        P = self.problem
+        idx = np.array(active, dtype=np.int64)
+        self.is_active[idx] = True
+        try:
+            status, pivot = candidate_rows(P.K, P.D, P.nz, idx, self.is_active, self.A_lp, self.b_lp, self.flags,
+                                           self.alpha)
+        finally:
+            self.is_active[idx] = False
+        if status == DEPENDENT:
+            if self.exhaustive:
+                return Outcome(Kind.DEPENDENT, (), active, None)
+            # row `pivot` is a combination of the rows before it: dropping any member of that
+            # circuit restores independence, dropping any other row does not
+            coef = np.abs(self.alpha[:pivot])
+            circuit = [active[q] for q in np.flatnonzero(coef > CIRCUIT_TOL * max(1.0, coef.max(initial=0.0)))]
+            return Outcome(Kind.DEPENDENT, (), tuple(circuit) + (active[pivot],), None)
+        if status == CONSTANT_INFEASIBLE:
+            return Outcome(Kind.INFEASIBLE, (), (), None)
+        live = np.flatnonzero(self.b_lp < FREE)
+        A, b = self.A_lp[live, :-1], self.b_lp[live]
+        flags = self.flags
+        theta, t = _daqp.chebyshev_lp(self.A_lp, self.b_lp, P.lo, P.hi, T_MAX)
+        if t is None:  # DAQP cycled: its least-distance problems decide, shrunk and not
+            self.lp_fallbacks += 1
+            if _daqp.least_distance(A, b + FEASIBILITY_TOL, P.lo, P.hi) is None:
+                return Outcome(Kind.INFEASIBLE, (), (), None)
+            t, theta = 0.0, None
+            if _daqp.least_distance(A, b - 2 * self.region_radius, P.lo, P.hi) is not None:
+                theta, t = chebyshev_ball(*self._with_box(A, b))
+        if abs(t) < LP_TRUST:  # within DAQP's tolerance of thin: cddlib's certified LP decides
+            self.lp_rechecks += 1
+            theta, t = chebyshev_ball(*self._with_box(A, b))
+            if theta is None or t <= self.region_radius:
+                # empty or thin: searched through unless empty beyond the feasibility tolerance
+                if _daqp.least_distance(A, b + FEASIBILITY_TOL, P.lo, P.hi) is None:
+                    return Outcome(Kind.INFEASIBLE, (), (), None)
+                return self._thin(active, flags)
+        if t < -FEASIBILITY_TOL:
+            return Outcome(Kind.INFEASIBLE, (), (), None)
+        if t <= self.region_radius:
+            return self._thin(active, flags)
+        # the returned point certifies a ball of radius min slack (unit rows); where DAQP's
+        # tolerance leaves the decision open, cddlib's certified LP decides
+        slack = min(float(np.min(b - A @ theta)), float(np.min(theta - P.lo)), float(np.min(P.hi - theta)))
+        if slack <= self.region_radius:
+            theta, t = chebyshev_ball(*self._with_box(A, b))
+            if theta is None or t <= self.region_radius:
+                return self._thin(active, flags)
+        redundant = _daqp.redundant_rows(A, b)
+        keep = live[~redundant]
+        identical = tuple(int(j) for j in np.flatnonzero(flags == ROW_IDENTICAL) if j not in active)
+        region = RegionRows(self.A_lp[keep, :-1].copy(), self.b_lp[keep].copy(), keep, theta.copy(), float(t),
+                            identical)
+        if self.exhaustive:
+            return Outcome(Kind.REGION, self._all_adds(active, flags), active, region)
+        facets = keep[keep < P.m]
+        in_active = np.isin(facets, idx)
+        adds = tuple(int(j) for j in facets[~in_active])
+        drops = tuple(int(j) for j in facets[in_active])
+        return Outcome(Kind.REGION, adds if len(active) <= P.nz else (), drops, region)
+
+    def _with_box(self, A, b):
+        n = self.problem.ntheta
+        return np.vstack([A, np.eye(n), -np.eye(n)]), np.concatenate([b, self.problem.hi, -self.problem.lo])
+
+    def _thin(self, active, flags):
+        # no minimal representation of a lower-dimensional set: every move that can matter
+        adds = self._all_adds(active, flags) if self.exhaustive else tuple(
+            int(j) for j in np.flatnonzero(flags != ROW_CONSTANT) if j not in active)
+        return Outcome(Kind.THIN, adds if len(active) <= self.problem.nz else (), active, None)
+
+    def _all_adds(self, active, flags):
+        return tuple(j for j in self.everything if j not in active) if len(active) <= self.problem.nz else ()
+
+
+def evaluate(problem, candidates, region_radius, exhaustive):
+    """:class:`Outcome` of each candidate in ``candidates`` (a list of sorted tuples), in order.
+
+    A module-level function of picklable arguments, so that an executor can run it.
+    """
+    ws = Workspace(problem, region_radius, exhaustive)
+    return [ws.test(a) for a in candidates]
+

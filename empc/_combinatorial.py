@@ -1,0 +1,219 @@
+"""The combinatorial connected-graph enumerator (``solve_explicit(method="combinatorial")``).
+
+The optimal active sets of a strictly convex mpQP form a connected graph when two sets are
+neighbours if one is the other plus one constraint (Gupta, Bhartiya & Nataraj 2011).  The
+search starts from the active set at a deep interior parameter and, in waves, tests every
+neighbour not yet seen (:mod:`empc._candidates`): no facet, vertex or point across a facet is
+computed, and each candidate costs one small LP.  Two pruning rules cut the candidates, each
+checked against the unpruned search (``exhaustive=True``) in the tests:
+
+* **face-restricted moves**: from a full-dimensional region, add only a constraint whose slack
+  row is a facet of it and drop only one whose multiplier row is (a change of optimal active set
+  happens on the region's boundary, where that row's slack or multiplier vanishes);
+* **circuit swaps**: from an LICQ-violating set, drop only the constraints of the linear
+  dependency, so that every child is independent again.
+
+Lower-dimensional sets are searched through but not output; a set identically weakly active
+with another gives the same region, output once.
+
+Notes
+-----
+D. Arnström, D. Axehill, "A High-Performant Multi-Parametric Quadratic Programming Solver",
+CDC 2024 (arXiv 2404.05511); A. Gupta, S. Bhartiya, P. S. V. Nataraj, "A novel approach to
+multiparametric quadratic programming", Automatica 47(9), 2011.
+"""
+
+import sys
+import time
+
+import numpy as np
+
+from . import _daqp
+from ._candidates import Kind, Workspace, evaluate
+from ._critical_region import build_region
+from ._mpldp import to_mpldp
+from .exceptions import InfeasibleError, UnboundedError
+from .partition import EnumerationStatus, Partition
+from .polytope import Polytope
+from .solvers import LPStatus, solve_lp
+
+#: Candidates per task when a wave is spread over an executor (fewer go serially).
+CHUNK = 256
+#: Seconds between two progress lines.
+PROGRESS_EVERY = 0.5
+#: Quantum of the hyperplane keys that pair a facet with its mirror in a neighbour.
+PLANE_QUANTUM = 1e-9
+
+
+def _interior_point(mpqp, P):
+    """A parameter deep inside the feasible set: ``max t`` with every row held with margin ``t``."""
+    G, w, S = mpqp.G, mpqp.w, mpqp.S
+    nz, nx = mpqp.nz, mpqp.nx
+    PA = P.theta_A / P.s  # rows in x, with norms 1 / s
+    pb = P.theta_b + P.theta_A @ P.centre / P.s
+    rows = np.linalg.norm(np.hstack([G, S]), axis=1) > 0
+    G, w, S = G[rows], w[rows], S[rows]
+    scale = np.linalg.norm(np.hstack([G, S]), axis=1)
+    A = np.block([[G / scale[:, None], -S / scale[:, None], np.ones((len(w), 1))],
+                  [np.zeros((len(pb), nz)), PA * P.s, np.ones((len(pb), 1))],
+                  [np.zeros((1, nz + nx)), np.ones((1, 1))]])
+    b = np.concatenate([w / scale, pb * P.s, [1.0]])
+    c = np.zeros(nz + nx + 1)
+    c[-1] = -1.0
+    res = solve_lp(c, A, b)
+    if res.status is LPStatus.UNBOUNDED:
+        raise UnboundedError("the feasible parameter set is unbounded: give the MPQP a bounded domain")
+    if not res.optimal or -res.fun <= 0:
+        raise InfeasibleError("the mpQP's feasible parameter set has an empty interior")
+    return res.x[nz:nz + nx]
+
+
+class _Progress:
+    def __init__(self, enabled, clock):
+        self.enabled, self.clock = enabled, clock
+        self.t0 = self.last = clock()
+
+    def show(self, regions, candidates, frontier, final=False):
+        if not self.enabled:
+            return
+        now = self.clock()
+        if final or now - self.last >= PROGRESS_EVERY:
+            self.last = now
+            elapsed = max(now - self.t0, 1e-9)
+            sys.stderr.write(f"\rregions {regions:,}  candidates {candidates:,}  frontier {frontier:,}  "
+                             f"{candidates / elapsed:,.0f} candidates/s  {elapsed:.1f} s" + ("\n" if final else ""))
+            sys.stderr.flush()
+
+
+def _feasible_set(mpqp, regions, scale):
+    """The feasible parameter set from the regions' facets (their union is convex).
+
+    A facet hyperplane with regions on both sides cuts the union; the other hyperplanes of
+    primal or dual facets support it iff an LP over the feasible set says so.  Domain and
+    parameter rows bound it by definition.
+    """
+    keys, rows = {}, []
+    for r in regions:
+        Pa = r.polytope
+        for a, b, src in zip(Pa.A, Pa.b, r.facet_sources):
+            key = tuple(np.round(np.concatenate([a, [b / scale]]) / PLANE_QUANTUM).astype(np.int64))
+            if key not in keys:
+                keys[key] = (a, b, any(s.kind in ("domain", "parameter") for s in src))
+    G, w, S, nz = mpqp.G, mpqp.w, mpqp.S, mpqp.nz
+    dom = mpqp.domain
+    A_lp = np.hstack([G, -S])
+    b_lp = w
+    if dom is not None:
+        A_lp = np.vstack([A_lp, np.hstack([np.zeros((dom.n_constraints, nz)), dom.A])])
+        b_lp = np.concatenate([b_lp, dom.b])
+    for key, (a, b, given) in keys.items():
+        mirror = tuple(-k for k in key)
+        if given:
+            rows.append((a, b))
+        elif mirror not in keys:
+            res = solve_lp(np.concatenate([np.zeros(nz), -a]), A_lp, b_lp)
+            if res.optimal and -res.fun <= b + 1e-9 * scale:
+                rows.append((a, b))
+    A, b = (np.array(v) for v in zip(*rows))
+    return Polytope(A, b).minimal()
+
+
+def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, progress, exhaustive,
+                        clock=time.perf_counter):
+    """Explicit solution by the combinatorial search; options as for :func:`empc.solve_explicit`.
+
+    ``clock`` (seconds, monotonic) is read before every candidate; the tests pass a fake one.
+    """
+    t0 = clock()
+    deadline = t0 + time_limit
+    P = to_mpldp(mpqp)
+    # full-dimensional: a Chebyshev radius above region_tol × the bounding box's longest side
+    region_radius = 2.0 * region_tol
+    x0 = _interior_point(mpqp, P)
+    theta0 = (x0 - P.centre) / P.s
+    M = _mldp_rows(mpqp, P)
+    sol = _daqp.least_distance(M, P.D[:, :-1] @ theta0 + P.D[:, -1])
+    if sol is None:
+        raise InfeasibleError("the least-distance problem at an interior parameter is infeasible")
+    start = tuple(int(i) for i in np.flatnonzero(sol[1] > 0))
+
+    ws = Workspace(P, region_radius, exhaustive)
+    visited = {start}
+    wave = [start]
+    regions, seen_regions = [], set()
+    stats = dict(candidates=0, lps=0, dependent=0, infeasible=0, thin=0, full_dimensional=0, duplicates=0,
+                 waves=0)
+    status = EnumerationStatus.COMPLETE
+    meter = _Progress(progress, clock)
+    while wave and status is EnumerationStatus.COMPLETE:
+        stats["waves"] += 1
+        outcomes = _outcomes(ws, wave, executor, region_radius, exhaustive, clock, deadline)
+        nxt = []
+        for active, out in zip(wave, outcomes):
+            if out is None:  # the deadline passed before this candidate
+                status = EnumerationStatus.TIME_LIMIT
+                break
+            stats["candidates"] += 1
+            stats["lps"] += out.kind is not Kind.DEPENDENT
+            stats[{Kind.DEPENDENT: "dependent", Kind.INFEASIBLE: "infeasible", Kind.THIN: "thin",
+                   Kind.REGION: "full_dimensional"}[out.kind]] += 1
+            if out.kind is Kind.REGION:
+                key = tuple(sorted(set(active) | set(out.region.identical)))
+                if key in seen_regions:
+                    stats["duplicates"] += 1
+                elif len(regions) >= max_regions:
+                    status = EnumerationStatus.REGION_LIMIT
+                    break
+                else:
+                    seen_regions.add(key)
+                    regions.append(build_region(P, mpqp, active, out.region))
+            for j in out.adds:
+                child = tuple(sorted(active + (j,)))
+                if child not in visited:
+                    visited.add(child)
+                    nxt.append(child)
+            for j in out.drops:
+                child = tuple(i for i in active if i != j)
+                if child not in visited:
+                    visited.add(child)
+                    nxt.append(child)
+            meter.show(len(regions), stats["candidates"], len(nxt))
+        wave = nxt
+    if not regions and status is EnumerationStatus.COMPLETE:
+        raise InfeasibleError("no full-dimensional critical region was found: the feasible set may be thinner "
+                              f"than region_tol = {region_tol:g} of its bounding box")
+    meter.show(len(regions), stats["candidates"], len(wave), final=True)
+    scale = 2.0 * P.s
+    feasible = _feasible_set(mpqp, regions, scale) if status is EnumerationStatus.COMPLETE else None
+    stats["seconds"] = clock() - t0
+    stats["scale"] = scale
+    return Partition(tuple(regions), mpqp, status, stats, feasible)
+
+
+def _mldp_rows(mpqp, P):
+    """The unit rows ``M`` (m, nz) of the mpLDP, for the least-distance problem of the start set."""
+    import scipy.linalg
+
+    L = np.linalg.cholesky(mpqp.H)
+    M = scipy.linalg.solve_triangular(L, mpqp.G[P.origin].T, lower=True).T
+    return M / np.linalg.norm(M, axis=1)[:, None]
+
+
+def _outcomes(ws, wave, executor, region_radius, exhaustive, clock, deadline):
+    """The outcome of each candidate of a wave, in order; ``None`` from the first one past the deadline."""
+    if executor is None or len(wave) < 2 * CHUNK:
+        out = []
+        for active in wave:
+            if clock() > deadline:
+                out.extend([None] * (len(wave) - len(out)))
+                break
+            out.append(ws.test(active))
+        return out
+    if clock() > deadline:
+        return [None] * len(wave)
+    chunks = [wave[i:i + CHUNK] for i in range(0, len(wave), CHUNK)]
+    futures = [executor.submit(evaluate, ws.problem, c, region_radius, exhaustive) for c in chunks]
+    out = []
+    for f in futures:
+        out.extend(f.result())
+    return out

@@ -1,0 +1,81 @@
+"""Adapter to DAQP, the dual active-set QP solver (the only importer of ``daqp``).
+
+Three calls serve the combinatorial enumerator: the Chebyshev LP of a candidate's critical
+set, the minimal representation of an output region, and the least-distance problem at one
+parameter (its start set).  Each costs 10–80 µs from Python (``benchmarks/RESULTS.md``).
+
+Notes
+-----
+D. Arnström, A. Bemporad, D. Axehill, "A dual active-set solver for embedded quadratic
+programming using recursive LDLᵀ updates", IEEE TAC 67(8), 2022.
+"""
+
+import daqp
+import numpy as np
+
+from .exceptions import SolverError
+
+#: DAQP's exit flags that mean a solution was found (optimal, soft-optimal, and the two
+#: "optimal up to the iteration/cycling limit" flags are not among them).
+_SOLVED = (1, 2)
+_INFEASIBLE = -1
+#: Iteration limit of a Chebyshev LP: nθ + 1 ≤ 9 variables need a few dozen; past this DAQP
+#: is cycling on a degenerate vertex (measured: triple_integrator N=10).
+LP_ITERATIONS = 300
+
+
+def chebyshev_lp(A_lp, b_lp, lo, hi, t_max):
+    """``max t  s.t.  A_lp [θ; t] ≤ b_lp,  lo ≤ θ ≤ hi,  t ≤ t_max``.
+
+    Parameters
+    ----------
+    A_lp : ndarray, shape (p, n + 1)
+        Unit rows ``[a_i, 1]`` (or ``[0, 0]`` for rows that constrain nothing).
+    b_lp : ndarray, shape (p,)
+    lo, hi : ndarray, shape (n,)
+    t_max : float
+
+    Returns
+    -------
+    theta : ndarray, shape (n,)
+    t : float or None
+        The optimal ``t``: the Chebyshev radius of the set when positive, minus its
+        infeasibility (in the unit rows' metric) when negative; ``-inf`` when even
+        ``t = -t_max`` is infeasible.  None when DAQP stopped without an answer (it can
+        cycle on highly degenerate LPs): decide with :func:`least_distance` then.
+    """
+    n = len(lo)
+    f = np.zeros(n + 1)
+    f[-1] = -1.0
+    bu = np.concatenate([hi, [t_max], b_lp])
+    bl = np.concatenate([lo, [-t_max], np.full(len(b_lp), -1e30)])
+    x, _, flag, _ = daqp.solve(None, f, A_lp, bu, bl, np.zeros(len(bu), dtype=np.int32), iter_limit=LP_ITERATIONS)
+    if flag == _INFEASIBLE:
+        return np.zeros(n), -np.inf
+    if flag not in _SOLVED:
+        return np.zeros(n), None
+    return x[:n], float(x[n])
+
+
+def redundant_rows(A, b):
+    """Rows of ``A x ≤ b`` (a full-dimensional polytope) that are redundant, shape (p,) bool."""
+    if len(b) == 0:
+        return np.zeros(0, dtype=bool)
+    flags = daqp.minrep(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(b, dtype=float))
+    return np.asarray(flags, dtype=bool)
+
+
+def least_distance(M, d, lo=None, hi=None):
+    """``min ½‖u‖²  s.t.  M u ≤ d`` (and ``lo ≤ u ≤ hi``): the minimizer (n,) and the
+    multipliers (of the bounds, then of the rows), or None if infeasible."""
+    n = M.shape[1]
+    bu, bl = d, np.full(len(d), -1e30)
+    if lo is not None:
+        bu, bl = np.concatenate([hi, bu]), np.concatenate([lo, bl])
+    u, _, flag, info = daqp.solve(np.eye(n), np.zeros(n), np.ascontiguousarray(M), bu, bl,
+                                  np.zeros(len(bu), dtype=np.int32))
+    if flag == _INFEASIBLE:
+        return None
+    if flag not in _SOLVED:
+        raise SolverError(f"DAQP returned exit flag {flag} on a least-distance problem")
+    return u, np.asarray(info["lam"])
