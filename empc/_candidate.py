@@ -1,4 +1,9 @@
-"""The compiled test of one candidate active set of the mpLDP (numba).
+"""The compiled test of candidate active sets of the mpLDP (numba): the kernel, a certified
+least-distance feasibility test, and the batch loop over candidates.
+
+All compiled code lives in this one module on purpose: numba's on-disk cache
+(``cache=True``) is invalidated by changes to a function's own file only, so a kernel that
+called into another module could keep running stale machine code of its callee.
 
 For an active set ``A`` of the mpLDP (:mod:`empc._mpldp`) the multipliers and slacks are affine
 in ``θ``:
@@ -14,9 +19,19 @@ the span of the earlier ones, and the dependency's coefficients come from the sa
 then writes the ``m`` rows ``a θ + t ≤ b`` (unit ``a``) of the Chebyshev LP of the set: the λ
 row of each active constraint, the μ row of each inactive one.
 
+The least-distance test: ``min ½‖θ‖²  s.t.  A θ ≤ b`` is solved through its dual, the
+non-negative least-squares problem ``min ‖E y - f‖, y ≥ 0`` with ``E = [-Aᵀ; -bᵀ]`` and
+``f = e_{n+1}`` (Lawson & Hanson 1974, Ch. 23).  Its answer is never taken on trust:
+"feasible" only when the recovered ``θ`` satisfies every row in floating point (to
+``PRIMAL_TOL``), "infeasible" only when ``y`` is a Farkas certificate (``y ≥ 0``,
+``Aᵀy ≈ 0``, ``bᵀy < 0`` by a margin that ``‖Aᵀy‖`` times the largest ``‖θ‖`` cannot close);
+otherwise "uncertain", and the caller asks DAQP.
+
 Notes
 -----
 Arnström & Axehill, CDC 2024 (arXiv 2404.05511), §IV; ParametricDAQP.jl ``isoptimal``.
+C. L. Lawson, R. J. Hanson, *Solving Least Squares Problems*, Prentice-Hall 1974, Ch. 23
+(algorithms NNLS and LDP).
 """
 
 import numba
@@ -166,3 +181,260 @@ def candidate_rows(K, D, nz, active, is_active, A_lp, b_lp, flags, alpha):
             b_lp[j] = b / a
             flags[j] = ROW_LIVE
     return status, -1
+
+
+FEASIBLE, INFEASIBLE, UNCERTAIN = 1, 0, -1
+#: Largest violation of a row (unit normals) still accepted as satisfied by the recovered θ
+#: (a ball test shrunk by the thinness radius 2e-8 then certifies at least 95 % of it).
+PRIMAL_TOL = 1e-9
+
+
+@numba.njit(cache=True)
+def _least_squares(E, f, passive, z, C, rhs):
+    """``z[P] = argmin ‖E[:, P] z - f‖`` by the normal equations (P has ≤ n + 1 columns).
+
+    Returns False when they are singular (dependent columns): the caller gives up.
+    """
+    cols = np.flatnonzero(passive)
+    p = cols.shape[0]
+    nr = E.shape[0]
+    for i in range(p):
+        ci = cols[i]
+        v = 0.0
+        for r in range(nr):
+            v += E[r, ci] * f[r]
+        rhs[i] = v
+        for j in range(i + 1):
+            cj = cols[j]
+            v = 0.0
+            for r in range(nr):
+                v += E[r, ci] * E[r, cj]
+            C[i, j] = v
+    # Cholesky in place, then two triangular solves
+    for i in range(p):
+        for j in range(i + 1):
+            s = C[i, j]
+            for q in range(j):
+                s -= C[i, q] * C[j, q]
+            if i == j:
+                if s <= 1e-14 * max(1.0, C[i, i]):
+                    return False
+                C[i, i] = np.sqrt(s)
+            else:
+                C[i, j] = s / C[j, j]
+    for i in range(p):
+        s = rhs[i]
+        for q in range(i):
+            s -= C[i, q] * rhs[q]
+        rhs[i] = s / C[i, i]
+    for i in range(p - 1, -1, -1):
+        s = rhs[i]
+        for q in range(i + 1, p):
+            s -= C[q, i] * rhs[q]
+        rhs[i] = s / C[i, i]
+    for j in range(E.shape[1]):
+        z[j] = 0.0
+    for i in range(p):
+        z[cols[i]] = rhs[i]
+    return True
+
+
+@numba.njit(cache=True)
+def feasible(A, b, theta, theta_bound):
+    """Whether ``{θ : A θ ≤ b}`` is non-empty, decided with a certificate.
+
+    Parameters
+    ----------
+    A : ndarray, shape (M, n)
+        Unit rows (include the box).
+    b : ndarray, shape (M,)
+    theta : ndarray, shape (n,)
+        Output: the least-norm point when ``FEASIBLE``.
+    theta_bound : float
+        A bound on ``‖θ‖`` over the box that ``A`` includes (for the Farkas margin).
+
+    Returns
+    -------
+    int
+        ``FEASIBLE``, ``INFEASIBLE`` or ``UNCERTAIN``.
+    """
+    M, n = A.shape
+    E = np.empty((n + 1, M))
+    for j in range(M):
+        for c in range(n):
+            E[c, j] = -A[j, c]
+        E[n, j] = -b[j]
+    f = np.zeros(n + 1)
+    f[n] = 1.0
+    y = np.zeros(M)
+    z = np.zeros(M)
+    passive = np.zeros(M, dtype=np.bool_)
+    C = np.empty((n + 2, n + 2))
+    rhs = np.empty(n + 2)
+    r = np.empty(n + 1)
+    scale = 1.0
+    for j in range(M):
+        scale = max(scale, abs(b[j]))
+    tol = 1e-13 * scale
+    for _ in range(3 * M + 10):
+        for c in range(n + 1):
+            v = f[c]
+            for j in range(M):
+                if y[j] != 0.0:
+                    v -= E[c, j] * y[j]
+            r[c] = v
+        rr = 0.0
+        for c in range(n + 1):
+            rr += r[c] * r[c]
+        if rr <= 1e-24:  # f lies in the cone of E: a Farkas certificate (checked below)
+            break
+        best, t = tol, -1
+        for j in range(M):
+            if not passive[j]:
+                v = 0.0
+                for c in range(n + 1):
+                    v += E[c, j] * r[c]
+                if v > best:
+                    best, t = v, j
+        if t < 0:
+            break
+        if np.sum(passive) == n + 1:
+            break  # n + 1 columns already fit f to rounding: let the certificates decide
+        passive[t] = True
+        for _inner in range(3 * M + 10):
+            if not _least_squares(E, f, passive, z, C, rhs):
+                return UNCERTAIN
+            alpha = 2.0
+            for j in range(M):
+                if passive[j] and z[j] <= 0.0:
+                    alpha = min(alpha, y[j] / (y[j] - z[j]))
+            if alpha >= 2.0:
+                for j in range(M):
+                    y[j] = z[j] if passive[j] else 0.0
+                break
+            for j in range(M):
+                if passive[j]:
+                    y[j] += alpha * (z[j] - y[j])
+                    if y[j] <= 1e-15:
+                        y[j] = 0.0
+                        passive[j] = False
+        else:
+            return UNCERTAIN
+    else:
+        return UNCERTAIN
+    # r = E y - f
+    for c in range(n + 1):
+        v = -f[c]
+        for j in range(M):
+            v += E[c, j] * y[j]
+        r[c] = v
+    if r[n] < -1e-9:  # the LDP solution θ = -r[:n] / r[n], checked row by row
+        for c in range(n):
+            theta[c] = -r[c] / r[n]
+        for j in range(M):
+            v = -b[j]
+            for c in range(n):
+                v += A[j, c] * theta[c]
+            if v > PRIMAL_TOL:
+                return UNCERTAIN
+        return FEASIBLE
+    # Farkas: y ≥ 0 with Aᵀy ≈ 0 and bᵀy ≈ -1 shows that no θ of the box satisfies the rows
+    by = 0.0
+    for j in range(M):
+        by += b[j] * y[j]
+    res = 0.0
+    for c in range(n):
+        v = 0.0
+        for j in range(M):
+            v += A[j, c] * y[j]
+        res += v * v
+    if by < -0.5 and np.sqrt(res) * theta_bound < -0.5 * by:
+        return INFEASIBLE
+    return UNCERTAIN
+
+
+# verdicts of evaluate_batch
+KIND_DEPENDENT, KIND_INFEASIBLE, KIND_THIN, KIND_REGION, KIND_UNCERTAIN = 0, 1, 2, 3, 4
+
+
+@numba.njit(cache=True)
+def evaluate_batch(K, D, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, flat, ptr,
+                   kinds, pivots, alphas, flags, thetas):
+    """Test the candidates ``flat[ptr[c]:ptr[c + 1]]`` (sorted active sets), c = 0, 1, ...
+
+    Per candidate: :func:`candidate_rows`, then the compiled least-distance test
+    (:func:`empc._ldp.feasible`) of the critical set with every row shrunk by
+    ``region_radius`` (feasible: a full-dimensional region) and, failing that, relaxed by
+    ``feasibility_tol`` (feasible: a thin set, searched through; infeasible: a dead end).
+
+    Outputs, one row per candidate: ``kinds`` (``KIND_*``), ``pivots`` and ``alphas`` (the
+    dependency, for ``KIND_DEPENDENT``), ``flags`` (the row flags), ``thetas`` (a point of the
+    shrunk set, for ``KIND_REGION``).  ``KIND_UNCERTAIN``: neither test was certified, the
+    caller decides with DAQP.
+    """
+    m = K.shape[0]
+    p = theta_A.shape[0]
+    nt = D.shape[1] - 1
+    A_lp = np.zeros((m, nt + 1))
+    b_lp = np.zeros(m)
+    is_active = np.zeros(m, dtype=np.bool_)
+    alpha = np.zeros(m)
+    rowflags = np.zeros(m, dtype=np.int8)
+    rows = np.empty((m + p + 2 * nt, nt))
+    rhs = np.empty(m + p + 2 * nt)
+    shifted = np.empty(m + p + 2 * nt)
+    theta = np.zeros(nt)
+    bound = 0.0
+    for c in range(nt):
+        bound += max(lo[c] * lo[c], hi[c] * hi[c])
+    bound = np.sqrt(bound)
+    for cand in range(ptr.shape[0] - 1):
+        active = flat[ptr[cand]:ptr[cand + 1]]
+        for i in active:
+            is_active[i] = True
+        status, pivot = candidate_rows(K, D, nz, active, is_active, A_lp, b_lp, rowflags, alpha)
+        for i in active:
+            is_active[i] = False
+        flags[cand, :] = rowflags
+        if status == DEPENDENT:
+            kinds[cand] = KIND_DEPENDENT
+            pivots[cand] = pivot
+            alphas[cand, :pivot] = alpha[:pivot]
+            continue
+        if status == CONSTANT_INFEASIBLE:
+            kinds[cand] = KIND_INFEASIBLE
+            continue
+        M = 0
+        for j in range(m):
+            if rowflags[j] == ROW_LIVE:
+                rows[M, :] = A_lp[j, :nt]
+                rhs[M] = b_lp[j]
+                M += 1
+        for j in range(p):
+            rows[M, :] = theta_A[j]
+            rhs[M] = theta_b[j]
+            M += 1
+        for c in range(nt):
+            rows[M, :] = 0.0
+            rows[M, c] = 1.0
+            rhs[M] = hi[c]
+            rows[M + 1, :] = 0.0
+            rows[M + 1, c] = -1.0
+            rhs[M + 1] = -lo[c]
+            M += 2
+        for j in range(M):
+            shifted[j] = rhs[j] - region_radius
+        full = feasible(rows[:M], shifted[:M], theta, bound)
+        if full == FEASIBLE:
+            kinds[cand] = KIND_REGION
+            thetas[cand, :] = theta
+            continue
+        for j in range(M):
+            shifted[j] = rhs[j] + feasibility_tol
+        some = feasible(rows[:M], shifted[:M], theta, bound)
+        if some == INFEASIBLE:
+            kinds[cand] = KIND_INFEASIBLE
+        elif some == FEASIBLE and full == INFEASIBLE:
+            kinds[cand] = KIND_THIN
+        else:
+            kinds[cand] = KIND_UNCERTAIN

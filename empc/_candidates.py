@@ -9,12 +9,26 @@ face-restricted moves need.
 """
 
 import enum
+import itertools
 from typing import NamedTuple
 
 import numpy as np
 
 from . import _daqp
-from ._candidate import CONSTANT_INFEASIBLE, DEPENDENT, FREE, ROW_CONSTANT, ROW_IDENTICAL, candidate_rows
+from ._candidate import (
+    CONSTANT_INFEASIBLE,
+    DEPENDENT,
+    FREE,
+    KIND_DEPENDENT,
+    KIND_INFEASIBLE,
+    KIND_REGION,
+    KIND_THIN,
+    ROW_CONSTANT,
+    ROW_IDENTICAL,
+    candidate_rows,
+    evaluate_batch,
+)
+from ._critical_region import build_region
 from .polytope import chebyshev_ball
 
 #: A candidate whose Chebyshev LP is at least this far from feasible (in θ) is a dead end.
@@ -56,19 +70,28 @@ class RegionRows(NamedTuple):
 
 
 class Outcome(NamedTuple):
-    """The verdict on one candidate and the moves it allows (constraints to add or drop)."""
+    """The verdict on one candidate and the moves it allows (constraints to add or drop).
+
+    A full-dimensional candidate also carries its :class:`~empc.Region` and the key under
+    which it is output once: the set of constraints active on the whole region (the
+    candidate and the rows identically weakly active with it).
+    """
 
     kind: Kind
     adds: tuple
     drops: tuple
-    region: RegionRows | None
+    region: object = None
+    key: tuple = None
+
+
+INFEASIBLE = Outcome(Kind.INFEASIBLE, (), (), None)
 
 
 class Workspace:
     """Buffers for testing candidates of one mpLDP, reused from candidate to candidate."""
 
-    def __init__(self, problem, region_radius, exhaustive):
-        self.problem = problem
+    def __init__(self, problem, mpqp, region_radius, exhaustive):
+        self.problem, self.mpqp = problem, mpqp
         self.region_radius = region_radius
         self.exhaustive = exhaustive
         m, p, nt = problem.m, len(problem.theta_b), problem.ntheta
@@ -81,11 +104,10 @@ class Workspace:
         self.alpha = np.zeros(m)
         self.is_active = np.zeros(m, dtype=bool)
         self.everything = tuple(range(m))
-        self.lp_rechecks = 0  # Chebyshev LPs re-decided by cddlib near zero radius
-        self.lp_fallbacks = 0  # Chebyshev LPs DAQP did not finish, decided by least distance
+        self.uncertain = 0  # candidates the compiled test could not certify
 
-    def test(self, active):
-        """The :class:`Outcome` of one candidate (a sorted tuple of mpLDP rows)."""
+    def _rows(self, active):
+        """Run the kernel on ``active``: its status, the dependency's pivot, and the index array."""
         P = self.problem
         idx = np.array(active, dtype=np.int64)
         self.is_active[idx] = True
@@ -94,58 +116,81 @@ class Workspace:
                                            self.alpha)
         finally:
             self.is_active[idx] = False
+        return status, pivot, idx
+
+    def test(self, active):
+        """The :class:`Outcome` of one candidate (a sorted tuple of mpLDP rows), decided by DAQP.
+
+        The reference path: :func:`evaluate` uses the compiled test and comes here only where
+        that test could not certify its answer.
+        """
+        P = self.problem
+        status, pivot, idx = self._rows(active)
         if status == DEPENDENT:
-            if self.exhaustive:
-                return Outcome(Kind.DEPENDENT, (), active, None)
-            # row `pivot` is a combination of the rows before it: dropping any member of that
-            # circuit restores independence, dropping any other row does not
-            coef = np.abs(self.alpha[:pivot])
-            circuit = [active[q] for q in np.flatnonzero(coef > CIRCUIT_TOL * max(1.0, coef.max(initial=0.0)))]
-            return Outcome(Kind.DEPENDENT, (), tuple(circuit) + (active[pivot],), None)
+            return self._dependent(active, pivot, self.alpha)
         if status == CONSTANT_INFEASIBLE:
-            return Outcome(Kind.INFEASIBLE, (), (), None)
+            return INFEASIBLE
         live = np.flatnonzero(self.b_lp < FREE)
         A, b = self.A_lp[live, :-1], self.b_lp[live]
         flags = self.flags
         theta, t = _daqp.chebyshev_lp(self.A_lp, self.b_lp, P.lo, P.hi, T_MAX)
         if t is None:  # DAQP cycled: its least-distance problems decide, shrunk and not
-            self.lp_fallbacks += 1
             if _daqp.least_distance(A, b + FEASIBILITY_TOL, P.lo, P.hi) is None:
-                return Outcome(Kind.INFEASIBLE, (), (), None)
-            t, theta = 0.0, None
+                return INFEASIBLE
+            t = 0.0
             if _daqp.least_distance(A, b - 2 * self.region_radius, P.lo, P.hi) is not None:
                 theta, t = chebyshev_ball(*self._with_box(A, b))
         if abs(t) < LP_TRUST:  # within DAQP's tolerance of thin: cddlib's certified LP decides
-            self.lp_rechecks += 1
             theta, t = chebyshev_ball(*self._with_box(A, b))
             if theta is None or t <= self.region_radius:
                 # empty or thin: searched through unless empty beyond the feasibility tolerance
                 if _daqp.least_distance(A, b + FEASIBILITY_TOL, P.lo, P.hi) is None:
-                    return Outcome(Kind.INFEASIBLE, (), (), None)
+                    return INFEASIBLE
                 return self._thin(active, flags)
         if t < -FEASIBILITY_TOL:
-            return Outcome(Kind.INFEASIBLE, (), (), None)
+            return INFEASIBLE
         if t <= self.region_radius:
             return self._thin(active, flags)
-        # the returned point certifies a ball of radius min slack (unit rows); where DAQP's
-        # tolerance leaves the decision open, cddlib's certified LP decides
-        slack = min(float(np.min(b - A @ theta)), float(np.min(theta - P.lo)), float(np.min(P.hi - theta)))
-        if slack <= self.region_radius:
-            theta, t = chebyshev_ball(*self._with_box(A, b))
-            if theta is None or t <= self.region_radius:
-                return self._thin(active, flags)
-        redundant = _daqp.redundant_rows(A, b)
-        keep = live[~redundant]
-        identical = tuple(int(j) for j in np.flatnonzero(flags == ROW_IDENTICAL) if j not in active)
-        region = RegionRows(self.A_lp[keep, :-1].copy(), self.b_lp[keep].copy(), keep, theta.copy(), float(t),
-                            identical)
+        return self._region(active, idx)
+
+    def _dependent(self, active, pivot, alpha):
         if self.exhaustive:
-            return Outcome(Kind.REGION, self._all_adds(active, flags), active, region)
+            return Outcome(Kind.DEPENDENT, (), active, None)
+        # row `pivot` is a combination of the rows before it: dropping any member of that
+        # circuit restores independence, dropping any other row does not
+        coef = np.abs(alpha[:pivot])
+        circuit = [active[q] for q in np.flatnonzero(coef > CIRCUIT_TOL * max(1.0, coef.max(initial=0.0)))]
+        return Outcome(Kind.DEPENDENT, (), tuple(circuit) + (active[pivot],), None)
+
+    def _region(self, active, idx, hint=None):
+        """The full-dimensional critical set of ``active`` (kernel rows in the buffers);
+        ``hint`` is a point of it certified by the compiled test, if any."""
+        P = self.problem
+        flags = self.flags
+        live = np.flatnonzero(self.b_lp < FREE)
+        A, b = self.A_lp[live, :-1], self.b_lp[live]
+        keep = live[~_daqp.redundant_rows(A, b)]
+        Ak, bk = self.A_lp[keep], self.b_lp[keep]
+        theta, t = _daqp.chebyshev_lp(Ak, bk, P.lo, P.hi, T_MAX)
+        # the point certifies a ball of radius min slack (unit rows); where DAQP's tolerance
+        # leaves that short of the thinness bound, cddlib's certified LP gives the ball
+        if t is None or np.min(bk - Ak[:, :-1] @ theta) <= self.region_radius:
+            theta, t = chebyshev_ball(*self._with_box(Ak[:, :-1], bk))
+            if theta is None and hint is not None:  # cddlib lost it to rounding: the certified point
+                theta, t = hint, float(np.min(bk - Ak[:, :-1] @ hint))
+            if theta is None:
+                return self._thin(active, flags)
+        identical = tuple(int(j) for j in np.flatnonzero(flags == ROW_IDENTICAL) if j not in active)
+        rows = RegionRows(Ak[:, :-1], bk, keep, theta, float(t), identical)
+        region = build_region(P, self.mpqp, active, rows)
+        key = tuple(sorted(set(active).union(identical))) if identical else active
+        if self.exhaustive:
+            return Outcome(Kind.REGION, self._all_adds(active, flags), active, region, key)
         facets = keep[keep < P.m]
         in_active = np.isin(facets, idx)
         adds = tuple(int(j) for j in facets[~in_active])
         drops = tuple(int(j) for j in facets[in_active])
-        return Outcome(Kind.REGION, adds if len(active) <= P.nz else (), drops, region)
+        return Outcome(Kind.REGION, adds if len(active) <= P.nz else (), drops, region, key)
 
     def _with_box(self, A, b):
         n = self.problem.ntheta
@@ -161,11 +206,39 @@ class Workspace:
         return tuple(j for j in self.everything if j not in active) if len(active) <= self.problem.nz else ()
 
 
-def evaluate(problem, candidates, region_radius, exhaustive):
+def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
     """:class:`Outcome` of each candidate in ``candidates`` (a list of sorted tuples), in order.
 
+    The compiled batch (:func:`empc._candidate.evaluate_batch`) decides every candidate whose
+    least-distance tests it can certify; the rest go through DAQP (:meth:`Workspace.test`).
     A module-level function of picklable arguments, so that an executor can run it.
     """
-    ws = Workspace(problem, region_radius, exhaustive)
-    return [ws.test(a) for a in candidates]
-
+    ws = Workspace(problem, mpqp, region_radius, exhaustive)
+    P = problem
+    n = len(candidates)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum([len(a) for a in candidates], out=ptr[1:])
+    flat = np.fromiter(itertools.chain.from_iterable(candidates), dtype=np.int64, count=int(ptr[-1]))
+    kinds = np.empty(n, dtype=np.int8)
+    pivots = np.zeros(n, dtype=np.int64)
+    alphas = np.zeros((n, P.nz + 1))
+    flags = np.empty((n, P.m), dtype=np.int8)
+    thetas = np.zeros((n, P.ntheta))
+    evaluate_batch(P.K, P.D, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL, flat, ptr,
+                   kinds, pivots, alphas, flags, thetas)
+    out = []
+    for c, active in enumerate(candidates):
+        kind = kinds[c]
+        if kind == KIND_INFEASIBLE:
+            out.append(INFEASIBLE)
+        elif kind == KIND_DEPENDENT:
+            out.append(ws._dependent(active, pivots[c], alphas[c]))
+        elif kind == KIND_THIN:
+            out.append(ws._thin(active, flags[c]))
+        elif kind == KIND_REGION:
+            _, _, idx = ws._rows(active)
+            out.append(ws._region(active, idx, thetas[c]))
+        else:
+            ws.uncertain += 1
+            out.append(ws.test(active))
+    return out

@@ -29,18 +29,22 @@ import time
 import numpy as np
 
 from . import _daqp
-from ._candidates import Kind, Workspace, evaluate
-from ._critical_region import build_region
+from ._candidates import Kind, evaluate
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError, UnboundedError
 from .partition import EnumerationStatus, Partition
 from .polytope import Polytope
 from .solvers import LPStatus, solve_lp
 
-#: Candidates per task when a wave is spread over an executor (fewer go serially).
+#: Candidates per task when a wave is spread over an executor (smaller waves go serially).
 CHUNK = 256
+#: Candidates evaluated at once by the serial search (bounds the work past a deadline).
+SERIAL_CHUNK = 64
 #: Seconds between two progress lines.
 PROGRESS_EVERY = 0.5
+#: A facet hyperplane whose reach into the feasible set DAQP puts within this (relative to the
+#: box) of zero is decided by cddlib's certified LP: DAQP's primal tolerance is 1e-6.
+BOUNDARY_RECHECK = 1e-5
 #: Quantum of the hyperplane keys that pair a facet with its mirror in a neighbour.
 PLANE_QUANTUM = 1e-9
 
@@ -111,8 +115,12 @@ def _feasible_set(mpqp, regions, scale):
         if given:
             rows.append((a, b))
         elif mirror not in keys:
-            res = solve_lp(np.concatenate([np.zeros(nz), -a]), A_lp, b_lp)
-            if res.optimal and -res.fun <= b + 1e-9 * scale:
+            c = np.concatenate([np.zeros(nz), -a])
+            reach = _daqp.lp_min(c, A_lp, b_lp)
+            if reach is None or abs(-reach - b) <= BOUNDARY_RECHECK * scale:  # cddlib's certified LP decides
+                res = solve_lp(c, A_lp, b_lp)
+                reach = res.fun if res.optimal else -np.inf
+            if -reach <= b + 1e-9 * scale:
                 rows.append((a, b))
     A, b = (np.array(v) for v in zip(*rows))
     return Polytope(A, b).minimal()
@@ -137,20 +145,20 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
         raise InfeasibleError("the least-distance problem at an interior parameter is infeasible")
     start = tuple(int(i) for i in np.flatnonzero(sol[1] > 0))
 
-    ws = Workspace(P, region_radius, exhaustive)
     visited = {start}
     wave = [start]
     regions, seen_regions = [], set()
     stats = dict(candidates=0, lps=0, dependent=0, infeasible=0, thin=0, full_dimensional=0, duplicates=0,
-                 waves=0)
+                 waves=0, parallel_waves=0)
     status = EnumerationStatus.COMPLETE
     meter = _Progress(progress, clock)
     while wave and status is EnumerationStatus.COMPLETE:
         stats["waves"] += 1
-        outcomes = _outcomes(ws, wave, executor, region_radius, exhaustive, clock, deadline)
+        stats["parallel_waves"] += executor is not None and len(wave) >= 2 * CHUNK
         nxt = []
+        outcomes = _outcomes(P, mpqp, wave, executor, region_radius, exhaustive)
         for active, out in zip(wave, outcomes):
-            if out is None:  # the deadline passed before this candidate
+            if clock() > deadline:  # before taking this candidate into the result
                 status = EnumerationStatus.TIME_LIMIT
                 break
             stats["candidates"] += 1
@@ -158,15 +166,14 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
             stats[{Kind.DEPENDENT: "dependent", Kind.INFEASIBLE: "infeasible", Kind.THIN: "thin",
                    Kind.REGION: "full_dimensional"}[out.kind]] += 1
             if out.kind is Kind.REGION:
-                key = tuple(sorted(set(active) | set(out.region.identical)))
-                if key in seen_regions:
+                if out.key in seen_regions:
                     stats["duplicates"] += 1
                 elif len(regions) >= max_regions:
                     status = EnumerationStatus.REGION_LIMIT
                     break
                 else:
-                    seen_regions.add(key)
-                    regions.append(build_region(P, mpqp, active, out.region))
+                    seen_regions.add(out.key)
+                    regions.append(out.region)
             for j in out.adds:
                 child = tuple(sorted(active + (j,)))
                 if child not in visited:
@@ -178,6 +185,7 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
                     visited.add(child)
                     nxt.append(child)
             meter.show(len(regions), stats["candidates"], len(nxt))
+        outcomes.close()
         wave = nxt
     if not regions and status is EnumerationStatus.COMPLETE:
         raise InfeasibleError("no full-dimensional critical region was found: the feasible set may be thinner "
@@ -199,21 +207,22 @@ def _mldp_rows(mpqp, P):
     return M / np.linalg.norm(M, axis=1)[:, None]
 
 
-def _outcomes(ws, wave, executor, region_radius, exhaustive, clock, deadline):
-    """The outcome of each candidate of a wave, in order; ``None`` from the first one past the deadline."""
+def _outcomes(P, mpqp, wave, executor, region_radius, exhaustive):
+    """Yield the outcome of each candidate of a wave, in order, evaluating chunk by chunk.
+
+    Serially a chunk is evaluated only when its first outcome is asked for, so a search that
+    stops at a deadline has wasted at most one chunk; on an executor all chunks are submitted
+    at once and those not yet started are cancelled when the caller stops.
+    """
     if executor is None or len(wave) < 2 * CHUNK:
-        out = []
-        for active in wave:
-            if clock() > deadline:
-                out.extend([None] * (len(wave) - len(out)))
-                break
-            out.append(ws.test(active))
-        return out
-    if clock() > deadline:
-        return [None] * len(wave)
-    chunks = [wave[i:i + CHUNK] for i in range(0, len(wave), CHUNK)]
-    futures = [executor.submit(evaluate, ws.problem, c, region_radius, exhaustive) for c in chunks]
-    out = []
-    for f in futures:
-        out.extend(f.result())
-    return out
+        for start in range(0, len(wave), SERIAL_CHUNK):
+            yield from evaluate(P, mpqp, wave[start:start + SERIAL_CHUNK], region_radius, exhaustive)
+        return
+    futures = [executor.submit(evaluate, P, mpqp, wave[i:i + CHUNK], region_radius, exhaustive)
+               for i in range(0, len(wave), CHUNK)]
+    try:
+        for f in futures:
+            yield from f.result()
+    finally:
+        for f in futures:
+            f.cancel()

@@ -14,7 +14,7 @@ import numpy as np
 from . import _cdd, _daqp
 from ._validation import readonly
 from .partition import FacetSource, Region
-from .polytope import Polytope
+from .polytope import Polytope, chebyshev_ball
 
 #: Two unit rows ``a x ≤ b`` are the same hyperplane when they agree to this much.
 SAME_ROW_TOL = 1e-9
@@ -62,16 +62,30 @@ def _sources(P, active, row_ids):
     return out
 
 
+def _merge_coinciding(A, b, sources):
+    """Rows that are the same hyperplane kept once, with the sources of all of them."""
+    same = (A @ A.T > 1.0 - SAME_ROW_TOL) & (np.abs(b[:, None] - b[None, :]) < SAME_ROW_TOL * np.maximum(1.0, np.abs(b)))
+    first = np.argmax(same, axis=1)  # the first row of each group of coinciding rows
+    kept = np.flatnonzero(first == np.arange(len(b)))
+    if len(kept) == len(b):
+        return A, b, tuple((s,) for s in sources)
+    groups = {int(k): set() for k in kept}
+    for i, f in enumerate(first):
+        groups[int(f)].add(sources[i])
+    return A[kept], b[kept], tuple(tuple(sorted(groups[int(k)])) for k in kept)
+
+
 def build_region(P, mpqp, active, rows):
     """The :class:`Region` of critical set ``rows`` (a ``RegionRows``) of active set ``active``."""
-    T = tuple(sorted(set(active) | set(rows.identical)))
+    T = sorted(set(active).union(rows.identical)) if rows.identical else list(active)
     Z, z0, L, l = _laws(P, mpqp, active)
     A, b = P.to_x(rows.A, rows.b)
     sources = _sources(P, set(active), rows.row_ids)
     centre, radius = P.centre + P.s * rows.centre, P.s * rows.radius
-    degenerate = not _is_independent(P, list(T))
+    # T is the set active on the whole region; it can depend linearly only if it grew
+    degenerate = len(T) > len(active) and not _is_independent(P, T)
     if degenerate:
-        DA, Db = _multiplier_cone(P, mpqp, list(T), Z, z0)
+        DA, Db = _multiplier_cone(P, mpqp, T, Z, z0)
         primal = [i for i, j in enumerate(rows.row_ids) if j >= P.m or j not in T]
         A = np.vstack([A[primal], DA])
         b = np.concatenate([b[primal], Db])
@@ -81,40 +95,28 @@ def build_region(P, mpqp, active, rows):
         A, b, sources = A[ok] / norms[ok, None], b[ok] / norms[ok], [s for s, o in zip(sources, ok) if o]
         keep = ~_daqp.redundant_rows(A, b)
         A, b, sources = A[keep], b[keep], [s for s, k_ in zip(sources, keep) if k_]
-        G = mpqp.G[P.origin[list(T)]]
+        G = mpqp.G[P.origin[T]]
         pinv = np.linalg.pinv(G.T)
         Lo, lo = pinv @ -(mpqp.H @ Z + mpqp.F), pinv @ -(mpqp.H @ z0 + mpqp.c)
-        # the union region is larger than the basis's: its Chebyshev ball
-        from .polytope import chebyshev_ball
-
-        centre, radius = chebyshev_ball(A, b)
+        centre, radius = chebyshev_ball(A, b)  # the union of the bases' regions: a larger ball
     else:
         # multipliers of T (zero on the weakly active rows), scaled back to the mpQP's rows
-        lam_L = np.zeros((len(T), mpqp.nx))
-        lam_l = np.zeros(len(T))
-        pos = {j: i for i, j in enumerate(T)}
-        for i, j in enumerate(active):
-            lam_L[pos[j]], lam_l[pos[j]] = L[i], l[i]
-        Lo = lam_L / P.row_norm[list(T), None]
-        lo = lam_l / P.row_norm[list(T)]
-    # rows that coincide keep one copy with all their sources
-    facet_sources, kept = [], []
-    for i in range(len(b)):
-        for q, k_ in enumerate(kept):
-            if abs(A[i] @ A[k_] - 1.0) < SAME_ROW_TOL and abs(b[i] - b[k_]) < SAME_ROW_TOL * max(1.0, abs(b[k_])):
-                facet_sources[q].add(sources[i])
-                break
-        else:
-            kept.append(i)
-            facet_sources.append({sources[i]})
-    order = np.argsort(P.origin[list(T)], kind="stable")
+        pos = np.searchsorted(T, active)
+        Lo = np.zeros((len(T), mpqp.nx))
+        lo = np.zeros(len(T))
+        Lo[pos], lo[pos] = L, l
+        Lo /= P.row_norm[T, None]
+        lo /= P.row_norm[T]
+    A, b, facet_sources = _merge_coinciding(A, b, sources)
+    order = np.argsort(P.origin[T], kind="stable")
     F, Y, c, H = mpqp.F, mpqp.Y, mpqp.c, mpqp.H
-    Pv = Z.T @ H @ Z + F.T @ Z + Z.T @ F + Y
+    HZ = H @ Z
+    Pv = Z.T @ HZ + F.T @ Z + Z.T @ F + Y
     return Region(
-        polytope=Polytope(A[kept], b[kept]),
+        polytope=Polytope(A, b),
         active_set=tuple(int(P.origin[T[i]]) for i in order),
         Z=readonly(Z), z0=readonly(z0), L=readonly(Lo[order]), l=readonly(lo[order]),
-        P=readonly(0.5 * (Pv + Pv.T)), q=readonly(Z.T @ H @ z0 + F.T @ z0 + Z.T @ c),
+        P=readonly(0.5 * (Pv + Pv.T)), q=readonly(HZ.T @ z0 + F.T @ z0 + Z.T @ c),
         r=float(0.5 * z0 @ H @ z0 + c @ z0),
         interior_point=readonly(np.asarray(centre, dtype=float)), radius=float(radius),
-        facet_sources=tuple(tuple(sorted(s)) for s in facet_sources), degenerate=degenerate, nu=mpqp.nu)
+        facet_sources=facet_sources, degenerate=degenerate, nu=mpqp.nu)

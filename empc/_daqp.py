@@ -79,3 +79,10 @@ def least_distance(M, d, lo=None, hi=None):
     if flag not in _SOLVED:
         raise SolverError(f"DAQP returned exit flag {flag} on a least-distance problem")
     return u, np.asarray(info["lam"])
+
+
+def lp_min(c, A, b):
+    """``min cᵀx  s.t.  A x ≤ b`` (bounded): the optimal value, or None if DAQP gave no answer."""
+    _, fval, flag, _ = daqp.solve(None, c, np.ascontiguousarray(A), b, np.full(len(b), -1e30),
+                                  np.zeros(len(b), dtype=np.int32), iter_limit=LP_ITERATIONS)
+    return float(fval) if flag in _SOLVED else None

@@ -275,7 +275,12 @@ class Partition(KeepsArraysReadOnly):
         """
         X = as_points(points, self.nx, copy=False)
         tol = as_positive(tol, "tol", strict=False)
-        out = self.locator(method).locate(X, tol)
+        if self.regions:
+            out = self.locator(method).locate(X, tol)
+        else:  # a search stopped before its first region: nothing is inside
+            if method != "auto" and method not in LOCATORS:
+                self._resolve(method)  # raises the usual error
+            out = np.full(len(X), -1)
         if strict:
             _raise_if_outside(out)
         return out
@@ -300,6 +305,9 @@ class Partition(KeepsArraysReadOnly):
             As for :meth:`locate`.
         """
         X = as_points(points, self.nx, copy=False)
+        if not self.regions:
+            idx = self.locate(X, method=method, tol=tol, strict=strict)
+            return np.full((len(X), self.nu), np.nan), np.full((len(X), self.nu, self.nx), np.nan)
         if self._law_lookup_is_exact(method):
             tol = as_positive(tol, "tol", strict=False)
             dom = self.feasible_set._unit

@@ -5,6 +5,7 @@ import pytest
 from conftest import sample_feasible
 
 import empc
+from empc.examples import random_mpc
 from empc import (
     MPQP,
     DimensionError,
@@ -117,21 +118,6 @@ def test_facet_sources_name_real_constraints(di_partition):
 
 
 # ----------------------------------------------------------------------------- random problems
-def random_mpc(seed, nx=2, N=None):
-    rng = np.random.default_rng(seed)
-    nu = int(rng.integers(1, 3))
-    A = rng.normal(size=(nx, nx))
-    A *= rng.uniform(0.6, 1.4) / max(abs(np.linalg.eigvals(A)))
-    B = rng.normal(size=(nx, nu))
-    M = rng.normal(size=(nx, nx))
-    Q = M @ M.T + 0.1 * np.eye(nx)
-    R = np.diag(rng.uniform(0.1, 2.0, size=nu))
-    xb = rng.uniform(2.0, 6.0, size=nx)
-    ub = rng.uniform(0.5, 2.0, size=nu)
-    N = int(rng.integers(2, 4)) if N is None else N
-    return empc.LinearMPC(A, B, Q, R, N=N, X=Polytope.from_box(-xb, xb), U=Polytope.from_box(-ub, ub))
-
-
 def test_two_hundred_random_problems():
     for seed in range(200):
         q = random_mpc(seed).to_mpqp()

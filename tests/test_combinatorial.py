@@ -1,0 +1,227 @@
+"""The combinatorial enumerator: parity with the geometric walk, pruning against the exhaustive
+search, honest limits under a fake clock, and parallel runs equal to the serial one."""
+
+import concurrent.futures
+import itertools
+
+import numpy as np
+import pytest
+
+import empc
+from empc import EnumerationStatus, MPQP, Polytope
+from empc import _combinatorial
+from empc._combinatorial import solve_combinatorial
+from empc.examples import random_mpc
+
+
+def keys(part):
+    return sorted(r.active_set for r in part.regions)
+
+
+def same_regions(a, b):
+    """Equal partitions: the same active sets, each with the same rows and law."""
+    ra = {r.active_set: r for r in a.regions}
+    rb = {r.active_set: r for r in b.regions}
+    assert ra.keys() == rb.keys()
+    for k, r in ra.items():
+        s = rb[k]
+        np.testing.assert_allclose(r.polytope.A, s.polytope.A, atol=1e-12)
+        np.testing.assert_allclose(r.polytope.b, s.polytope.b, atol=1e-12)
+        np.testing.assert_allclose(r.Z, s.Z, atol=1e-12)
+        np.testing.assert_allclose(r.z0, s.z0, atol=1e-12)
+
+
+def thin_difference(a, b, scale_tol=100):
+    """Active sets found by one method only, each with its radius relative to the box."""
+    ra = {r.active_set: r.radius / a.stats["scale"] for r in a.regions}
+    rb = {r.active_set: r.radius / b.stats["scale"] for r in b.regions}
+    return {k: ra.get(k, rb.get(k)) for k in set(ra) ^ set(rb)}
+
+
+EXAMPLES = {
+    "double_integrator_N3": lambda: empc.examples.double_integrator(N=3),
+    "double_integrator_N10": lambda: empc.examples.double_integrator(N=10),
+    "triple_integrator_N5": lambda: empc.examples.triple_integrator(N=5),
+    "coupled_masses_N3": lambda: empc.examples.coupled_masses(N=3),
+    "coupled_masses_N5": lambda: empc.examples.coupled_masses(N=5),
+}
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_same_regions_as_the_walk_on_the_examples(name):
+    q = EXAMPLES[name]().to_mpqp()
+    comb = empc.solve_explicit(q)
+    walk = empc.solve_explicit(q, method="geometric")
+    assert comb.status is walk.status is EnumerationStatus.COMPLETE
+    assert keys(comb) == keys(walk)
+    # the same polytopes: every region's Chebyshev centre lies in the walk's region of that set
+    by_key = {r.active_set: r for r in walk.regions}
+    for r in comb.regions:
+        assert by_key[r.active_set].polytope.contains(r.interior_point[None], tol=1e-9)[0]
+
+
+@pytest.mark.slow
+def test_same_regions_as_the_walk_on_triple_integrator_N10():
+    q = empc.examples.triple_integrator(N=10).to_mpqp()
+    assert keys(empc.solve_explicit(q)) == keys(empc.solve_explicit(q, method="geometric"))
+
+
+RANDOM = [(seed, 2) for seed in range(120)] + [(seed, 3) for seed in range(60)] + [(seed, 4) for seed in range(25)]
+
+
+@pytest.mark.parametrize("seed,nx", RANDOM, ids=[f"nx{nx}-seed{s}" for s, nx in RANDOM])
+def test_same_regions_as_the_walk_on_random_problems(seed, nx):
+    q = random_mpc(seed, nx=nx, N=2 if nx == 4 else None).to_mpqp()
+    comb = empc.solve_explicit(q)
+    walk = empc.solve_explicit(q, method="geometric")
+    assert comb.status is EnumerationStatus.COMPLETE
+    # where the two differ, the region is thin enough for the thinness tolerance to decide
+    diff = thin_difference(comb, walk)
+    assert all(r < 1e-5 for r in diff.values()), diff
+
+
+SMALL = {
+    "double_integrator_N3": lambda: empc.examples.double_integrator(N=3).to_mpqp(),
+    "triple_integrator_N5": lambda: empc.examples.triple_integrator(N=5).to_mpqp(),
+    **{f"random_nx{nx}_seed{s}": (lambda s=s, nx=nx: random_mpc(s, nx=nx).to_mpqp())
+       for s, nx in itertools.product(range(8), (2, 3))},
+}
+
+
+@pytest.mark.parametrize("name", SMALL)
+def test_pruned_search_finds_what_the_exhaustive_one_does(name):
+    q = SMALL[name]()
+    pruned = empc.solve_explicit(q)
+    full = empc.solve_explicit(q, exhaustive=True)
+    assert full.status is EnumerationStatus.COMPLETE
+    assert keys(pruned) == keys(full)
+    assert pruned.stats["candidates"] <= full.stats["candidates"]
+
+
+# ----------------------------------------------------------------------------- degeneracy
+def test_weakly_active_row_on_a_whole_region_gives_one_region():
+    # row 2 duplicates the sum of rows 0 and 1 in z, and holds with equality wherever both
+    # do: on the region where 0 and 1 are active it is weakly active (slack ≡ 0, λ ≡ 0), and
+    # A and A ∪ {2} used to be output as two identical regions (volumes 1.33x the set)
+    H, F = np.eye(2), -np.eye(2)
+    G = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    S = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    w = np.array([0.5, 0.5, 1.0, 2.0, 2.0])
+    q = MPQP(H, F, G, w, S, domain=Polytope.from_box([-2, -2], [2, 2]))
+    part = empc.solve_explicit(q)
+    area = sum(r.polytope.volume() for r in part.regions)
+    assert area == pytest.approx(16.0, rel=1e-9)
+    assert len(keys(part)) == len(set(keys(part)))
+    assert part.verify(n=300).ok
+
+
+def test_feasible_set_far_from_the_box_centre_is_found():
+    # 6 parameters, the feasible set a thin slab away from the domain's centre: the start set
+    # comes from a deep interior point of the lifted set, not from the box centre
+    rng = np.random.default_rng(3)
+    nz, nx = 2, 6
+    G = np.vstack([np.eye(nz), -np.eye(nz), rng.normal(size=(6, nz))])
+    S = np.vstack([np.zeros((2 * nz, nx)), rng.normal(size=(6, nx))])
+    w = np.concatenate([np.ones(2 * nz), np.full(6, 0.3)])
+    Gx = np.zeros((2, nz))  # 3.5 ≤ x_1 ≤ 4 only
+    Sx = np.zeros((2, nx))
+    Sx[0, 0], Sx[1, 0] = 1.0, -1.0
+    q = MPQP(np.eye(nz), rng.normal(size=(nz, nx)), np.vstack([G, Gx]), np.concatenate([w, [-3.5, 4.0]]),
+             np.vstack([S, Sx]), domain=Polytope.from_box(-5 * np.ones(nx), 5 * np.ones(nx)))
+    part = empc.solve_explicit(q)
+    assert part.status is EnumerationStatus.COMPLETE and len(part.regions) > 0
+    rep = part.verify(n=300, rng=np.random.default_rng(0))
+    assert rep.ok, rep.summary()
+
+
+# ----------------------------------------------------------------------------- limits
+class FakeClock:
+    """A clock that advances one second at each reading."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        self.now += 1.0
+        return self.now
+
+
+def run_with_clock(q, time_limit):
+    return solve_combinatorial(q, region_tol=1e-8, max_regions=100_000, time_limit=time_limit, executor=None,
+                               progress=False, exhaustive=False, clock=FakeClock())
+
+
+@pytest.mark.parametrize("name", ["double_integrator_N3", "random_nx3_seed1"])
+def test_every_deadline_gives_an_honest_status(name):
+    q = SMALL[name]()
+    full = empc.solve_explicit(q)
+    exact = {r.active_set: r for r in full.regions}
+    readings = FakeClock()
+    solve_combinatorial(q, region_tol=1e-8, max_regions=100_000, time_limit=np.inf, executor=None,
+                        progress=False, exhaustive=False, clock=readings)
+    statuses = set()
+    for limit in range(1, int(readings.now) + 2):
+        part = run_with_clock(q, float(limit))
+        statuses.add(part.status)
+        if part.status is EnumerationStatus.COMPLETE:
+            assert keys(part) == keys(full)
+            assert part.feasible_set is not None
+        else:
+            assert part.status is EnumerationStatus.TIME_LIMIT
+            assert part.feasible_set is None  # never a domain with rows missing
+            for r in part.regions:  # every region found so far is exact
+                np.testing.assert_allclose(r.polytope.A, exact[r.active_set].polytope.A, atol=1e-12)
+                np.testing.assert_allclose(r.Z, exact[r.active_set].Z, atol=1e-12)
+    assert statuses == {EnumerationStatus.TIME_LIMIT, EnumerationStatus.COMPLETE}
+
+
+def test_deadline_before_the_first_candidate_gives_an_empty_time_limited_partition():
+    part = run_with_clock(SMALL["double_integrator_N3"](), 1.0)
+    assert part.status is EnumerationStatus.TIME_LIMIT and len(part.regions) == 0
+    assert np.isnan(part.evaluate(np.zeros((3, 2)))).all()
+
+
+def test_region_limit_is_never_exceeded():
+    q = SMALL["triple_integrator_N5"]()
+    total = len(empc.solve_explicit(q).regions)
+    for limit in (1, 2, 9, total - 1, total, total + 1):
+        part = empc.solve_explicit(q, max_regions=limit)
+        assert len(part.regions) == min(limit, total)
+        expected = EnumerationStatus.REGION_LIMIT if limit < total else EnumerationStatus.COMPLETE
+        assert part.status is expected
+
+
+def test_progress_line(capsys):
+    empc.solve_explicit(SMALL["triple_integrator_N5"](), progress=True)
+    err = capsys.readouterr().err
+    assert "regions 121" in err and "candidates" in err and "frontier" in err and err.endswith("\n")
+    empc.solve_explicit(SMALL["double_integrator_N3"]())
+    assert capsys.readouterr().err == ""
+
+
+# ----------------------------------------------------------------------------- parallel
+@pytest.fixture
+def small_chunks(monkeypatch):
+    monkeypatch.setattr(_combinatorial, "CHUNK", 16)  # so that the waves really are split
+
+
+def test_process_pool_gives_the_serial_partition(small_chunks):
+    q = empc.examples.coupled_masses(N=3).to_mpqp()
+    serial = empc.solve_explicit(q)
+    with concurrent.futures.ProcessPoolExecutor(2) as pool:
+        parallel = empc.solve_explicit(q, executor=pool)
+    assert parallel.stats["parallel_waves"] > 0
+    assert [r.active_set for r in parallel.regions] == [r.active_set for r in serial.regions]
+    same_regions(parallel, serial)
+
+
+def test_dask_cluster_gives_the_serial_partition(small_chunks):
+    distributed = pytest.importorskip("distributed")
+    q = empc.examples.triple_integrator(N=5).to_mpqp()
+    serial = empc.solve_explicit(q)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        parallel = empc.solve_explicit(q, executor=client.get_executor())
+    assert parallel.stats["parallel_waves"] > 0
+    assert [r.active_set for r in parallel.regions] == [r.active_set for r in serial.regions]
+    same_regions(parallel, serial)
