@@ -37,9 +37,12 @@ C. L. Lawson, R. J. Hanson, *Solving Least Squares Problems*, Prentice-Hall 1974
 import numba
 import numpy as np
 
-#: A Cholesky pivot ``‖m_p - proj‖²`` below this (a distance of 1e-5 between unit rows and the
+#: A Cholesky pivot ``‖m_p - proj‖²`` below this (a distance of 1e-4 between unit rows and the
 #: span of the earlier ones) means the rows violate LICQ.
-LICQ_TOL = 1e-10
+LICQ_TOL = 1e-8
+#: Smallest eigenvalue of ``K_AA`` (bounded below through ``‖C⁻¹‖_F``) for the multipliers of
+#: ``A`` to be computed: below it, the set counts as violating LICQ.
+LICQ_EIG = 1e-9
 #: A row of the set whose coefficients are this small relative to the terms that formed it is
 #: constant: ``0 ≤ b``.  With ``|b|`` as small too, the constraint is identically weakly active.
 ZERO_TOL = 1e-10
@@ -53,13 +56,15 @@ ROW_LIVE, ROW_CONSTANT, ROW_IDENTICAL = 0, 1, 2
 
 
 @numba.njit(cache=True)
-def candidate_rows(K, D, nz, active, is_active, A_lp, b_lp, flags, alpha):
+def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alpha):
     """Rows of the critical set of ``active``, or the linear dependency that breaks LICQ.
 
     Parameters
     ----------
     K : ndarray, shape (m, m)
     D : ndarray, shape (m, nθ + 1)
+    d_scale : float
+        ``max |D|``: the floor of the scale against which a row counts as zero.
     nz : int
         Number of decision variables (the rank of ``K``).
     active : ndarray of int64, shape (k,)
@@ -108,6 +113,29 @@ def candidate_rows(K, D, nz, active, is_active, A_lp, b_lp, flags, alpha):
                 C[i, i] = np.sqrt(s)
             else:
                 C[i, j] = s / C[j, j]
+    # LICQ holds, but is K_AA well enough conditioned for its multipliers to mean anything?
+    # ‖C⁻¹‖_F² ≥ ‖K_AA⁻¹‖₂ = 1 / λ_min: a nearly dependent set is treated as dependent, its
+    # last row taken as the combination of the others
+    if k > 1:
+        inv2 = 0.0
+        Ci = np.zeros((k, k))
+        for i in range(k):
+            Ci[i, i] = 1.0 / C[i, i]
+            for j in range(i):
+                v = 0.0
+                for q in range(j, i):
+                    v -= C[i, q] * Ci[q, j]
+                Ci[i, j] = v / C[i, i]
+            for j in range(i + 1):
+                inv2 += Ci[i, j] * Ci[i, j]
+        if inv2 * LICQ_EIG > 1.0:
+            i = k - 1
+            for q in range(i - 1, -1, -1):
+                v = C[i, q]
+                for r in range(q + 1, i):
+                    v -= C[r, q] * alpha[r]
+                alpha[q] = v / C[q, q]
+            return DEPENDENT, i
     # X = K_AA⁻¹ D_A by two triangular solves, (k, nθ + 1)
     X = np.empty((k, nt + 1))
     for c in range(nt + 1):
@@ -163,6 +191,9 @@ def candidate_rows(K, D, nz, active, is_active, A_lp, b_lp, flags, alpha):
             a2 += row[c] * row[c]
         a = np.sqrt(a2)
         b = -row[nt]
+        # rounding of the terms that formed the row, and at least that of the data itself (a
+        # row with d_j ≡ 0, through the unconstrained optimum, is zero, not noise to normalise)
+        size = max(size, d_scale)
         if a <= ZERO_TOL * size:
             for c in range(nt + 1):
                 A_lp[j, c] = 0.0
@@ -358,7 +389,7 @@ KIND_DEPENDENT, KIND_INFEASIBLE, KIND_THIN, KIND_REGION, KIND_UNCERTAIN = 0, 1, 
 
 
 @numba.njit(cache=True)
-def evaluate_batch(K, D, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, flat, ptr,
+def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, flat, ptr,
                    kinds, pivots, alphas, flags, thetas):
     """Test the candidates ``flat[ptr[c]:ptr[c + 1]]`` (sorted active sets), c = 0, 1, ...
 
@@ -369,7 +400,7 @@ def evaluate_batch(K, D, nz, theta_A, theta_b, lo, hi, region_radius, feasibilit
 
     Outputs, one row per candidate: ``kinds`` (``KIND_*``), ``pivots`` and ``alphas`` (the
     dependency, for ``KIND_DEPENDENT``), ``flags`` (the row flags), ``thetas`` (a point of the
-    shrunk set, for ``KIND_REGION``).  ``KIND_UNCERTAIN``: neither test was certified, the
+    shrunk set for ``KIND_REGION``, of the relaxed set for ``KIND_THIN``).  ``KIND_UNCERTAIN``: neither test was certified, the
     caller decides with DAQP.
     """
     m = K.shape[0]
@@ -392,7 +423,7 @@ def evaluate_batch(K, D, nz, theta_A, theta_b, lo, hi, region_radius, feasibilit
         active = flat[ptr[cand]:ptr[cand + 1]]
         for i in active:
             is_active[i] = True
-        status, pivot = candidate_rows(K, D, nz, active, is_active, A_lp, b_lp, rowflags, alpha)
+        status, pivot = candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, rowflags, alpha)
         for i in active:
             is_active[i] = False
         flags[cand, :] = rowflags
@@ -436,5 +467,6 @@ def evaluate_batch(K, D, nz, theta_A, theta_b, lo, hi, region_radius, feasibilit
             kinds[cand] = KIND_INFEASIBLE
         elif some == FEASIBLE and full == INFEASIBLE:
             kinds[cand] = KIND_THIN
+            thetas[cand, :] = theta
         else:
             kinds[cand] = KIND_UNCERTAIN

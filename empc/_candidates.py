@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _daqp
+from ._candidate import OK as OK_STATUS
 from ._candidate import (
     CONSTANT_INFEASIBLE,
     DEPENDENT,
@@ -28,8 +29,8 @@ from ._candidate import (
     candidate_rows,
     evaluate_batch,
 )
-from ._critical_region import build_region
-from .polytope import chebyshev_ball
+from ._critical_region import MERGE_TOL, RANK_TOL, build_region, is_independent, reaches
+from .polytope import chebyshev_ball, minimal_rows
 
 #: A candidate whose Chebyshev LP is at least this far from feasible (in θ) is a dead end.
 #: Generous on purpose: a lower-dimensional set must be searched through, and rounding can make
@@ -38,6 +39,14 @@ FEASIBILITY_TOL = 1e-7
 #: DAQP's Chebyshev radius is trusted beyond this; closer to zero (DAQP's primal tolerance is
 #: 1e-6) cddlib's certified LP decides whether the set is empty, thin or full-dimensional.
 LP_TRUST = 1e-5
+#: A row touches a thin critical set when its slack at a point of the set is below this (in θ).
+THIN_TOUCH = 1e-6
+#: Smallest eigenvalue of ``K_BB`` for a basis ``B`` to count as a part of a dependent set's region.
+WELL_CONDITIONED = 1e-6
+#: An LICQ-violating set with more bases than this is represented by one basis's part.
+MAX_BASES = 256
+#: Regions thinner than this (in θ) get their minimal rows from Qhull, not from DAQP's minrep.
+MINREP_TRUST = 1e-4
 #: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
 T_MAX = 4.0
 #: Coefficients of a linear dependency below this (relative) are not part of the circuit.
@@ -112,7 +121,7 @@ class Workspace:
         idx = np.array(active, dtype=np.int64)
         self.is_active[idx] = True
         try:
-            status, pivot = candidate_rows(P.K, P.D, P.nz, idx, self.is_active, self.A_lp, self.b_lp, self.flags,
+            status, pivot = candidate_rows(P.K, P.D, P.d_scale, P.nz, idx, self.is_active, self.A_lp, self.b_lp, self.flags,
                                            self.alpha)
         finally:
             self.is_active[idx] = False
@@ -132,25 +141,17 @@ class Workspace:
             return INFEASIBLE
         live = np.flatnonzero(self.b_lp < FREE)
         A, b = self.A_lp[live, :-1], self.b_lp[live]
-        flags = self.flags
         theta, t = _daqp.chebyshev_lp(self.A_lp, self.b_lp, P.lo, P.hi, T_MAX)
-        if t is None:  # DAQP cycled: its least-distance problems decide, shrunk and not
-            if _daqp.least_distance(A, b + FEASIBILITY_TOL, P.lo, P.hi) is None:
-                return INFEASIBLE
-            t = 0.0
-            if _daqp.least_distance(A, b - 2 * self.region_radius, P.lo, P.hi) is not None:
-                theta, t = chebyshev_ball(*self._with_box(A, b))
-        if abs(t) < LP_TRUST:  # within DAQP's tolerance of thin: cddlib's certified LP decides
+        if t is None or abs(t) < LP_TRUST:
+            # DAQP cycled, or its answer is within its tolerance of thin: cddlib's certified LP
             theta, t = chebyshev_ball(*self._with_box(A, b))
-            if theta is None or t <= self.region_radius:
-                # empty or thin: searched through unless empty beyond the feasibility tolerance
-                if _daqp.least_distance(A, b + FEASIBILITY_TOL, P.lo, P.hi) is None:
-                    return INFEASIBLE
-                return self._thin(active, flags)
+            if theta is None:  # empty; searched through if only by rounding
+                relaxed, _ = chebyshev_ball(*self._with_box(A, b + FEASIBILITY_TOL))
+                return INFEASIBLE if relaxed is None else self._thin(active, self.flags)
         if t < -FEASIBILITY_TOL:
             return INFEASIBLE
         if t <= self.region_radius:
-            return self._thin(active, flags)
+            return self._thin(active, self.flags)
         return self._region(active, idx)
 
     def _dependent(self, active, pivot, alpha):
@@ -180,27 +181,110 @@ class Workspace:
                 theta, t = hint, float(np.min(bk - Ak[:, :-1] @ hint))
             if theta is None:
                 return self._thin(active, flags)
-        identical = tuple(int(j) for j in np.flatnonzero(flags == ROW_IDENTICAL) if j not in active)
+        if t < MINREP_TRUST:
+            # DAQP's minimal representation works to its tolerance, 1e-6: on a thinner region
+            # it can drop a facet.  The certified ball and Qhull's dual hull decide instead.
+            ball = chebyshev_ball(*self._with_box(A, b))
+            if ball[0] is not None and ball[1] > self.region_radius:
+                theta, t = ball
+            keep = live[minimal_rows(A, b, ball=(theta, t))]
+            Ak, bk = self.A_lp[keep], self.b_lp[keep]
+        identical = tuple(j for j in np.flatnonzero(flags == ROW_IDENTICAL).tolist() if j not in active)
         rows = RegionRows(Ak[:, :-1], bk, keep, theta, float(t), identical)
+        if identical:
+            T = sorted(set(active).union(identical))
+            if not is_independent(P, T):
+                rows = self._union_of_bases(T, rows)
+                self._rows(active)  # the buffers again hold this candidate's rows
         region = build_region(P, self.mpqp, active, rows)
         key = tuple(sorted(set(active).union(identical))) if identical else active
         if self.exhaustive:
             return Outcome(Kind.REGION, self._all_adds(active, flags), active, region, key)
         facets = keep[keep < P.m]
-        in_active = np.isin(facets, idx)
+        self.is_active[idx] = True
+        in_active = self.is_active[facets]
+        self.is_active[idx] = False
         adds = tuple(int(j) for j in facets[~in_active])
         drops = tuple(int(j) for j in facets[in_active])
         return Outcome(Kind.REGION, adds if len(active) <= P.nz else (), drops, region, key)
+
+    def _union_of_bases(self, T, rows):
+        """The region where the dependent set ``T`` is active: the union of its bases' parts.
+
+        Every basis ``B ⊆ T`` (``rank T`` independent rows) whose multipliers are non-negative
+        somewhere covers a part ``{λ_B ≥ 0, μ_j ≥ 0 (j ∉ T)}``; by Carathéodory's theorem the
+        parts cover the region, which is convex, and each facet of it lies on a facet of a
+        part.  So the region is the intersection of the parts' facet rows that hold on every
+        part.  With more than ``MAX_BASES`` bases, ``rows`` (one part) stands for the region.
+        """
+        P = self.problem
+        rank = int(np.sum(np.linalg.eigvalsh(P.K[np.ix_(T, T)]) > RANK_TOL))
+        bases = list(itertools.islice(itertools.combinations(T, rank), MAX_BASES + 1))
+        if len(bases) > MAX_BASES:
+            return rows
+        parts = []
+        for B in bases:
+            # a nearly dependent basis has multipliers of rounding noise: not a part
+            if np.linalg.eigvalsh(P.K[np.ix_(B, B)])[0] < WELL_CONDITIONED:
+                continue
+            status, _, _ = self._rows(B)
+            if status != OK_STATUS:
+                continue
+            # the rows of T outside B are identically zero on the part (not live), unless
+            # rounding makes them only nearly dependent: then they bound the part too
+            live = np.flatnonzero(self.b_lp < FREE)
+            A, b = self.A_lp[live, :-1], self.b_lp[live]
+            theta, t = _daqp.chebyshev_lp(self.A_lp[live], b, P.lo, P.hi, T_MAX)
+            if t is None or abs(t) < LP_TRUST:
+                theta, t = chebyshev_ball(*self._with_box(A, b))
+            if theta is None or t <= self.region_radius:
+                continue
+            keep = ~_daqp.redundant_rows(A, b) if t >= MINREP_TRUST else np.isin(
+                np.arange(len(b)), minimal_rows(A, b, ball=(theta, t)))
+            parts.append((A[keep], b[keep], live[keep]))
+        if not parts:
+            return rows
+        A = np.vstack([a for a, _, _ in parts])
+        b = np.concatenate([b_ for _, b_, _ in parts])
+        ids = np.concatenate([i for _, _, i in parts])
+        valid = np.ones(len(b), dtype=bool)
+        for PA, Pb, _ in parts:
+            valid &= reaches(A, b, PA, Pb) <= MERGE_TOL * (1.0 + np.abs(b))
+        A, b, ids = A[valid], b[valid], ids[valid]
+        keep = ~_daqp.redundant_rows(A, b)
+        A, b, ids = A[keep], b[keep], ids[keep]
+        theta, t = chebyshev_ball(*self._with_box(A, b))
+        if theta is None:
+            return rows
+        return RegionRows(A, b, ids, theta, float(t), rows.identical)
 
     def _with_box(self, A, b):
         n = self.problem.ntheta
         return np.vstack([A, np.eye(n), -np.eye(n)]), np.concatenate([b, self.problem.hi, -self.problem.lo])
 
-    def _thin(self, active, flags):
-        # no minimal representation of a lower-dimensional set: every move that can matter
-        adds = self._all_adds(active, flags) if self.exhaustive else tuple(
-            int(j) for j in np.flatnonzero(flags != ROW_CONSTANT) if j not in active)
-        return Outcome(Kind.THIN, adds if len(active) <= self.problem.nz else (), active, None)
+    def _thin(self, active, flags, point=None):
+        """A lower-dimensional critical set: every drop, and the adds of the rows that touch it.
+
+        It has no minimal representation to restrict the moves by.  A thin set is mostly
+        the common facet of two regions that differ by a swap, reached from one of them and
+        left to the other by a drop; its adds matter only where regions meet in lower
+        dimension.  With a ``point`` of the set, only rows whose slack there is within
+        ``THIN_TOUCH`` are added: a pruning rule like the two of the module docstring,
+        checked against the exhaustive search in the tests.  Without a point (the reference
+        path), every row that is not constant.
+        """
+        if self.exhaustive:
+            return Outcome(Kind.THIN, self._all_adds(active, flags), active, None)
+        if len(active) > self.problem.nz:
+            return Outcome(Kind.THIN, (), active, None)
+        candidates = flags != ROW_CONSTANT
+        if point is not None:
+            self._rows(active)
+            m = self.problem.m
+            slack = self.b_lp[:m] - self.A_lp[:m, :-1] @ point
+            candidates &= (slack <= THIN_TOUCH) | (flags == ROW_IDENTICAL)
+        adds = tuple(j for j in np.flatnonzero(candidates).tolist() if j not in active)
+        return Outcome(Kind.THIN, adds, active, None)
 
     def _all_adds(self, active, flags):
         return tuple(j for j in self.everything if j not in active) if len(active) <= self.problem.nz else ()
@@ -224,7 +308,7 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
     alphas = np.zeros((n, P.nz + 1))
     flags = np.empty((n, P.m), dtype=np.int8)
     thetas = np.zeros((n, P.ntheta))
-    evaluate_batch(P.K, P.D, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL, flat, ptr,
+    evaluate_batch(P.K, P.D, P.d_scale, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL, flat, ptr,
                    kinds, pivots, alphas, flags, thetas)
     out = []
     for c, active in enumerate(candidates):
@@ -234,7 +318,7 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
         elif kind == KIND_DEPENDENT:
             out.append(ws._dependent(active, pivots[c], alphas[c]))
         elif kind == KIND_THIN:
-            out.append(ws._thin(active, flags[c]))
+            out.append(ws._thin(active, flags[c], thetas[c]))
         elif kind == KIND_REGION:
             _, _, idx = ws._rows(active)
             out.append(ws._region(active, idx, thetas[c]))

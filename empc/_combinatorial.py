@@ -27,11 +27,12 @@ import sys
 import time
 
 import numpy as np
+import scipy.linalg
 
 from . import _daqp
 from ._candidates import Kind, evaluate
 from ._mpldp import to_mpldp
-from .exceptions import InfeasibleError, UnboundedError
+from .exceptions import InfeasibleError, SolverError, UnboundedError
 from .partition import EnumerationStatus, Partition
 from .polytope import Polytope
 from .solvers import LPStatus, solve_lp
@@ -40,11 +41,13 @@ from .solvers import LPStatus, solve_lp
 CHUNK = 256
 #: Candidates evaluated at once by the serial search (bounds the work past a deadline).
 SERIAL_CHUNK = 64
+#: Multipliers below this (relative) leave a row out of the start set.
+START_MULTIPLIER_TOL = 1e-9
 #: Seconds between two progress lines.
 PROGRESS_EVERY = 0.5
-#: A facet hyperplane whose reach into the feasible set DAQP puts within this (relative to the
-#: box) of zero is decided by cddlib's certified LP: DAQP's primal tolerance is 1e-6.
-BOUNDARY_RECHECK = 1e-5
+#: A facet hyperplane supports the feasible set when an LP over the set reaches past it by no
+#: more than this (relative to the box): above DAQP's primal tolerance, 1e-6.
+BOUNDARY_TOL = 1e-5
 #: Quantum of the hyperplane keys that pair a facet with its mirror in a neighbour.
 PLANE_QUANTUM = 1e-9
 
@@ -92,38 +95,34 @@ class _Progress:
 def _feasible_set(mpqp, regions, scale):
     """The feasible parameter set from the regions' facets (their union is convex).
 
-    A facet hyperplane with regions on both sides cuts the union; the other hyperplanes of
-    primal or dual facets support it iff an LP over the feasible set says so.  Domain and
-    parameter rows bound it by definition.
+    A facet hyperplane with regions on both sides cuts the union.  The others support it:
+    a domain or parameter row by definition; a primal or dual facet if an LP over the
+    feasible set reaches no further than the facet (a check: a facet without a mirror facet
+    in a neighbour lies on the boundary unless rounding split the hyperplane keys).
     """
-    keys, rows = {}, []
-    for r in regions:
-        Pa = r.polytope
-        for a, b, src in zip(Pa.A, Pa.b, r.facet_sources):
-            key = tuple(np.round(np.concatenate([a, [b / scale]]) / PLANE_QUANTUM).astype(np.int64))
-            if key not in keys:
-                keys[key] = (a, b, any(s.kind in ("domain", "parameter") for s in src))
-    G, w, S, nz = mpqp.G, mpqp.w, mpqp.S, mpqp.nz
-    dom = mpqp.domain
-    A_lp = np.hstack([G, -S])
-    b_lp = w
+    A = np.vstack([r.polytope.A for r in regions])
+    b = np.concatenate([r.polytope.b for r in regions])
+    given = np.array([any(s.kind in ("domain", "parameter") for s in src)
+                      for r in regions for src in r.facet_sources])
+    keys = np.round(np.column_stack([A, b / scale]) / PLANE_QUANTUM).astype(np.int64)
+    keys, first = np.unique(keys, axis=0, return_index=True)
+    A, b, given = A[first], b[first], given[first]
+    present = {k.tobytes() for k in keys}
+    mirrored = np.array([(-k).tobytes() in present for k in keys])
+    nz, dom = mpqp.nz, mpqp.domain
+    A_lp, b_lp = np.hstack([mpqp.G, -mpqp.S]), mpqp.w
     if dom is not None:
         A_lp = np.vstack([A_lp, np.hstack([np.zeros((dom.n_constraints, nz)), dom.A])])
         b_lp = np.concatenate([b_lp, dom.b])
-    for key, (a, b, given) in keys.items():
-        mirror = tuple(-k for k in key)
-        if given:
-            rows.append((a, b))
-        elif mirror not in keys:
-            c = np.concatenate([np.zeros(nz), -a])
-            reach = _daqp.lp_min(c, A_lp, b_lp)
-            if reach is None or abs(-reach - b) <= BOUNDARY_RECHECK * scale:  # cddlib's certified LP decides
-                res = solve_lp(c, A_lp, b_lp)
-                reach = res.fun if res.optimal else -np.inf
-            if -reach <= b + 1e-9 * scale:
-                rows.append((a, b))
-    A, b = (np.array(v) for v in zip(*rows))
-    return Polytope(A, b).minimal()
+    boundary = given.copy()
+    for f in np.flatnonzero(~given & ~mirrored):
+        c = np.concatenate([np.zeros(nz), -A[f]])
+        reach = _daqp.lp_min(c, A_lp, b_lp)
+        if reach is None:  # DAQP gave no answer: cddlib's certified LP
+            res = solve_lp(c, A_lp, b_lp)
+            reach = res.fun if res.optimal else -np.inf
+        boundary[f] = -reach <= b[f] + BOUNDARY_TOL * scale
+    return Polytope(A[boundary], b[boundary]).minimal()
 
 
 def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, progress, exhaustive,
@@ -138,12 +137,7 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
     # full-dimensional: a Chebyshev radius above region_tol × the bounding box's longest side
     region_radius = 2.0 * region_tol
     x0 = _interior_point(mpqp, P)
-    theta0 = (x0 - P.centre) / P.s
-    M = _mldp_rows(mpqp, P)
-    sol = _daqp.least_distance(M, P.D[:, :-1] @ theta0 + P.D[:, -1])
-    if sol is None:
-        raise InfeasibleError("the least-distance problem at an interior parameter is infeasible")
-    start = tuple(int(i) for i in np.flatnonzero(sol[1] > 0))
+    start = _start_set(mpqp, P, x0)
 
     visited = {start}
     wave = [start]
@@ -198,13 +192,24 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
     return Partition(tuple(regions), mpqp, status, stats, feasible)
 
 
-def _mldp_rows(mpqp, P):
-    """The unit rows ``M`` (m, nz) of the mpLDP, for the least-distance problem of the start set."""
-    import scipy.linalg
+def _start_set(mpqp, P, x0):
+    """The active set (mpLDP rows with a positive multiplier) of the problem at ``x0``.
 
+    DAQP's working set is linearly independent; where DAQP gives no answer the online QP's
+    strongly active rows serve (a dependent set only means the search starts with a swap).
+    """
     L = np.linalg.cholesky(mpqp.H)
     M = scipy.linalg.solve_triangular(L, mpqp.G[P.origin].T, lower=True).T
-    return M / np.linalg.norm(M, axis=1)[:, None]
+    M /= np.linalg.norm(M, axis=1)[:, None]
+    theta0 = (x0 - P.centre) / P.s
+    try:
+        sol = _daqp.least_distance(M, P.D[:, :-1] @ theta0 + P.D[:, -1])
+        lam = None if sol is None else sol[1]
+    except SolverError:
+        lam = mpqp.solve_at(x0).multipliers[P.origin]
+    if lam is None:
+        raise InfeasibleError("the least-distance problem at an interior parameter is infeasible")
+    return tuple(int(i) for i in np.flatnonzero(lam > START_MULTIPLIER_TOL * max(1.0, np.max(lam))))
 
 
 def _outcomes(P, mpqp, wave, executor, region_radius, exhaustive):

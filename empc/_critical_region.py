@@ -3,21 +3,29 @@
 Only output regions pay for this: their laws ``z(x)``, ``λ(x)`` and value function, their rows
 in the physical parameter and the :class:`~empc.FacetSource` of each row, which follows from
 the row's index (a λ row is a ``dual`` facet, a μ row ``primal``, a parameter row ``domain`` or
-``parameter``).  An active set that is identically weakly active together with rows that
-depend linearly on it (LICQ fails on the whole region) gets the exact region of the whole
-identically active set, the projection of its multiplier cone (Borrelli, Bemporad & Morari
-2017, §6.3.3), so that no two regions overlap.
+``parameter``).
+
+Where the constraints active on a whole region depend linearly (LICQ fails on it), each of
+their bases with non-negative multipliers covers a part of the region, and those parts overlap.
+The candidate test (``Workspace._union_of_bases``) joins the parts of every basis of such a
+set into its exact region, which is convex: the union of the bases' parts (Borrelli, Bemporad
+& Morari 2017, §6.3.3, where it is the projection of the multiplier cone; joining the parts
+by LPs avoids that projection, whose float arithmetic in cddlib loses thin regions, and the
+convex hull of their vertices, which Qhull cannot always build in 8 dimensions).
 """
 
 import numpy as np
 
-from . import _cdd, _daqp
+from . import _daqp
 from ._validation import readonly
 from .partition import FacetSource, Region
-from .polytope import Polytope, chebyshev_ball
+from .polytope import Polytope
+from .solvers import solve_lp
 
 #: Two unit rows ``a x ≤ b`` are the same hyperplane when they agree to this much.
 SAME_ROW_TOL = 1e-9
+#: A part's row holds on another part when the LP's reach past it is below this (relative).
+MERGE_TOL = 1e-8
 #: Rank tolerance (relative singular value) of the identically active rows.
 RANK_TOL = 1e-10
 
@@ -34,32 +42,18 @@ def _laws(P, mpqp, basis):
     return -P.HinvF, -P.Hinvc, np.zeros((0, nx)), np.zeros(0)
 
 
-def _is_independent(P, rows):
+def is_independent(P, rows):
+    """Whether the mpLDP rows ``rows`` (a list) are linearly independent."""
     if len(rows) > P.nz:
         return False
     K = P.K[np.ix_(rows, rows)]
     return bool(np.min(np.linalg.eigvalsh(K)) > RANK_TOL) if len(rows) else True
 
 
-def _multiplier_cone(P, mpqp, T, Z, z0):
-    """``{x : ∃λ ≥ 0, G_Tᵀλ = -(H z(x) + F x + c)}`` as rows ``(DA, Db)`` (cddlib projection)."""
-    G = mpqp.G[P.origin[T]]
-    E, e = -(mpqp.H @ Z + mpqp.F), -(mpqp.H @ z0 + mpqp.c)
-    k, nx = len(T), mpqp.nx
-    Ay = np.vstack([np.hstack([np.zeros((k, nx)), -np.eye(k)]), np.hstack([-E, G.T]), np.hstack([E, -G.T])])
-    by = np.concatenate([np.zeros(k), e, -e])
-    return _cdd.eliminate(Ay, by, range(nx, nx + k))
-
-
 def _sources(P, active, row_ids):
-    m = P.m
-    out = []
-    for j in row_ids:
-        if j >= m:
-            out.append(P.theta_source[j - m])
-        else:
-            out.append(FacetSource("dual" if j in active else "primal", int(P.origin[j])))
-    return out
+    m, origin = P.m, P.origin.tolist()
+    return [P.theta_source[j - m] if j >= m else FacetSource("dual" if j in active else "primal", origin[j])
+            for j in row_ids.tolist()]
 
 
 def _merge_coinciding(A, b, sources):
@@ -80,25 +74,14 @@ def build_region(P, mpqp, active, rows):
     T = sorted(set(active).union(rows.identical)) if rows.identical else list(active)
     Z, z0, L, l = _laws(P, mpqp, active)
     A, b = P.to_x(rows.A, rows.b)
-    sources = _sources(P, set(active), rows.row_ids)
+    sources = _sources(P, set(T), rows.row_ids)  # λ rows are those of T's rows, μ rows the others
     centre, radius = P.centre + P.s * rows.centre, P.s * rows.radius
     # T is the set active on the whole region; it can depend linearly only if it grew
-    degenerate = len(T) > len(active) and not _is_independent(P, T)
-    if degenerate:
-        DA, Db = _multiplier_cone(P, mpqp, T, Z, z0)
-        primal = [i for i, j in enumerate(rows.row_ids) if j >= P.m or j not in T]
-        A = np.vstack([A[primal], DA])
-        b = np.concatenate([b[primal], Db])
-        sources = [sources[i] for i in primal] + [FacetSource("degenerate", -1)] * len(Db)
-        norms = np.linalg.norm(A, axis=1)
-        ok = norms > 0
-        A, b, sources = A[ok] / norms[ok, None], b[ok] / norms[ok], [s for s, o in zip(sources, ok) if o]
-        keep = ~_daqp.redundant_rows(A, b)
-        A, b, sources = A[keep], b[keep], [s for s, k_ in zip(sources, keep) if k_]
+    degenerate = len(T) > len(active) and not is_independent(P, T)
+    if degenerate:  # multipliers are not unique: the least-norm ones, of the mpQP's rows
         G = mpqp.G[P.origin[T]]
         pinv = np.linalg.pinv(G.T)
         Lo, lo = pinv @ -(mpqp.H @ Z + mpqp.F), pinv @ -(mpqp.H @ z0 + mpqp.c)
-        centre, radius = chebyshev_ball(A, b)  # the union of the bases' regions: a larger ball
     else:
         # multipliers of T (zero on the weakly active rows), scaled back to the mpQP's rows
         pos = np.searchsorted(T, active)
@@ -120,3 +103,15 @@ def build_region(P, mpqp, active, rows):
         r=float(0.5 * z0 @ H @ z0 + c @ z0),
         interior_point=readonly(np.asarray(centre, dtype=float)), radius=float(radius),
         facet_sources=facet_sources, degenerate=degenerate, nu=mpqp.nu)
+
+
+def reaches(A, b, PA, Pb):
+    """``max aᵢᵀx - bᵢ`` over the polytope ``PA x ≤ Pb``, for each row of ``(A, b)``, shape (k,)."""
+    out = np.empty(len(b))
+    for i, (a, beta) in enumerate(zip(A, b)):
+        top = _daqp.lp_min(-a, PA, Pb)
+        if top is None:  # DAQP gave no answer: cddlib's certified LP
+            res = solve_lp(-a, PA, Pb)
+            top = res.fun if res.optimal else -np.inf
+        out[i] = -top - beta
+    return out

@@ -24,6 +24,11 @@ _INFEASIBLE = -1
 LP_ITERATIONS = 300
 
 
+def _buffer(x):
+    """``x`` as a C-contiguous, writable float array (DAQP's typed memoryviews need both)."""
+    return np.require(x, dtype=float, requirements=("C", "W"))
+
+
 def chebyshev_lp(A_lp, b_lp, lo, hi, t_max):
     """``max t  s.t.  A_lp [θ; t] ≤ b_lp,  lo ≤ θ ≤ hi,  t ≤ t_max``.
 
@@ -42,14 +47,14 @@ def chebyshev_lp(A_lp, b_lp, lo, hi, t_max):
         The optimal ``t``: the Chebyshev radius of the set when positive, minus its
         infeasibility (in the unit rows' metric) when negative; ``-inf`` when even
         ``t = -t_max`` is infeasible.  None when DAQP stopped without an answer (it can
-        cycle on highly degenerate LPs): decide with :func:`least_distance` then.
+        cycle on highly degenerate LPs): the caller decides with cddlib then.
     """
     n = len(lo)
     f = np.zeros(n + 1)
     f[-1] = -1.0
     bu = np.concatenate([hi, [t_max], b_lp])
     bl = np.concatenate([lo, [-t_max], np.full(len(b_lp), -1e30)])
-    x, _, flag, _ = daqp.solve(None, f, A_lp, bu, bl, np.zeros(len(bu), dtype=np.int32), iter_limit=LP_ITERATIONS)
+    x, _, flag, _ = daqp.solve(None, f, _buffer(A_lp), bu, bl, np.zeros(len(bu), dtype=np.int32), iter_limit=LP_ITERATIONS)
     if flag == _INFEASIBLE:
         return np.zeros(n), -np.inf
     if flag not in _SOLVED:
@@ -61,19 +66,19 @@ def redundant_rows(A, b):
     """Rows of ``A x ≤ b`` (a full-dimensional polytope) that are redundant, shape (p,) bool."""
     if len(b) == 0:
         return np.zeros(0, dtype=bool)
-    flags = daqp.minrep(np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(b, dtype=float))
+    flags = daqp.minrep(_buffer(A), _buffer(b))
     return np.asarray(flags, dtype=bool)
 
 
-def least_distance(M, d, lo=None, hi=None):
-    """``min ½‖u‖²  s.t.  M u ≤ d`` (and ``lo ≤ u ≤ hi``): the minimizer (n,) and the
-    multipliers (of the bounds, then of the rows), or None if infeasible."""
+def least_distance(M, d):
+    """``min ½‖u‖²  s.t.  M u ≤ d``: the minimizer (n,) and the multipliers (p,).
+
+    Returns None if the problem is infeasible; raises :class:`SolverError` if DAQP stops
+    without an answer.
+    """
     n = M.shape[1]
-    bu, bl = d, np.full(len(d), -1e30)
-    if lo is not None:
-        bu, bl = np.concatenate([hi, bu]), np.concatenate([lo, bl])
-    u, _, flag, info = daqp.solve(np.eye(n), np.zeros(n), np.ascontiguousarray(M), bu, bl,
-                                  np.zeros(len(bu), dtype=np.int32))
+    u, _, flag, info = daqp.solve(np.eye(n), np.zeros(n), _buffer(M), _buffer(d), np.full(len(d), -1e30),
+                                  np.zeros(len(d), dtype=np.int32))
     if flag == _INFEASIBLE:
         return None
     if flag not in _SOLVED:
@@ -83,6 +88,6 @@ def least_distance(M, d, lo=None, hi=None):
 
 def lp_min(c, A, b):
     """``min cᵀx  s.t.  A x ≤ b`` (bounded): the optimal value, or None if DAQP gave no answer."""
-    _, fval, flag, _ = daqp.solve(None, c, np.ascontiguousarray(A), b, np.full(len(b), -1e30),
+    _, fval, flag, _ = daqp.solve(None, _buffer(c), _buffer(A), _buffer(b), np.full(len(b), -1e30),
                                   np.zeros(len(b), dtype=np.int32), iter_limit=LP_ITERATIONS)
     return float(fval) if flag in _SOLVED else None

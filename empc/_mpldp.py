@@ -87,6 +87,11 @@ class MPLDP:
     nz: int
 
     @property
+    def d_scale(self):
+        """``max |D|`` (at least 1e-300): the scale below which a row of the set is zero."""
+        return max(float(np.max(np.abs(self.D), initial=0.0)), 1e-300)
+
+    @property
     def m(self):
         return len(self.origin)
 

@@ -1,0 +1,157 @@
+"""Degenerate fuzz campaign for :func:`empc.solve_explicit` (the default method).
+
+Regression tests for three reported wrong answers:
+
+* random mpQPs in 2–3 parameters with rows that are sums of two others (LICQ fails where both
+  are active), duplicated, scaled or parallel rows, and zero rows in ``G``: 3 of 500 had holes
+  of 0.06–0.7 % of the feasible set, each reported ``COMPLETE``;
+* a row weakly active on a whole region (slack ≡ 0, λ ≡ 0): both ``A`` and ``A ∪ {j}`` were
+  output with the same polytope and law, and the region volumes summed to 1.33× the
+  feasible set;
+* mpQPs in 5–8 parameters whose feasible set is a small part of the box: ``InfeasibleError``
+  ("could not find a full-dimensional critical region near the interior point") although
+  the feasible set had an interior.
+
+Each seed is its own test, so a failing seed is reported by id and rebuilt on its own with
+``fuzz_problems.degenerate_mpqp(seed)``.  Every check is against references independent of
+the enumerator: the feasible set by Fourier–Motzkin (:meth:`MPQP.feasible_set`), volumes by
+Qhull, and the online QP (:meth:`MPQP.solve_at`).
+"""
+
+import numpy as np
+import pytest
+from fuzz_problems import (
+    PATTERNS,
+    classic_weakly_active_mpqp,
+    degenerate_mpqp,
+    degenerate_row_kinds,
+    small_feasible_set_mpqp,
+)
+
+import empc
+from empc import MPQP, EnumerationStatus, Polytope, SolverError
+
+N_DEGENERATE = 500  # problems in 2–3 parameters
+N_SMALL_SET = 20  # problems in 5–8 parameters
+N_SAMPLES = 10  # states checked against the online QP per problem in 2–3 parameters
+N_SAMPLES_SMALL_SET = 20  # and in 5–8 parameters
+VOLUME_RTOL = 1e-6
+U_ATOL = 1e-6
+
+
+def _without_repeated_rows(q):
+    """The same mpQP without ``G = 0`` rows and without repeated (positively scaled) rows.
+
+    At a feasible parameter this has the same minimizer; only the online reference falls
+    back on it, where Clarabel stalls on the original (it does so, rarely, on an exact
+    duplicate row that is not even active).
+    """
+    rows = np.hstack([q.G, q.w[:, None], q.S])
+    keep, seen = [], set()
+    for i, row in enumerate(rows):
+        if not np.any(q.G[i]):
+            continue
+        key = tuple(np.round(row / np.linalg.norm(row), 12))
+        if key not in seen:
+            seen.add(key)
+            keep.append(i)
+    return MPQP(q.H, q.F, q.G[keep], q.w[keep], q.S[keep], c=q.c, domain=q.domain, nu=q.nu)
+
+
+def online_inputs(q, X):
+    """``u*(x)`` (N, nu) at the rows of ``X`` (feasible parameters) by the online QP."""
+    out = np.empty((len(X), q.nu))
+    reduced = None
+    for i, x in enumerate(X):
+        try:
+            out[i] = q.solve_at(x).u
+        except SolverError:
+            reduced = _without_repeated_rows(q) if reduced is None else reduced
+            out[i] = reduced.solve_at(x).u
+    return out
+
+
+def law_failures(q, part, X):
+    """What goes wrong where the partition is compared with the online QP at ``X`` (N, nx)."""
+    failures = []
+    idx = part.locate(X)
+    if np.any(idx < 0):
+        failures.append(f"{np.sum(idx < 0)} of {len(X)} feasible states not located, first {X[idx < 0][0]}")
+    inside = idx >= 0
+    if inside.any():
+        err = np.abs(part.evaluate(X[inside]) - online_inputs(q, X[inside])).max(axis=1)
+        if err.max() > U_ATOL:
+            failures.append(f"law differs from the online QP by {err.max():.2e} at {X[inside][err.argmax()]}")
+    return failures
+
+
+def lifted_samples(q, n, rng):
+    """Feasible parameters (n, nx) without projecting: hit-and-run in ``{(z, x)}``, keep ``x``.
+
+    ``z`` is not bounded in the lifted set (only ``x`` is), so it is boxed to within 1 of the
+    set's Chebyshev centre; every sample is still a feasible parameter.
+    """
+    lifted = q.feasible_set_lifted
+    center, _ = lifted.chebyshev_ball()
+    zc = center[: q.nz]
+    E = np.hstack([np.eye(q.nz), np.zeros((q.nz, q.nx))])
+    boxed = Polytope(np.vstack([lifted.A, E, -E]), np.concatenate([lifted.b, zc + 1.0, 1.0 - zc]))
+    return empc.hit_and_run(boxed, n, rng=rng, x0=center, burn_in=200, thin=5)[:, q.nz:]
+
+
+# ----------------------------------------------------------------------------- 2–3 parameters
+def test_generators_are_seeded_and_mix_every_pattern():
+    """Same seed, same problem; every pattern occurs; each problem mixes at least three."""
+    a, b = degenerate_mpqp(7), degenerate_mpqp(7)
+    for name in ("H", "F", "G", "w", "S", "c"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    np.testing.assert_array_equal(small_feasible_set_mpqp(3).S, small_feasible_set_mpqp(3).S)
+    kinds = [set(degenerate_row_kinds(seed)) - {"base"} for seed in range(40)]
+    assert min(len(k) for k in kinds) >= 3
+    assert set().union(*kinds) == set(PATTERNS)
+
+
+def test_classic_weakly_active_rows_give_one_region():
+    """z1 ≤ x1, -z2 ≤ -x2, z1 + z2 ≤ x1 + x2 with z* = x: every active set has the same region."""
+    q = classic_weakly_active_mpqp()
+    part = empc.solve_explicit(q)
+    assert part.status is EnumerationStatus.COMPLETE
+    assert sum(r.polytope.volume() for r in part.regions) == pytest.approx(4.0, rel=VOLUME_RTOL)
+    X = np.random.default_rng(0).uniform(-1, 1, size=(50, 2))
+    np.testing.assert_allclose(part.evaluate(X), X, atol=U_ATOL, rtol=0)
+
+
+@pytest.mark.parametrize("seed", range(N_DEGENERATE))
+def test_degenerate_problem(seed):
+    """Complete, no holes or overlaps (by volume), and the law of the online QP."""
+    q = degenerate_mpqp(seed)
+    part = empc.solve_explicit(q)
+    feasible = q.feasible_set()
+    target = feasible.volume()
+    assert target > 0, "the generator promises a full-dimensional feasible set"
+    failures = []
+    if part.status is not EnumerationStatus.COMPLETE:
+        failures.append(f"status {part.status.name}")
+    covered = sum(r.polytope.volume() for r in part.regions)
+    if covered != pytest.approx(target, rel=VOLUME_RTOL):
+        kind = "holes" if covered < target else "overlaps"
+        failures.append(f"{kind}: {len(part.regions)} regions cover {covered / target:.6f} × the feasible set")
+    X = empc.uniform_rejection(feasible, N_SAMPLES, rng=np.random.default_rng(seed))
+    failures += law_failures(q, part, X)
+    assert not failures, f"seed {seed} ({q}): " + "; ".join(failures)
+
+
+# ----------------------------------------------------------------------------- 5–8 parameters
+@pytest.mark.parametrize("seed", range(N_SMALL_SET))
+def test_small_feasible_set_problem(seed):
+    """No InfeasibleError on a small off-centre feasible set; complete; the online QP's law.
+
+    Volumes (and the Fourier–Motzkin feasible set) cost too much in 5–8 dimensions; the
+    samples come from :func:`lifted_samples`.
+    """
+    q = small_feasible_set_mpqp(seed)
+    part = empc.solve_explicit(q)
+    failures = [] if part.status is EnumerationStatus.COMPLETE else [f"status {part.status.name}"]
+    X = lifted_samples(q, N_SAMPLES_SMALL_SET, np.random.default_rng(seed))
+    failures += law_failures(q, part, X)
+    assert not failures, f"seed {seed} ({q}): " + "; ".join(failures)
