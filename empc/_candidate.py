@@ -400,7 +400,7 @@ def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, f
 
     Outputs, one row per candidate: ``kinds`` (``KIND_*``), ``pivots`` and ``alphas`` (the
     dependency, for ``KIND_DEPENDENT``), ``flags`` (the row flags), ``thetas`` (a point of the
-    shrunk set for ``KIND_REGION``, of the relaxed set for ``KIND_THIN``).  ``KIND_UNCERTAIN``: neither test was certified, the
+    shrunk set, for ``KIND_REGION``).  ``KIND_UNCERTAIN``: neither test was certified, the
     caller decides with DAQP.
     """
     m = K.shape[0]
@@ -467,6 +467,5 @@ def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, f
             kinds[cand] = KIND_INFEASIBLE
         elif some == FEASIBLE and full == INFEASIBLE:
             kinds[cand] = KIND_THIN
-            thetas[cand, :] = theta
         else:
             kinds[cand] = KIND_UNCERTAIN

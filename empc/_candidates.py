@@ -275,7 +275,10 @@ class Workspace:
         """
         if self.exhaustive:
             return Outcome(Kind.THIN, self._all_adds(active, flags), active, None)
-        if len(active) > self.problem.nz:
+        if len(active) >= self.problem.nz:
+            # an add would make the set dependent: the swaps it would lead to are the drops of
+            # the sets around, and through them coupled_masses(N=10) cascaded into millions of
+            # candidates (74,000 without)
             return Outcome(Kind.THIN, (), active, None)
         candidates = flags != ROW_CONSTANT
         if point is not None:

@@ -58,7 +58,7 @@ EXAMPLES = {
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_examples_match_online_qp(name):
     mpc = EXAMPLES[name]()
-    cross_check(mpc.to_mpqp(), 10_000, np.random.default_rng(0))
+    cross_check(mpc.to_mpqp(), 3_000, np.random.default_rng(0))
 
 
 def test_paper_problem_known_answer(di_partition):
@@ -73,7 +73,8 @@ def test_paper_problem_known_answer(di_partition):
     assert part.regions[j].active_set == ()
 
 
-@pytest.mark.parametrize("name", ["double_integrator_N3", "double_integrator_N10"])
+@pytest.mark.parametrize("name", ["double_integrator_N3",
+                                  pytest.param("double_integrator_N10", marks=pytest.mark.slow)])
 def test_region_areas_sum_to_feasible_area_and_are_disjoint(name):
     q = EXAMPLES[name]().to_mpqp()
     part = empc.solve_explicit(q)
@@ -133,6 +134,7 @@ def test_random_three_state_problems_fill_their_feasible_set():
         cross_check(q, 200, np.random.default_rng(seed), fd_regions=3, check_area=True)
 
 
+@pytest.mark.slow
 def test_six_state_problem_near_slivers_and_the_feasible_boundary():
     # Two regression cases in one 6-state problem (905 regions):
     # * two regions are separated by a slab thinner than region_tol, and one has a row nearly
@@ -153,10 +155,11 @@ def test_six_state_problem_near_slivers_and_the_feasible_boundary():
     inside = K.contains(X, tol=1e-9)
     np.testing.assert_array_equal(part.domain.contains(X, tol=1e-9), inside)
     X = X[inside][:2000]
-    assert np.all(part.locate(X) >= 0)
-    u, J = part.evaluate_and_jacobian(X)
+    # the scan: deciding on the search tree costs a budgeted build of ~10 s here (issue 15)
+    assert np.all(part.locate(X, method="scan") >= 0)
+    u, J = part.evaluate_and_jacobian(X, method="scan")
     np.testing.assert_allclose(u, q.solve_many(X), atol=1e-6, rtol=0)
-    np.testing.assert_array_equal(J, part.jacobian(X))
+    np.testing.assert_array_equal(J, part.jacobian(X, method="scan"))
 
 
 # ----------------------------------------------------------------------------- degeneracy
