@@ -46,7 +46,7 @@ WELL_CONDITIONED = 1e-6
 #: An LICQ-violating set with more bases than this is represented by one basis's part.
 MAX_BASES = 256
 #: Regions thinner than this (in θ) get their minimal rows from Qhull, not from DAQP's minrep.
-MINREP_TRUST = 1e-4
+MINREP_TRUST = 1e-5
 #: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
 T_MAX = 4.0
 #: Coefficients of a linear dependency below this (relative) are not part of the circuit.
