@@ -25,12 +25,13 @@ def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False
         assert area == pytest.approx(mpqp.feasible_set().volume(), rel=1e-6)
     elif "unresolved_pieces" in part.stats:  # the geometric walk's own admission of a gap
         assert part.stats["unresolved_pieces"] == 0
-    X = sample_feasible(mpqp, n_samples, rng)
-    idx = part.locate(X)
-    assert np.all(idx >= 0), f"{np.sum(idx < 0)} feasible states not located"
-    U_online = mpqp.solve_many(X)
-    assert not np.isnan(U_online).any()
-    np.testing.assert_allclose(part.evaluate(X), U_online, atol=1e-6, rtol=0)
+    if n_samples:
+        X = sample_feasible(mpqp, n_samples, rng)
+        idx = part.locate(X)
+        assert np.all(idx >= 0), f"{np.sum(idx < 0)} feasible states not located"
+        U_online = mpqp.solve_many(X)
+        assert not np.isnan(U_online).any()
+        np.testing.assert_allclose(part.evaluate(X), U_online, atol=1e-6, rtol=0)
     # gradients: central differences of the online solution at region interiors
     for r in part.regions[:fd_regions]:
         h = min(1e-4, r.radius / 4)
@@ -57,8 +58,19 @@ EXAMPLES = {
 
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_examples_match_online_qp(name):
-    mpc = EXAMPLES[name]()
-    cross_check(mpc.to_mpqp(), 3_000, np.random.default_rng(0))
+    # the oracle is the online QP on the box around the domain and at every region's centre
+    # (Partition.verify): "located ⇔ the QP is feasible" checks the outside too, and needs no
+    # Fourier–Motzkin projection (23-27 s for the N = 10 problems)
+    q = EXAMPLES[name]().to_mpqp()
+    part = empc.solve_explicit(q)
+    assert part.status is EnumerationStatus.COMPLETE
+    rep = part.verify(n=2_000, rng=np.random.default_rng(0))
+    assert rep.holes == rep.overlaps == rep.located_infeasible == 0, rep.summary()
+    assert rep.max_error_u <= 1e-6 and rep.n_feasible > 500, rep.summary()
+    # multipliers of nearly parallel state rows are ill-conditioned: triple_integrator N=10
+    # differs from Clarabel's (interior-point) multipliers by 2.3e-4
+    assert rep.max_error_lambda <= 1e-3, rep.summary()
+    cross_check(q, 0, None, part=part)
 
 
 def test_paper_problem_known_answer(di_partition):
