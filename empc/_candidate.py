@@ -56,6 +56,17 @@ ROW_LIVE, ROW_CONSTANT, ROW_IDENTICAL = 0, 1, 2
 
 
 @numba.njit(cache=True)
+def _dependency(C, i, alpha):
+    """``alpha[:i]`` with ``m_i ≈ Σ_q alpha[q] m_q``: ``C[i, :i] = C_{<i}⁻¹ K_{<i, i}``, so one
+    back solve with ``C_{<i}ᵀ`` gives the coefficients."""
+    for q in range(i - 1, -1, -1):
+        v = C[i, q]
+        for r in range(q + 1, i):
+            v -= C[r, q] * alpha[r]
+        alpha[q] = v / C[q, q]
+
+
+@numba.njit(cache=True)
 def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alpha):
     """Rows of the critical set of ``active``, or the linear dependency that breaks LICQ.
 
@@ -103,12 +114,7 @@ def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alph
                 # more than nz rows in ℝ^nz are dependent whatever rounding says: the first
                 # nz (independent, or the factor would have stopped) span row nz
                 if s <= LICQ_TOL or i >= nz:
-                    # C[i, :i] = C_{<i}⁻¹ K_{<i, i}: the coefficients follow by one back solve
-                    for q in range(i - 1, -1, -1):
-                        v = C[i, q]
-                        for r in range(q + 1, i):
-                            v -= C[r, q] * alpha[r]
-                        alpha[q] = v / C[q, q]
+                    _dependency(C, i, alpha)
                     return DEPENDENT, i
                 C[i, i] = np.sqrt(s)
             else:
@@ -129,13 +135,8 @@ def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alph
             for j in range(i + 1):
                 inv2 += Ci[i, j] * Ci[i, j]
         if inv2 * LICQ_EIG > 1.0:
-            i = k - 1
-            for q in range(i - 1, -1, -1):
-                v = C[i, q]
-                for r in range(q + 1, i):
-                    v -= C[r, q] * alpha[r]
-                alpha[q] = v / C[q, q]
-            return DEPENDENT, i
+            _dependency(C, k - 1, alpha)
+            return DEPENDENT, k - 1
     # X = K_AA⁻¹ D_A by two triangular solves, (k, nθ + 1)
     X = np.empty((k, nt + 1))
     for c in range(nt + 1):
