@@ -1,24 +1,48 @@
 """Explicit solution time: empc.solve_explicit versus PPOPT on the same mpQPs, in one run.
 
-Run:  python benchmarks/bench_enumerator.py [--timeout SECONDS] [--quick]
+Run:  python benchmarks/bench_enumerator.py [--timeout SECONDS] [--ppopt-budget SECONDS]
+      [--problems SUBSTRING ...] [--repeats K] [--quick]
+
+empc is timed four ways on each problem:
+
+* ``cold``: the first ``solve_explicit(q)`` call in a fresh interpreter (import excluded), where
+  numba loads the compiled candidate kernel from its cache;
+* ``combinatorial``: ``solve_explicit(q)`` (the default method), best of ``--repeats`` runs in
+  this process after a warm-up call;
+* ``geometric``: ``solve_explicit(q, method="geometric")``, the facet walk, best of the runs;
+* ``2 processes``: ``solve_explicit(q, executor=pool)`` with a
+  ``concurrent.futures.ProcessPoolExecutor(2)`` created once, outside the timing, and warmed up
+  by one untimed call on the paper's problem; best of the runs.
+
+A variant stops repeating once its runs have taken ``--empc-budget`` seconds in all (at least one
+run is always made).  From the combinatorial run's ``Partition.stats`` the table gives the
+candidates tested and the cost per candidate (best seconds / ``stats["candidates"]``) and per
+region (best seconds / regions).
 
 For each problem PPOPT's algorithms (geometric, graph, combinatorial; serial and parallel) are
 each run with each pair of its LP and QP backends installed here (LP: GLPK through cvxopt,
 Gurobi; QP: daqp, Gurobi), every run in a subprocess with a timeout; the peer is the fastest
 run among those that found the most regions (an incomplete partition is no peer).  A run is
 given at most three times the best time so far among the runs with the most regions, plus
-five seconds, so that slow pairs do not hold the benchmark up.  Prints a Markdown table with region counts of both, wall times and the
-ratio.  Needs the ``bench`` extra (``ppopt`` with the size-limited ``gurobipy`` that PPOPT
-installs, ``cvxopt`` and ``daqp``).
+five seconds, so that slow pairs do not hold the benchmark up; with ``--ppopt-budget`` the runs
+left once a problem's PPOPT runs have taken that long in all are skipped.  Runs stopped at
+their bound and runs skipped are listed.  The speed-ups are PPOPT's fastest time over empc's, both measured in this run.
+Prints a Markdown table.  Needs the ``bench`` extra (``ppopt`` with the size-limited
+``gurobipy`` that PPOPT installs, ``cvxopt`` and ``daqp``).
 """
 
 import argparse
+import concurrent.futures
 import importlib.metadata
 import importlib.util
+import json
 import multiprocessing as mp
 import os
 import platform
+import shlex
 import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -31,11 +55,17 @@ PROBLEMS = {
     "triple_integrator N=5": lambda: empc.examples.triple_integrator(N=5),
     "triple_integrator N=10": lambda: empc.examples.triple_integrator(N=10),
     "coupled_masses N=5": lambda: empc.examples.coupled_masses(N=5),
+    # the scale problems: 4 states and 10 variables (N=10, or N=5 with two inputs); 6 states
+    # and 6 variables (random_mpc, as in the tests)
+    "coupled_masses N=10": lambda: empc.examples.coupled_masses(N=10),
+    "coupled_masses N=5, 2 inputs": lambda: empc.examples.coupled_masses(N=5, n_inputs=2),
+    "random_mpc seed 0, 6 states, N=3": lambda: empc.examples.random_mpc(0, nx=6, N=3),
 }
 ALGORITHMS = ["geometric", "graph", "combinatorial", "geometric_parallel", "graph_parallel",
               "combinatorial_parallel"]
 #: (LP, QP) backends of PPOPT, fastest first on the problems measured (benchmarks/RESULTS.md)
 BACKENDS = [("glpk", "daqp"), ("glpk", "gurobi"), ("gurobi", "daqp"), ("gurobi", "gurobi")]
+PEERS = ("ppopt", "cvxopt", "daqp", "gurobipy")
 
 
 def _ppopt_worker(name, algorithm, backend, queue):
@@ -70,56 +100,169 @@ def run_ppopt(name, algorithm, backend, timeout):
     return queue.get() if not queue.empty() else None
 
 
-def time_empc(q, repeats=5):
-    best, part = np.inf, None
+def ppopt_peer(name, algorithms, timeout, budget):
+    """All PPOPT runs on one problem: {"alg, lp/qp": (seconds, regions)}, the runs stopped at
+    their time bound {"alg, lp/qp": bound}, and the runs skipped for the budget."""
+    results, timed_out, skipped, spent = {}, {}, [], 0.0
+    for backend in BACKENDS:
+        for alg in algorithms:
+            key = f"{alg}, {'/'.join(backend)}"
+            if spent >= budget:
+                skipped.append(key)
+                continue
+            # the bound comes from the runs with the most regions so far: a fast, incomplete
+            # parallel run must not cut off a slower complete one
+            most = max((n for _, n in results.values()), default=0)
+            best = min((t for t, n in results.values() if n == most), default=np.inf)
+            t0 = time.perf_counter()
+            bound = min(timeout, 3 * best + 5)
+            r = run_ppopt(name, alg, backend, bound)
+            spent += time.perf_counter() - t0
+            if r is not None:
+                results[key] = r
+            else:
+                timed_out[key] = bound
+    return results, timed_out, skipped
+
+
+def _cold(name):
+    """Time the first solve_explicit call of a fresh interpreter (run with ``--_cold NAME``)."""
+    q = PROBLEMS[name]().to_mpqp()
+    t = time.perf_counter()
+    part = empc.solve_explicit(q)
+    print(json.dumps({"seconds": time.perf_counter() - t, "regions": len(part)}))
+
+
+def time_cold(name):
+    """Seconds and regions of the first call in a fresh interpreter, or the error's name."""
+    out = subprocess.run([sys.executable, os.path.abspath(__file__), "--_cold", name],
+                         capture_output=True, text=True)
+    if out.returncode != 0:
+        last = (out.stderr.strip().splitlines() or ["exit status %d" % out.returncode])[-1]
+        return last.split(":")[0]
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    return r["seconds"], r["regions"]
+
+
+def time_empc(q, repeats, budget, **kwargs):
+    """Best seconds over the runs and the last partition, or the name of the error raised."""
+    best, part, spent = np.inf, None, 0.0
     for _ in range(repeats):
         t = time.perf_counter()
-        part = empc.solve_explicit(q)
-        best = min(best, time.perf_counter() - t)
+        try:
+            part = empc.solve_explicit(q, **kwargs)
+        except Exception as exc:  # a benchmark reports a failure of the code it measures
+            return type(exc).__name__
+        t = time.perf_counter() - t
+        best, spent = min(best, t), spent + t
+        if spent >= budget:
+            break
     return best, part
+
+
+def _cpu_model():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def _s(r):
+    return f"{r[0]:.3f}" if isinstance(r, tuple) else f"failed ({r})"
+
+
+def _n(r):
+    return str(len(r[1]) if hasattr(r[1], "__len__") else r[1]) if isinstance(r, tuple) else "–"
+
+
+def _ratio(num, r):
+    return f"{num / r[0]:.1f}×" if isinstance(r, tuple) and np.isfinite(num) else "–"
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--timeout", type=float, default=300.0, help="seconds per PPOPT algorithm run")
+    ap.add_argument("--ppopt-budget", type=float, default=np.inf,
+                    help="seconds of PPOPT runs per problem, after which its remaining runs are skipped")
+    ap.add_argument("--problems", nargs="+", metavar="SUBSTRING",
+                    help="only the problems whose name contains one of these (case-insensitive)")
+    ap.add_argument("--repeats", type=int, default=5, help="empc runs per variant (best is reported)")
+    ap.add_argument("--empc-budget", type=float, default=60.0,
+                    help="seconds per empc variant and problem after which it stops repeating")
     ap.add_argument("--quick", action="store_true", help="only the paper's problem, serial algorithms")
+    ap.add_argument("--_cold", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args._cold is not None:
+        return _cold(args._cold)
     names = list(PROBLEMS)[:1] if args.quick else list(PROBLEMS)
+    if args.problems:
+        names = [n for n in names if any(s.lower() in n.lower() for s in args.problems)]
+        if not names:
+            raise SystemExit(f"no problem matches {args.problems}; the problems: {', '.join(PROBLEMS)}")
     algorithms = ALGORITHMS[:3] if args.quick else ALGORITHMS
-    peers = ("ppopt", "cvxopt", "daqp", "gurobipy")
-    missing = [p for p in peers if importlib.util.find_spec(p) is None]
+    missing = [p for p in PEERS if importlib.util.find_spec(p) is None]
     if missing:  # a missing backend would only make PPOPT's runs fail quietly, and the peer slower
         raise SystemExit(f"missing benchmark peers: {', '.join(missing)} (python -m pip install -e '.[bench]')")
-    peers = ", ".join(f"{p} {importlib.metadata.version(p)}" for p in peers)
-    print(f"# empc {empc.__version__} vs {peers}; "
-          f"python {platform.python_version()}, {platform.machine()}, {mp.cpu_count()} cores\n")
-    print("| problem | empc regions | empc s | PPOPT fastest (algorithm, LP/QP) | PPOPT regions | PPOPT s | speed-up |")
-    print("|---|---|---|---|---|---|---|")
-    for name in names:
-        q = PROBLEMS[name]().to_mpqp()
-        t_empc, part = time_empc(q)
-        results = {}
-        for backend in BACKENDS:
-            for alg in algorithms:
-                # the bound comes from the runs with the most regions so far: a fast, incomplete
-                # parallel run must not cut off a slower complete one
-                most = max((n for _, n in results.values()), default=0)
-                best = min((t for t, n in results.values() if n == most), default=np.inf)
-                r = run_ppopt(name, alg, backend, min(args.timeout, 3 * best + 5))
-                if r is not None:
-                    results[f"{alg}, {'/'.join(backend)}"] = r
-        if results:
-            # the peer is the fastest run among those that found the most regions: some of
-            # PPOPT's parallel variants return incomplete partitions quickly
-            most = max(n for _, n in results.values())
-            alg = min((a for a in results if results[a][1] == most), key=lambda a: results[a][0])
-            t_pp, n_pp = results[alg]
-            print(f"| {name} | {len(part)} | {t_empc:.3f} | {alg} | {n_pp} | {t_pp:.3f} | {t_pp / t_empc:.1f}× |", flush=True)
-        else:
-            print(f"| {name} | {len(part)} | {t_empc:.3f} | none finished in {args.timeout:.0f} s | – | "
-                  f"> {args.timeout:.0f} | > {args.timeout / t_empc:.0f}× |", flush=True)
-        others = ", ".join(f"{a}: {t:.2f} s / {n} regions" for a, (t, n) in sorted(results.items()))
-        print(f"|  ↳ all PPOPT runs | | | {others or 'none'} | | | |", flush=True)
+    versions = ", ".join(f"{p} {importlib.metadata.version(p)}" for p in ("numpy", "numba") + PEERS)
+    print(f"# empc {empc.__version__} vs PPOPT; python {platform.python_version()}, {versions}")
+    print(f"# {platform.machine()}, {os.cpu_count()} cores (nproc {len(os.sched_getaffinity(0))}), {_cpu_model()}")
+    print(f"# command: python {shlex.join(sys.argv)}\n")
+
+    paper = PROBLEMS["double_integrator N=3 (paper)"]().to_mpqp()
+    empc.solve_explicit(paper)  # warm-up: numba loads its cache in this process
+    pool = concurrent.futures.ProcessPoolExecutor(2)
+    empc.solve_explicit(paper, executor=pool)  # warm-up: the workers start (and load numba)
+    print("empc: cold = first call in a fresh interpreter; combinatorial, geometric and 2-process = best of "
+          f"up to {args.repeats} runs ({args.empc_budget:.0f} s per variant) after untimed warm-up calls "
+          "(2-process: ProcessPoolExecutor(2), created and warmed up once before all timings).  "
+          "Speed-up = PPOPT's fastest run with the most regions / empc's time, same run.\n")
+    print("| problem | regions: comb / geom / 2-proc | comb cold s | comb s | candidates | µs / candidate "
+          "| ms / region | geom s | 2-proc s | parallel speed-up | PPOPT fastest (algorithm, LP/QP) "
+          "| PPOPT regions | PPOPT s | speed-up comb | speed-up geom | speed-up 2-proc |")
+    print("|" + "---|" * 16, flush=True)
+    try:
+        for name in names:
+            q = PROBLEMS[name]().to_mpqp()
+            cold = time_cold(name)
+            comb = time_empc(q, args.repeats, args.empc_budget)
+            geom = time_empc(q, args.repeats, args.empc_budget, method="geometric")
+            par = time_empc(q, args.repeats, args.empc_budget, executor=pool)
+            if isinstance(comb, tuple):
+                cand = comb[1].stats.get("candidates", 0)
+                per = (f"{cand} | {1e6 * comb[0] / cand:.1f} | {1e3 * comb[0] / max(len(comb[1]), 1):.3f}"
+                       if cand else f"{cand} | – | –")
+            else:
+                per = "– | – | –"
+            speedup = _ratio(comb[0], par) if isinstance(comb, tuple) else "–"
+            results, timed_out, skipped = ppopt_peer(name, algorithms, args.timeout, args.ppopt_budget)
+            head = (f"| {name} | {_n(comb)} / {_n(geom)} / {_n(par)} | {_s(cold)} | {_s(comb)} | {per} "
+                    f"| {_s(geom)} | {_s(par)} | {speedup}")
+            if results:
+                # the peer is the fastest run among those that found the most regions: some of
+                # PPOPT's parallel variants return incomplete partitions quickly
+                most = max(n for _, n in results.values())
+                alg = min((a for a in results if results[a][1] == most), key=lambda a: results[a][0])
+                t_pp, n_pp = results[alg]
+                print(f"{head} | {alg} | {n_pp} | {t_pp:.3f} | {_ratio(t_pp, comb)} | {_ratio(t_pp, geom)} "
+                      f"| {_ratio(t_pp, par)} |", flush=True)
+            else:
+                lower = f"> {args.timeout:.0f}"
+                print(f"{head} | none finished in {args.timeout:.0f} s | – | {lower} "
+                      + "".join(f"| > {args.timeout / r[0]:.0f}× " if isinstance(r, tuple) else "| – "
+                                for r in (comb, geom, par)) + "|", flush=True)
+            others = ", ".join(f"{a}: {t:.2f} s / {n} regions" for a, (t, n) in sorted(results.items()))
+            if timed_out:
+                others += "; stopped at the bound (or failed): " + ", ".join(
+                    f"{a} ({b:.0f} s)" for a, b in sorted(timed_out.items()))
+            if skipped:
+                others += f"; skipped (budget {args.ppopt_budget:.0f} s spent): {', '.join(skipped)}"
+            print(f"|  ↳ all PPOPT runs | {others or 'none'} |" + " |" * 14, flush=True)
+    finally:
+        pool.shutdown()
 
 
 if __name__ == "__main__":

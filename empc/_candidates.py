@@ -1,11 +1,12 @@
 """Testing candidate active sets: what the search learns from one candidate (worker side).
 
 :func:`evaluate` runs on the driver or on a worker process; it needs only the
-:class:`~empc._mpldp.MPLDP` and a list of candidates, and returns one :class:`Outcome` each.
-Per candidate it costs the compiled kernel (:func:`empc._candidate.candidate_rows`) and at most
-one DAQP call, the Chebyshev LP of the candidate's critical set; a full-dimensional set also
-costs its minimal representation (``daqp.minrep``), which both the output region and the
-face-restricted moves need.
+:class:`~empc._mpldp.MPLDP`, the mpQP and a list of candidates, and returns one
+:class:`Outcome` each.  The compiled batch (:func:`empc._candidate.evaluate_batch`) decides
+most candidates with no DAQP call; one it cannot certify costs a DAQP Chebyshev LP (and
+cddlib's certified LP near zero radius).  A full-dimensional set also costs its minimal
+representation (``daqp.minrep``), which both the output region and the face-restricted moves
+need, and a Chebyshev LP on its minimal rows for the region's centre.
 """
 
 import enum
