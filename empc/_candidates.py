@@ -31,6 +31,7 @@ from ._candidate import (
     evaluate_batch,
 )
 from ._critical_region import MERGE_TOL, RANK_TOL, build_region, is_independent, reaches
+from .exceptions import SolverError
 from .polytope import chebyshev_ball, minimal_rows
 
 #: A candidate whose Chebyshev LP is at least this far from feasible (in θ) is a dead end.
@@ -188,7 +189,10 @@ class Workspace:
             ball = chebyshev_ball(*self._with_box(A, b))
             if ball[0] is not None and ball[1] > self.region_radius:
                 theta, t = ball
-            keep = live[minimal_rows(A, b, ball=(theta, t))]
+            try:
+                keep = live[minimal_rows(A, b, ball=(theta, t))]
+            except SolverError:
+                pass  # HiGHS gave up on one of its LPs (a 6-state problem): DAQP's rows stand
             Ak, bk = self.A_lp[keep], self.b_lp[keep]
         identical = tuple(j for j in np.flatnonzero(flags == ROW_IDENTICAL).tolist() if j not in active)
         rows = RegionRows(Ak[:, :-1], bk, keep, theta, float(t), identical)
