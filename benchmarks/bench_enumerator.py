@@ -6,7 +6,8 @@ Run:  python benchmarks/bench_enumerator.py [--timeout SECONDS] [--ppopt-budget 
 empc is timed four ways on each problem:
 
 * ``cold``: the first ``solve_explicit(q)`` call in a fresh interpreter (import excluded), where
-  numba loads the compiled candidate kernel from its cache;
+  numba loads the compiled candidate kernel from its cache (that interpreter imports empc from
+  disk when it starts: do not edit the code while the benchmark runs);
 * ``combinatorial``: ``solve_explicit(q)`` (the default method), best of ``--repeats`` runs in
   this process after a warm-up call;
 * ``geometric``: ``solve_explicit(q, method="geometric")``, the facet walk, best of the runs;
@@ -220,7 +221,7 @@ def main():
           f"up to {args.repeats} runs ({args.empc_budget:.0f} s per variant) after untimed warm-up calls "
           "(2-process: ProcessPoolExecutor(2), created and warmed up once before all timings).  "
           "Speed-up = PPOPT's fastest run with the most regions / empc's time, same run.\n")
-    print("| problem | regions: comb / geom / 2-proc | comb cold s | comb s | candidates | µs / candidate "
+    print("| problem | regions: comb / geom / 2-proc | comb cold s (regions) | comb s | candidates | µs / candidate "
           "| ms / region | geom s | 2-proc s | parallel speed-up | PPOPT fastest (algorithm, LP/QP) "
           "| PPOPT regions | PPOPT s | speed-up comb | speed-up geom | speed-up 2-proc |")
     print("|" + "---|" * 16, flush=True)
@@ -239,7 +240,8 @@ def main():
                 per = "– | – | –"
             speedup = _ratio(comb[0], par) if isinstance(comb, tuple) else "–"
             results, timed_out, skipped = ppopt_peer(name, algorithms, args.timeout, args.ppopt_budget)
-            head = (f"| {name} | {_n(comb)} / {_n(geom)} / {_n(par)} | {_s(cold)} | {_s(comb)} | {per} "
+            cold_n = f" ({cold[1]})" if isinstance(cold, tuple) else ""
+            head = (f"| {name} | {_n(comb)} / {_n(geom)} / {_n(par)} | {_s(cold)}{cold_n} | {_s(comb)} | {per} "
                     f"| {_s(geom)} | {_s(par)} | {speedup}")
             if results:
                 # the peer is the fastest run among those that found the most regions: some of
@@ -252,15 +254,16 @@ def main():
             else:
                 lower = f"> {args.timeout:.0f}"
                 print(f"{head} | none finished in {args.timeout:.0f} s | – | {lower} "
-                      + "".join(f"| > {args.timeout / r[0]:.0f}× " if isinstance(r, tuple) else "| – "
+                      + "".join(f"| > {args.timeout / r[0]:.1f}× " if isinstance(r, tuple) else "| – "
                                 for r in (comb, geom, par)) + "|", flush=True)
-            others = ", ".join(f"{a}: {t:.2f} s / {n} regions" for a, (t, n) in sorted(results.items()))
+            parts = [", ".join(f"{a}: {t:.2f} s / {n} regions" for a, (t, n) in sorted(results.items()))
+                     or "none finished"]
             if timed_out:
-                others += "; stopped at the bound (or failed): " + ", ".join(
-                    f"{a} ({b:.0f} s)" for a, b in sorted(timed_out.items()))
+                parts.append("stopped at the bound (or failed): " + ", ".join(
+                    f"{a} ({b:.0f} s)" for a, b in sorted(timed_out.items())))
             if skipped:
-                others += f"; skipped (budget {args.ppopt_budget:.0f} s spent): {', '.join(skipped)}"
-            print(f"|  ↳ all PPOPT runs | {others or 'none'} |" + " |" * 14, flush=True)
+                parts.append(f"skipped (budget {args.ppopt_budget:.0f} s spent): {', '.join(skipped)}")
+            print(f"|  ↳ all PPOPT runs | {'; '.join(parts)} |" + " |" * 14, flush=True)
     finally:
         pool.shutdown()
 
