@@ -225,3 +225,23 @@ def test_dask_cluster_gives_the_serial_partition(small_chunks):
     assert parallel.stats["parallel_waves"] > 0
     assert [r.active_set for r in parallel.regions] == [r.active_set for r in serial.regions]
     same_regions(parallel, serial)
+
+
+def test_thin_region_keeps_daqps_rows_when_highs_gives_up(monkeypatch):
+    # a 6-state problem had HiGHS fail inside Qhull's minimal rows of a thin region; DAQP's
+    # minimal rows must then stand, and the partition stay exact
+    from empc import _candidates
+    from empc.exceptions import SolverError
+
+    calls = []
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        raise SolverError("HiGHS failed (injected)")
+
+    monkeypatch.setattr(_candidates, "minimal_rows", failing)
+    q = empc.examples.triple_integrator(N=10).to_mpqp()  # has regions thinner than 1e-5
+    part = empc.solve_explicit(q)
+    assert calls and part.status is EnumerationStatus.COMPLETE and len(part.regions) == 329
+    rep = part.verify(n=500, rng=np.random.default_rng(2))
+    assert rep.holes == rep.overlaps == rep.located_infeasible == 0 and rep.max_error_u < 1e-6, rep.summary()
