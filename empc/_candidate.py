@@ -387,22 +387,92 @@ def feasible(A, b, theta, theta_bound):
 
 # verdicts of evaluate_batch
 KIND_DEPENDENT, KIND_INFEASIBLE, KIND_THIN, KIND_REGION, KIND_UNCERTAIN = 0, 1, 2, 3, 4
+#: Coefficients of a linear dependency below this (relative) are not part of the circuit.
+CIRCUIT_TOL = 1e-9
+#: A row touches a thin critical set when its slack at a point of the set is below this (in θ).
+THIN_TOUCH = 1e-6
 
 
 @numba.njit(cache=True)
-def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, flat, ptr,
-                   kinds, pivots, alphas, flags, thetas):
+def dependent_moves(active, pivot, alpha, exhaustive, out):
+    """The drops from an LICQ-violating set, written to ``out``; returns their number.
+
+    Row ``active[pivot]`` is a combination of the rows before it: dropping a member of that
+    circuit restores independence, dropping any other row does not (so only the circuit is
+    dropped, unless ``exhaustive``).
+    """
+    k = active.shape[0]
+    if exhaustive:
+        out[:k] = active
+        return k
+    top = 1.0
+    for q in range(pivot):
+        top = max(top, abs(alpha[q]))
+    n = 0
+    for q in range(pivot):
+        if abs(alpha[q]) > CIRCUIT_TOL * top:
+            out[n] = active[q]
+            n += 1
+    out[n] = active[pivot]
+    return n + 1
+
+
+@numba.njit(cache=True)
+def thin_moves(active, nz, flags, A_lp, b_lp, theta, has_point, exhaustive, out):
+    """The moves from a lower-dimensional critical set: every drop, and some adds.
+
+    A thin set is mostly the common facet of two regions that differ by a swap, reached from
+    one of them and left to the other by a drop; its adds matter only where regions meet in
+    lower dimension.  With a point ``theta`` of the set (``has_point``), only rows whose slack
+    there is within ``THIN_TOUCH`` (or that are identically zero on it) are added: a pruning
+    rule checked against the exhaustive search in the tests.  Without one, every row that is
+    not constant.  With ``nz`` rows active an add would make the set dependent, and the swaps
+    it would lead to are the drops of the sets around: through them ``coupled_masses(N=10)``
+    cascaded into millions of candidates (74,000 without), so then there are no adds.
+
+    Writes the adds, then the drops, to ``out``; returns their numbers.
+    """
+    m = flags.shape[0]
+    k = active.shape[0]
+    nt = theta.shape[0]
+    n_adds = 0
+    if k < nz or (exhaustive and k <= nz):
+        pos = 0
+        for j in range(m):
+            if pos < k and active[pos] == j:
+                pos += 1
+                continue
+            if not exhaustive:
+                if flags[j] == ROW_CONSTANT:
+                    continue
+                if has_point and flags[j] != ROW_IDENTICAL:
+                    slack = b_lp[j]
+                    for c in range(nt):
+                        slack -= A_lp[j, c] * theta[c]
+                    if slack > THIN_TOUCH:
+                        continue
+            out[n_adds] = j
+            n_adds += 1
+    out[n_adds:n_adds + k] = active
+    return n_adds, k
+
+
+@numba.njit(cache=True)
+def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, exhaustive, flat,
+                   ptr, kinds, flags, thetas, moves, n_adds, n_drops, live_A, live_b):
     """Test the candidates ``flat[ptr[c]:ptr[c + 1]]`` (sorted active sets), c = 0, 1, ...
 
     Per candidate: :func:`candidate_rows`, then the compiled least-distance test
-    (:func:`empc._ldp.feasible`) of the critical set with every row shrunk by
-    ``region_radius`` (feasible: a full-dimensional region) and, failing that, relaxed by
-    ``feasibility_tol`` (feasible: a thin set, searched through; infeasible: a dead end).
+    (:func:`feasible`) of the critical set with every row shrunk by ``region_radius``
+    (feasible: a full-dimensional region) and, failing that, relaxed by ``feasibility_tol``
+    (feasible: a thin set, searched through; infeasible: a dead end).
 
-    Outputs, one row per candidate: ``kinds`` (``KIND_*``), ``pivots`` and ``alphas`` (the
-    dependency, for ``KIND_DEPENDENT``), ``flags`` (the row flags), ``thetas`` (a point of the
-    shrunk set, for ``KIND_REGION``).  ``KIND_UNCERTAIN``: neither test was certified, the
-    caller decides with DAQP.
+    Outputs, one row per candidate: ``kinds`` (``KIND_*``); ``flags`` (the row flags);
+    ``thetas`` (a point of the shrunk set for ``KIND_REGION``, of the relaxed set for
+    ``KIND_THIN``); the moves of a dependent or thin set, ``moves[c, :n_adds[c]]`` to add and
+    the next ``n_drops[c]`` to drop (:func:`dependent_moves`, :func:`thin_moves`); and for
+    ``KIND_REGION`` the rows of :func:`candidate_rows`, ``live_A[c]`` and ``live_b[c]``.
+    ``KIND_UNCERTAIN``: neither test was certified, the caller decides with DAQP.
     """
     m = K.shape[0]
     p = theta_A.shape[0]
@@ -428,10 +498,11 @@ def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, f
         for i in active:
             is_active[i] = False
         flags[cand, :] = rowflags
+        n_adds[cand] = 0
+        n_drops[cand] = 0
         if status == DEPENDENT:
             kinds[cand] = KIND_DEPENDENT
-            pivots[cand] = pivot
-            alphas[cand, :pivot] = alpha[:pivot]
+            n_drops[cand] = dependent_moves(active, pivot, alpha, exhaustive, moves[cand])
             continue
         if status == CONSTANT_INFEASIBLE:
             kinds[cand] = KIND_INFEASIBLE
@@ -460,6 +531,8 @@ def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, f
         if full == FEASIBLE:
             kinds[cand] = KIND_REGION
             thetas[cand, :] = theta
+            live_A[cand] = A_lp
+            live_b[cand] = b_lp
             continue
         for j in range(M):
             shifted[j] = rhs[j] + feasibility_tol
@@ -468,5 +541,107 @@ def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, f
             kinds[cand] = KIND_INFEASIBLE
         elif some == FEASIBLE and full == INFEASIBLE:
             kinds[cand] = KIND_THIN
+            thetas[cand, :] = theta
+            n_adds[cand], n_drops[cand] = thin_moves(active, nz, rowflags, A_lp, b_lp, theta, True, exhaustive,
+                                                     moves[cand])
         else:
             kinds[cand] = KIND_UNCERTAIN
+
+
+@numba.njit(cache=True)
+def region_laws(K, Rx, Rc, HinvGT, HinvF, Hinvc, H, F, Y, c, flat, ptr, Z, z0, L, l, Pv, q, r):
+    """The laws of the output regions with active sets ``flat[ptr[i]:ptr[i + 1]]`` (independent).
+
+    For a basis ``B`` the scaled multipliers are ``λ̃_B(x) = L̃ x + l̃`` with
+    ``K_BB [L̃ l̃] = -[Rx_B Rc_B]``, the optimizer ``z(x) = Z x + z0`` with
+    ``Z = -H⁻¹F - H⁻¹G̃_Bᵀ L̃`` and ``z0 = -H⁻¹c - H⁻¹G̃_Bᵀ l̃``, and the value function
+    ``½xᵀPx + qᵀx + r`` of ``½zᵀHz + (Fx + c)ᵀz + ½xᵀYx``.
+
+    Outputs: ``Z`` (n, nz, nx), ``z0`` (n, nz), ``L`` and ``l`` (rows ``ptr[i]:ptr[i + 1]``:
+    one per entry of ``flat``), ``Pv`` (n, nx, nx), ``q`` (n, nx), ``r`` (n,).
+    """
+    nz, nx = HinvF.shape
+    for i in range(ptr.shape[0] - 1):
+        B = flat[ptr[i]:ptr[i + 1]]
+        k = B.shape[0]
+        # Cholesky of K_BB and two triangular solves for the k × (nx + 1) right-hand side
+        C = np.zeros((k, k))
+        for a in range(k):
+            for b_ in range(a + 1):
+                s = K[B[a], B[b_]]
+                for t in range(b_):
+                    s -= C[a, t] * C[b_, t]
+                C[a, b_] = np.sqrt(s) if a == b_ else s / C[b_, b_]
+        X = np.empty((k, nx + 1))
+        for col in range(nx + 1):
+            for a in range(k):
+                v = Rx[B[a], col] if col < nx else Rc[B[a]]
+                for t in range(a):
+                    v -= C[a, t] * X[t, col]
+                X[a, col] = v / C[a, a]
+            for a in range(k - 1, -1, -1):
+                v = X[a, col]
+                for t in range(a + 1, k):
+                    v -= C[t, a] * X[t, col]
+                X[a, col] = v / C[a, a]
+        for a in range(k):
+            for col in range(nx):
+                L[ptr[i] + a, col] = -X[a, col]
+            l[ptr[i] + a] = -X[a, nx]
+        for row in range(nz):
+            for col in range(nx):
+                v = -HinvF[row, col]
+                for a in range(k):
+                    v += HinvGT[row, B[a]] * X[a, col]
+                Z[i, row, col] = v
+            v = -Hinvc[row]
+            for a in range(k):
+                v += HinvGT[row, B[a]] * X[a, nx]
+            z0[i, row] = v
+        # value function: P = ZᵀHZ + FᵀZ + ZᵀF + Y, q = ZᵀH z0 + Fᵀz0 + Zᵀc, r = ½z0ᵀHz0 + cᵀz0
+        HZ = np.zeros((nz, nx + 1))  # H [Z z0]
+        for row in range(nz):
+            for col in range(nx + 1):
+                v = 0.0
+                for t in range(nz):
+                    v += H[row, t] * (Z[i, t, col] if col < nx else z0[i, t])
+                HZ[row, col] = v
+        for a in range(nx):
+            for b_ in range(nx + 1):
+                v = Y[a, b_] if b_ < nx else 0.0
+                for t in range(nz):
+                    zb = Z[i, t, b_] if b_ < nx else z0[i, t]
+                    v += Z[i, t, a] * HZ[t, b_] + F[t, a] * zb
+                    if b_ < nx:
+                        v += Z[i, t, a] * F[t, b_]
+                    else:
+                        v += Z[i, t, a] * c[t]
+                if b_ < nx:
+                    Pv[i, a, b_] = v
+                else:
+                    q[i, a] = v
+        for a in range(nx):
+            for b_ in range(a):
+                Pv[i, a, b_] = Pv[i, b_, a] = 0.5 * (Pv[i, a, b_] + Pv[i, b_, a])
+        v = 0.0
+        for t in range(nz):
+            v += z0[i, t] * (0.5 * HZ[t, nx] + c[t])
+        r[i] = v
+
+
+@numba.njit(cache=True)
+def coinciding(A, b, tol):
+    """For each unit row ``a_i x ≤ b_i`` the first row that is the same hyperplane, shape (p,)."""
+    p, n = A.shape
+    first = np.arange(p)
+    for i in range(p):
+        for j in range(i):
+            if first[j] != j:
+                continue
+            dot = 0.0
+            for col in range(n):
+                dot += A[i, col] * A[j, col]
+            if dot > 1.0 - tol and abs(b[i] - b[j]) < tol * max(1.0, abs(b[i])):
+                first[i] = j
+                break
+    return first

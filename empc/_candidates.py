@@ -25,12 +25,13 @@ from ._candidate import (
     KIND_INFEASIBLE,
     KIND_REGION,
     KIND_THIN,
-    ROW_CONSTANT,
     ROW_IDENTICAL,
     candidate_rows,
+    dependent_moves,
     evaluate_batch,
+    thin_moves,
 )
-from ._critical_region import MERGE_TOL, RANK_TOL, build_region, is_independent, reaches
+from ._critical_region import MERGE_TOL, RANK_TOL, build_regions, is_independent, reaches
 from .exceptions import SolverError
 from .polytope import chebyshev_ball, minimal_rows
 
@@ -41,8 +42,6 @@ FEASIBILITY_TOL = 1e-7
 #: DAQP's Chebyshev radius is trusted beyond this; closer to zero (DAQP's primal tolerance is
 #: 1e-6) cddlib's certified LP decides whether the set is empty, thin or full-dimensional.
 LP_TRUST = 1e-5
-#: A row touches a thin critical set when its slack at a point of the set is below this (in θ).
-THIN_TOUCH = 1e-6
 #: Smallest eigenvalue of ``K_BB`` for a basis ``B`` to count as a part of a dependent set's region.
 WELL_CONDITIONED = 1e-6
 #: An LICQ-violating set with more bases than this is represented by one basis's part.
@@ -51,8 +50,6 @@ MAX_BASES = 256
 MINREP_TRUST = 1e-5
 #: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
 T_MAX = 4.0
-#: Coefficients of a linear dependency below this (relative) are not part of the circuit.
-CIRCUIT_TOL = 1e-9
 
 
 class Kind(enum.Enum):
@@ -114,6 +111,7 @@ class Workspace:
         self.flags = np.zeros(m, dtype=np.int8)
         self.alpha = np.zeros(m)
         self.is_active = np.zeros(m, dtype=bool)
+        self.moves = np.zeros(m, dtype=np.int64)
         self.everything = tuple(range(m))
         self.uncertain = 0  # candidates the compiled test could not certify
 
@@ -157,13 +155,8 @@ class Workspace:
         return self._region(active, idx)
 
     def _dependent(self, active, pivot, alpha):
-        if self.exhaustive:
-            return Outcome(Kind.DEPENDENT, (), active, None)
-        # row `pivot` is a combination of the rows before it: dropping any member of that
-        # circuit restores independence, dropping any other row does not
-        coef = np.abs(alpha[:pivot])
-        circuit = [active[q] for q in np.flatnonzero(coef > CIRCUIT_TOL * max(1.0, coef.max(initial=0.0)))]
-        return Outcome(Kind.DEPENDENT, (), tuple(circuit) + (active[pivot],), None)
+        n = dependent_moves(np.array(active, dtype=np.int64), pivot, alpha, self.exhaustive, self.moves)
+        return Outcome(Kind.DEPENDENT, (), tuple(self.moves[:n].tolist()), None)
 
     def _region(self, active, idx, hint=None):
         """The full-dimensional critical set of ``active`` (kernel rows in the buffers);
@@ -201,10 +194,10 @@ class Workspace:
             if not is_independent(P, T):
                 rows = self._union_of_bases(T, rows)
                 self._rows(active)  # the buffers again hold this candidate's rows
-        region = build_region(P, self.mpqp, active, rows)
+        region = (active, rows)  # built with the chunk's other regions (evaluate)
         key = tuple(sorted(set(active).union(identical))) if identical else active
         if self.exhaustive:
-            return Outcome(Kind.REGION, self._all_adds(active, flags), active, region, key)
+            return Outcome(Kind.REGION, self._all_adds(active), active, region, key)
         facets = keep[keep < P.m]
         self.is_active[idx] = True
         in_active = self.is_active[facets]
@@ -267,34 +260,15 @@ class Workspace:
         n = self.problem.ntheta
         return np.vstack([A, np.eye(n), -np.eye(n)]), np.concatenate([b, self.problem.hi, -self.problem.lo])
 
-    def _thin(self, active, flags, point=None):
-        """A lower-dimensional critical set: every drop, and the adds of the rows that touch it.
+    def _thin(self, active, flags):
+        """A lower-dimensional critical set (kernel rows in the buffers, no point of it known):
+        every drop, and the adds of every row that is not constant (:func:`thin_moves`)."""
+        n_adds, n_drops = thin_moves(np.array(active, dtype=np.int64), self.problem.nz, flags, self.A_lp,
+                                     self.b_lp, np.zeros(self.problem.ntheta), False, self.exhaustive, self.moves)
+        moves = self.moves[:n_adds + n_drops].tolist()
+        return Outcome(Kind.THIN, tuple(moves[:n_adds]), tuple(moves[n_adds:]), None)
 
-        It has no minimal representation to restrict the moves by.  A thin set is mostly
-        the common facet of two regions that differ by a swap, reached from one of them and
-        left to the other by a drop; its adds matter only where regions meet in lower
-        dimension.  With a ``point`` of the set, only rows whose slack there is within
-        ``THIN_TOUCH`` are added: a pruning rule like the two of the module docstring,
-        checked against the exhaustive search in the tests.  Without a point (the reference
-        path), every row that is not constant.
-        """
-        if self.exhaustive:
-            return Outcome(Kind.THIN, self._all_adds(active, flags), active, None)
-        if len(active) >= self.problem.nz:
-            # an add would make the set dependent: the swaps it would lead to are the drops of
-            # the sets around, and through them coupled_masses(N=10) cascaded into millions of
-            # candidates (74,000 without)
-            return Outcome(Kind.THIN, (), active, None)
-        candidates = flags != ROW_CONSTANT
-        if point is not None:
-            self._rows(active)
-            m = self.problem.m
-            slack = self.b_lp[:m] - self.A_lp[:m, :-1] @ point
-            candidates &= (slack <= THIN_TOUCH) | (flags == ROW_IDENTICAL)
-        adds = tuple(j for j in np.flatnonzero(candidates).tolist() if j not in active)
-        return Outcome(Kind.THIN, adds, active, None)
-
-    def _all_adds(self, active, flags):
+    def _all_adds(self, active):
         return tuple(j for j in self.everything if j not in active) if len(active) <= self.problem.nz else ()
 
 
@@ -307,30 +281,37 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
     """
     ws = Workspace(problem, mpqp, region_radius, exhaustive)
     P = problem
-    n = len(candidates)
+    n, m, nt = len(candidates), P.m, P.ntheta
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum([len(a) for a in candidates], out=ptr[1:])
     flat = np.fromiter(itertools.chain.from_iterable(candidates), dtype=np.int64, count=int(ptr[-1]))
     kinds = np.empty(n, dtype=np.int8)
-    pivots = np.zeros(n, dtype=np.int64)
-    alphas = np.zeros((n, P.nz + 1))
-    flags = np.empty((n, P.m), dtype=np.int8)
-    thetas = np.zeros((n, P.ntheta))
-    evaluate_batch(P.K, P.D, P.d_scale, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL, flat, ptr,
-                   kinds, pivots, alphas, flags, thetas)
+    flags = np.empty((n, m), dtype=np.int8)
+    thetas = np.zeros((n, nt))
+    moves = np.zeros((n, m), dtype=np.int64)
+    n_adds = np.zeros(n, dtype=np.int64)
+    n_drops = np.zeros(n, dtype=np.int64)
+    live_A = np.zeros((n, m, nt + 1))
+    live_b = np.zeros((n, m))
+    evaluate_batch(P.K, P.D, P.d_scale, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL,
+                   exhaustive, flat, ptr, kinds, flags, thetas, moves, n_adds, n_drops, live_A, live_b)
+    kinds, n_adds, n_ends = kinds.tolist(), n_adds.tolist(), (n_adds + n_drops).tolist()
     out = []
     for c, active in enumerate(candidates):
         kind = kinds[c]
         if kind == KIND_INFEASIBLE:
             out.append(INFEASIBLE)
-        elif kind == KIND_DEPENDENT:
-            out.append(ws._dependent(active, pivots[c], alphas[c]))
-        elif kind == KIND_THIN:
-            out.append(ws._thin(active, flags[c], thetas[c]))
+        elif kind == KIND_DEPENDENT or kind == KIND_THIN:
+            row = moves[c, :n_ends[c]].tolist()
+            out.append(Outcome(Kind.DEPENDENT if kind == KIND_DEPENDENT else Kind.THIN, tuple(row[:n_adds[c]]),
+                               tuple(row[n_adds[c]:]), None))
         elif kind == KIND_REGION:
-            _, _, idx = ws._rows(active)
-            out.append(ws._region(active, idx, thetas[c]))
+            ws.A_lp[:m], ws.b_lp[:m], ws.flags[:] = live_A[c], live_b[c], flags[c]
+            out.append(ws._region(active, np.array(active, dtype=np.int64), thetas[c]))
         else:
             ws.uncertain += 1
             out.append(ws.test(active))
+    found = [c for c, o in enumerate(out) if o.kind is Kind.REGION]
+    for c, region in zip(found, build_regions(P, mpqp, [out[c].region for c in found])):
+        out[c] = out[c]._replace(region=region)
     return out

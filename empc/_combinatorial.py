@@ -27,7 +27,6 @@ import sys
 import time
 
 import numpy as np
-import scipy.linalg
 
 from . import _daqp
 from ._candidates import Kind, evaluate
@@ -198,12 +197,9 @@ def _start_set(mpqp, P, x0):
     DAQP's working set is linearly independent; where DAQP gives no answer the online QP's
     strongly active rows serve (a dependent set only means the search starts with a swap).
     """
-    L = np.linalg.cholesky(mpqp.H)
-    M = scipy.linalg.solve_triangular(L, mpqp.G[P.origin].T, lower=True).T
-    M /= np.linalg.norm(M, axis=1)[:, None]
     theta0 = (x0 - P.centre) / P.s
     try:
-        sol = _daqp.least_distance(M, P.D[:, :-1] @ theta0 + P.D[:, -1])
+        sol = _daqp.least_distance(P.M, P.D[:, :-1] @ theta0 + P.D[:, -1])
         lam = None if sol is None else sol[1]
     except SolverError:
         lam = mpqp.solve_at(x0).multipliers[P.origin]

@@ -17,6 +17,7 @@ convex hull of their vertices, which Qhull cannot always build in 8 dimensions).
 import numpy as np
 
 from . import _daqp
+from ._candidate import coinciding, region_laws
 from ._validation import readonly
 from .partition import FacetSource, Region
 from .polytope import Polytope
@@ -28,18 +29,6 @@ SAME_ROW_TOL = 1e-9
 MERGE_TOL = 1e-8
 #: Rank tolerance (relative singular value) of the identically active rows.
 RANK_TOL = 1e-10
-
-
-def _laws(P, mpqp, basis):
-    """``Z, z0`` and the scaled multipliers ``λ̃_B(x) = L̃ x + l̃`` of an independent ``basis``."""
-    B = np.asarray(basis, dtype=np.int64)
-    if len(B):
-        sol = np.linalg.solve(P.K[np.ix_(B, B)], np.column_stack([P.Rx[B], P.Rc[B]]))
-        L, l = -sol[:, :-1], -sol[:, -1]
-        HG = P.HinvGT[:, B]
-        return -P.HinvF - HG @ L, -P.Hinvc - HG @ l, L, l
-    nx = P.Rx.shape[1]
-    return -P.HinvF, -P.Hinvc, np.zeros((0, nx)), np.zeros(0)
 
 
 def is_independent(P, rows):
@@ -58,21 +47,37 @@ def _sources(P, active, row_ids):
 
 def _merge_coinciding(A, b, sources):
     """Rows that are the same hyperplane kept once, with the sources of all of them."""
-    same = (A @ A.T > 1.0 - SAME_ROW_TOL) & (np.abs(b[:, None] - b[None, :]) < SAME_ROW_TOL * np.maximum(1.0, np.abs(b)))
-    first = np.argmax(same, axis=1)  # the first row of each group of coinciding rows
+    first = coinciding(A, b, SAME_ROW_TOL)
     kept = np.flatnonzero(first == np.arange(len(b)))
     if len(kept) == len(b):
         return A, b, tuple((s,) for s in sources)
     groups = {int(k): set() for k in kept}
-    for i, f in enumerate(first):
-        groups[int(f)].add(sources[i])
+    for i, f in enumerate(first.tolist()):
+        groups[f].add(sources[i])
     return A[kept], b[kept], tuple(tuple(sorted(groups[int(k)])) for k in kept)
 
 
-def build_region(P, mpqp, active, rows):
-    """The :class:`Region` of critical set ``rows`` (a ``RegionRows``) of active set ``active``."""
+def build_regions(P, mpqp, items):
+    """The :class:`Region` of each ``(active, rows)`` in ``items`` (``rows`` a ``RegionRows``).
+
+    The laws of all of them come from one compiled call (:func:`empc._candidate.region_laws`).
+    """
+    n, nz, nx = len(items), mpqp.nz, mpqp.nx
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum([len(active) for active, _ in items], out=ptr[1:])
+    flat = np.array([j for active, _ in items for j in active], dtype=np.int64)
+    Z, z0 = np.zeros((n, nz, nx)), np.zeros((n, nz))
+    L, l = np.zeros((len(flat), nx)), np.zeros(len(flat))
+    Pv, q, r = np.zeros((n, nx, nx)), np.zeros((n, nx)), np.zeros(n)
+    region_laws(P.K, P.Rx, P.Rc, P.HinvGT, P.HinvF, P.Hinvc, mpqp.H, mpqp.F, mpqp.Y, mpqp.c, flat, ptr,
+                Z, z0, L, l, Pv, q, r)
+    return [_region(P, mpqp, active, rows, Z[i], z0[i], L[ptr[i]:ptr[i + 1]], l[ptr[i]:ptr[i + 1]], Pv[i], q[i],
+                    float(r[i]))
+            for i, (active, rows) in enumerate(items)]
+
+
+def _region(P, mpqp, active, rows, Z, z0, L, l, Pv, q, r):
     T = sorted(set(active).union(rows.identical)) if rows.identical else list(active)
-    Z, z0, L, l = _laws(P, mpqp, active)
     A, b = P.to_x(rows.A, rows.b)
     sources = _sources(P, set(T), rows.row_ids)  # λ rows are those of T's rows, μ rows the others
     centre, radius = P.centre + P.s * rows.centre, P.s * rows.radius
@@ -82,8 +87,9 @@ def build_region(P, mpqp, active, rows):
         G = mpqp.G[P.origin[T]]
         pinv = np.linalg.pinv(G.T)
         Lo, lo = pinv @ -(mpqp.H @ Z + mpqp.F), pinv @ -(mpqp.H @ z0 + mpqp.c)
-    else:
-        # multipliers of T (zero on the weakly active rows), scaled back to the mpQP's rows
+    elif len(T) == len(active):  # multipliers scaled back to the mpQP's rows
+        Lo, lo = L / P.row_norm[T, None], l / P.row_norm[T]
+    else:  # zero on the rows weakly active on the whole region
         pos = np.searchsorted(T, active)
         Lo = np.zeros((len(T), mpqp.nx))
         lo = np.zeros(len(T))
@@ -91,16 +97,13 @@ def build_region(P, mpqp, active, rows):
         Lo /= P.row_norm[T, None]
         lo /= P.row_norm[T]
     A, b, facet_sources = _merge_coinciding(A, b, sources)
-    order = np.argsort(P.origin[T], kind="stable")
-    F, Y, c, H = mpqp.F, mpqp.Y, mpqp.c, mpqp.H
-    HZ = H @ Z
-    Pv = Z.T @ HZ + F.T @ Z + Z.T @ F + Y
+    origin = P.origin[T]
+    order = np.argsort(origin, kind="stable")
     return Region(
         polytope=Polytope(A, b),
-        active_set=tuple(int(P.origin[T[i]]) for i in order),
+        active_set=tuple(origin[order].tolist()),
         Z=readonly(Z), z0=readonly(z0), L=readonly(Lo[order]), l=readonly(lo[order]),
-        P=readonly(0.5 * (Pv + Pv.T)), q=readonly(HZ.T @ z0 + F.T @ z0 + Z.T @ c),
-        r=float(0.5 * z0 @ H @ z0 + c @ z0),
+        P=readonly(Pv), q=readonly(q), r=r,
         interior_point=readonly(np.asarray(centre, dtype=float)), radius=float(radius),
         facet_sources=facet_sources, degenerate=degenerate, nu=mpqp.nu)
 

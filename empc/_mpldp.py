@@ -47,8 +47,10 @@ class MPLDP:
 
     Attributes
     ----------
+    M : ndarray, shape (m, nz)
+        The unit rows of ``G R⁻¹``.
     K : ndarray, shape (m, m)
-        Gram matrix of the unit rows of ``M``.
+        Gram matrix ``M Mᵀ``.
     D : ndarray, shape (m, nθ + 1)
         ``d(θ) = D[:, :nθ] θ + D[:, nθ]``.
     origin : ndarray of int, shape (m,)
@@ -68,6 +70,7 @@ class MPLDP:
         The factor each mpQP row was divided by: mpQP multipliers are ``λ̃ / row_norm``.
     """
 
+    M: np.ndarray
     K: np.ndarray
     D: np.ndarray
     origin: np.ndarray
@@ -158,7 +161,9 @@ def to_mpldp(mpqp):
     zr, pr = _z_rows(mpqp)
     G, w, S = mpqp.G[zr], mpqp.w[zr], mpqp.S[zr]
     L = np.linalg.cholesky(mpqp.H)
-    M = scipy.linalg.solve_triangular(L, G.T, lower=True).T  # G L⁻ᵀ = G R⁻¹
+    # G L⁻ᵀ = G R⁻¹; a contiguous right-hand side: with Gᵀ's transposed layout the same call
+    # took 8 ms instead of 14 µs (scipy 1.x, OpenBLAS)
+    M = scipy.linalg.solve_triangular(L, np.ascontiguousarray(G.T), lower=True).T
     norm = np.linalg.norm(M, axis=1)
     Hinv = scipy.linalg.cho_solve((L, True), np.eye(mpqp.nz))
     Hinv = 0.5 * (Hinv + Hinv.T)
@@ -195,6 +200,6 @@ def to_mpldp(mpqp):
         raise InfeasibleError("a parameter row of the mpQP reads 0 ≤ b with b < 0")
     tA, tb = tA[nonzero] / tn[nonzero, None], tb[nonzero] / tn[nonzero]
     src = tuple(s_ for s_, nz_ in zip(src, nonzero) if nz_)
-    return MPLDP(K=K, D=D[keep], origin=zr[keep], theta_A=tA, theta_b=tb, theta_source=src, lo=-half, hi=half,
+    return MPLDP(M=Mk, K=K, D=D[keep], origin=zr[keep], theta_A=tA, theta_b=tb, theta_source=src, lo=-half, hi=half,
                  centre=centre, s=s, Rx=Rx[keep], Rc=Rc[keep], HinvGT=HinvGT[:, keep], HinvF=Hinv @ mpqp.F,
                  Hinvc=Hinv @ mpqp.c, row_norm=norm[keep], nz=mpqp.nz)
