@@ -22,8 +22,8 @@ from .invariant import (
                          pre_set,
 )
 from .mpc import LinearMPC
-from .mpqp import MPQP, ConstraintLabel, QPSolution
-from .partition import EnumerationStatus, FacetSource, Partition, Region
+from .mpqp import MPQP, ConstraintLabel, LabelKind, QPSolution
+from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, Region
 from .polytope import Polytope
 from .sampling import (
                          SamplingError,
@@ -50,9 +50,11 @@ __all__ = [
     "DimensionError",
     "EmpcError",
     "EnumerationStatus",
+    "FacetKind",
     "FacetSource",
     "FileFormatError",
     "InfeasibleError",
+    "LabelKind",
     "LinearMPC",
     "MPQP",
     "Partition",

@@ -33,7 +33,7 @@ from . import _daqp
 from ._candidates import Kind, evaluate
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError, SolverError, UnboundedError
-from .partition import EnumerationStatus, Partition
+from .partition import EnumerationStatus, FacetKind, Partition
 from .polytope import Polytope
 from .solvers import LPStatus, solve_lp
 
@@ -102,7 +102,7 @@ def _feasible_set(mpqp, regions, scale):
     """
     A = np.vstack([r.polytope.A for r in regions])
     b = np.concatenate([r.polytope.b for r in regions])
-    given = np.array([any(s.kind in ("domain", "parameter") for s in src)
+    given = np.array([any(s.kind in (FacetKind.DOMAIN, FacetKind.PARAMETER) for s in src)
                       for r in regions for src in r.facet_sources])
     keys = np.round(np.column_stack([A, b / scale]) / PLANE_QUANTUM).astype(np.int64)
     keys, first = np.unique(keys, axis=0, return_index=True)

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import _daqp
 from ._validation import readonly
-from .partition import FacetSource, Region
+from .partition import FacetKind, FacetSource, Region
 from .polytope import Polytope
 from .solvers import solve_lp
 
@@ -52,7 +52,7 @@ def is_independent(P, rows):
 
 def _sources(P, active, row_ids):
     m, origin = P.m, P.origin.tolist()
-    return [P.theta_source[j - m] if j >= m else FacetSource("dual" if j in active else "primal", origin[j])
+    return [P.theta_source[j - m] if j >= m else FacetSource(FacetKind.DUAL if j in active else FacetKind.PRIMAL, origin[j])
             for j in row_ids.tolist()]
 
 

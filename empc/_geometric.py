@@ -40,7 +40,7 @@ import scipy.linalg
 from . import _cdd
 from ._validation import readonly
 from .exceptions import InfeasibleError, SolverError, UnboundedError
-from .partition import EnumerationStatus, FacetSource, Partition, Region
+from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, Region
 from .polytope import Polytope, chebyshev_ball, minimal_rows
 from .solvers import LPStatus, solve_lp, solve_qp
 
@@ -97,11 +97,11 @@ def _prepare(mpqp, tol):
     if mpqp.domain is not None:
         Px.append(mpqp.domain.A)
         px.append(mpqp.domain.b)
-        psrc += [FacetSource("domain", i) for i in range(mpqp.domain.n_constraints)]
+        psrc += [FacetSource(FacetKind.DOMAIN, i) for i in range(mpqp.domain.n_constraints)]
     xr = np.flatnonzero(x_only)
     Px.append(-Sn[xr])
     px.append(wn[xr])
-    psrc += [FacetSource("parameter", int(i)) for i in xr]
+    psrc += [FacetSource(FacetKind.PARAMETER, int(i)) for i in xr]
     nx = mpqp.nx
     Hinv = np.linalg.inv(mpqp.H)
     Hinv = 0.5 * (Hinv + Hinv.T)
@@ -184,8 +184,8 @@ class _Enumerator:
         self.row_bases = {}  # active set -> orthonormal basis of its rows of G, shape (nz, k)
         self.laws_cache = {}  # active set -> _laws(active set)
         self.prepared_row = {int(i): k for k, i in enumerate(prep.origin)}  # mpQP row -> prepared row
-        self.primal_source = [FacetSource("primal", int(i)) for i in prep.origin]
-        self.dual_source = [FacetSource("dual", int(i)) for i in prep.origin]
+        self.primal_source = [FacetSource(FacetKind.PRIMAL, int(i)) for i in prep.origin]
+        self.dual_source = [FacetSource(FacetKind.DUAL, int(i)) for i in prep.origin]
         self.margin_lp = None  # (c, A) of the infeasibility-margin LP, built on first use
         self.rows_A = np.zeros((0, self.nx))
         self.rows_b = np.zeros(0)
@@ -311,7 +311,7 @@ class _Enumerator:
             DA, Db = self._dual_cone(Aarr, Z, z0)
             rows_A.append(DA)
             rows_b.append(Db)
-            sources += [FacetSource("degenerate", -1)] * len(Db)
+            sources += [FacetSource(FacetKind.DEGENERATE, -1)] * len(Db)
             pinv = np.linalg.pinv(p.G[Aarr].T)
             L = pinv @ -(p.H @ Z + p.F)
             l = pinv @ -(p.H @ z0 + p.c)
@@ -536,7 +536,7 @@ class _Enumerator:
         if plain is None or nb.degenerate or self.keys[neighbour] != plain:
             return False
         src = region.facet_sources[f][0]
-        mirror = {"primal": "dual", "dual": "primal"}[src.kind]
+        mirror = {FacetKind.PRIMAL: FacetKind.DUAL, FacetKind.DUAL: FacetKind.PRIMAL}[src.kind]
         match = self._mirror_facets(neighbour, region.polytope.A[f], region.polytope.b[f])
         return any(nb.facet_sources[g] == (FacetSource(mirror, src.index),) for g in match)
 
@@ -551,10 +551,10 @@ class _Enumerator:
         The facet's constraint enters (primal) or leaves (dual), Tøndel et al. 2003; None for
         a facet with several or other sources.
         """
-        if len(sources) != 1 or sources[0].kind not in ("primal", "dual"):
+        if len(sources) != 1 or sources[0].kind not in (FacetKind.PRIMAL, FacetKind.DUAL):
             return None
         i = self.prepared_row[sources[0].index]
-        if sources[0].kind == "dual":
+        if sources[0].kind is FacetKind.DUAL:
             return tuple(j for j in key if j != i)
         return tuple(sorted(key + (i,)))
 
@@ -627,7 +627,7 @@ class _Enumerator:
         plane_keys = self._plane_keys(PA, Pb)
         vertices, incidence = self.vertices[index]
         for f, sources in enumerate(region.facet_sources):
-            if any(s.kind in ("domain", "parameter") for s in sources):
+            if any(s.kind in (FacetKind.DOMAIN, FacetKind.PARAMETER) for s in sources):
                 self._add_boundary(plane_keys[f], PA[f], Pb[f])
                 continue  # boundary of the feasible set
             if plane_keys[f] in self.boundary:

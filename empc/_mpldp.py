@@ -29,7 +29,7 @@ import numpy as np
 import scipy.linalg
 
 from .exceptions import InfeasibleError, UnboundedError
-from .partition import FacetSource
+from .partition import FacetKind, FacetSource
 from .solvers import LPStatus, solve_lp
 
 #: Rows whose z-part is this small relative to the whole row are parameter rows.
@@ -171,10 +171,10 @@ def to_mpldp(mpqp):
     if mpqp.domain is not None:
         PA.append(mpqp.domain.A)
         pb.append(mpqp.domain.b)
-        src += [FacetSource("domain", i) for i in range(mpqp.domain.n_constraints)]
+        src += [FacetSource(FacetKind.DOMAIN, i) for i in range(mpqp.domain.n_constraints)]
     PA.append(-mpqp.S[pr])
     pb.append(mpqp.w[pr])
-    src += [FacetSource("parameter", int(i)) for i in pr]
+    src += [FacetSource(FacetKind.PARAMETER, int(i)) for i in pr]
     PA, pb = np.vstack(PA).reshape(-1, mpqp.nx), np.concatenate(pb)
     lo, hi = _bounding_box(mpqp, mpqp.G[zr], w, S, PA, pb)
     centre = (lo + hi) / 2

@@ -1,39 +1,133 @@
-"""Versioned, portable files for partitions (``.npz``, no pickle).
+"""Versioned, portable files for partitions (``.npz``, no pickle, with a checksum).
 
 The file holds the mpQP (so a loaded partition can still be checked against the online QP)
-and every region's data, flattened into plain float64 / int64 arrays with offsets.  Loading
-validates the marker, the version, every key and every shape; anything else is a
-:class:`~empc.FileFormatError`.  A round trip is bit-exact.
+and every region's data, flattened into plain float64 / int64 / bool arrays with counts.  The
+columns of the regions follow ``dataclasses.fields(Region)`` through :data:`REGION_LAYOUT`, one
+entry per field.  A round trip is bit-exact.
+
+Loading trusts nothing: every ``.npy`` header is checked against the bytes stored before
+anything is allocated (:mod:`empc._npz`), then the marker, the version, the SHA-256 checksum
+of the arrays, every key, dtype and shape, every count and index range, and finally that each
+region's Chebyshev ball lies in its polytope and its law satisfies its active constraints at
+the ball's centre.  Whatever fails is a :class:`~empc.FileFormatError`: a damaged or edited
+file is refused, never loaded as a different controller.
 """
 
 import json
-import zipfile
+from dataclasses import fields
+from typing import Callable, NamedTuple
 
 import numpy as np
 
-from ._validation import readonly
+from ._npz import CHECKSUM_KEY, checksum, read_npz, write_npz
+from ._validation import as_positive, read_only_view
 from .exceptions import DimensionError, FileFormatError
-from .mpqp import MPQP, ConstraintLabel
-from .partition import EnumerationStatus, FacetSource, Partition, Region
+from .mpqp import MPQP, ConstraintLabel, LabelKind
+from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, Region
 from .polytope import Polytope
 
-__all__ = ["save_partition", "load_partition", "FORMAT", "VERSION"]
+__all__ = ["save_partition", "load_partition", "FORMAT", "VERSION", "REGION_LAYOUT"]
 
 FORMAT = "empc.Partition"
-VERSION = 1
-_LABEL_KINDS = ("row", "input", "state", "terminal")
-_SOURCE_KINDS = ("primal", "dual", "domain", "parameter", "degenerate")
+#: 2 added the checksum and named the region columns after the fields of :class:`Region`.
+VERSION = 2
+# The codes written for the kinds: positions in these tuples, part of the format (append only).
+_LABEL_KINDS = (LabelKind.ROW, LabelKind.INPUT, LabelKind.STATE, LabelKind.TERMINAL)
+_FACET_KINDS = (FacetKind.PRIMAL, FacetKind.DUAL, FacetKind.DOMAIN, FacetKind.PARAMETER, FacetKind.DEGENERATE)
+_FLOAT, _INT, _BOOL, _TEXT = np.dtype(np.float64), np.dtype(np.int64), np.dtype(bool), "text"
+
+
+class Column(NamedTuple):
+    """One array of the file.
+
+    Attributes
+    ----------
+    dtype : numpy.dtype or "text"
+        ``"text"``: a unicode string of any length.
+    shape : tuple of str
+        Names of its dimensions (see :func:`_dimensions`).  For a region column the first
+        says how many rows each region owns: ``"R"`` one, ``"rows"`` its facets, ``"active"``
+        its active constraints, ``"sources"`` the sources of its facets.
+    block : callable, optional
+        ``Region -> array_like``: the region's rows (region columns only).
+    """
+
+    dtype: object
+    shape: tuple
+    block: Callable = None
+
+
+# Each field of Region: its columns, and how to rebuild the field from one region's blocks
+# (a dict key -> rows; a one-row block arrives as that row) and the mpQP.
+REGION_LAYOUT = {
+    "polytope": ({"n_rows": Column(_INT, ("R",), lambda r: r.polytope.n_constraints),
+                  "polytope_A": Column(_FLOAT, ("rows", "nx"), lambda r: r.polytope.A),
+                  "polytope_b": Column(_FLOAT, ("rows",), lambda r: r.polytope.b)},
+                 lambda b, q: Polytope(b["polytope_A"], b["polytope_b"])),
+    "active_set": ({"n_active": Column(_INT, ("R",), lambda r: len(r.active_set)),
+                    "active_set": Column(_INT, ("active",), lambda r: r.active_set)},
+                   lambda b, q: tuple(int(i) for i in b["active_set"])),
+    **{name: ({name: Column(_FLOAT, shape, lambda r, name=name: getattr(r, name))},
+              lambda b, q, name=name: read_only_view(b[name]))
+       for name, shape in dict(Z=("R", "nz", "nx"), z0=("R", "nz"), L=("active", "nx"), l=("active",),
+                               P=("R", "nx", "nx"), q=("R", "nx"), interior_point=("R", "nx")).items()},
+    **{name: ({name: Column(dtype, ("R",), lambda r, name=name: getattr(r, name))},
+              lambda b, q, name=name, cast=cast: cast(b[name]))
+       for name, dtype, cast in (("r", _FLOAT, float), ("radius", _FLOAT, float), ("degenerate", _BOOL, bool))},
+    "facet_sources": ({"n_sources": Column(_INT, ("rows",), lambda r: [len(s) for s in r.facet_sources]),
+                       "facet_kind": Column(_INT, ("sources",), lambda r: [_FACET_KINDS.index(s.kind)
+                                                                            for srcs in r.facet_sources for s in srcs]),
+                       "facet_index": Column(_INT, ("sources",), lambda r: [s.index for srcs in r.facet_sources
+                                                                             for s in srcs])},
+                      lambda b, q: _facet_sources(b["n_sources"], b["facet_kind"], b["facet_index"])),
+    "nu": ({}, lambda b, q: q.nu),
+}
+
+_HEADER = {"format": Column(_TEXT, ()), "version": Column(_INT, ()), CHECKSUM_KEY: Column(_TEXT, ())}
+_PROBLEM = {
+    "H": Column(_FLOAT, ("nz", "nz")), "F": Column(_FLOAT, ("nz", "nx")), "G": Column(_FLOAT, ("m", "nz")),
+    "w": Column(_FLOAT, ("m",)), "S": Column(_FLOAT, ("m", "nx")), "c": Column(_FLOAT, ("nz",)),
+    "Y": Column(_FLOAT, ("nx", "nx")), "nu": Column(_INT, ()),
+    "has_domain": Column(_BOOL, ()), "domain_A": Column(_FLOAT, ("dom", "nx")), "domain_b": Column(_FLOAT, ("dom",)),
+    "label_kind": Column(_INT, ("m",)), "label_step": Column(_INT, ("m",)), "label_row": Column(_INT, ("m",)),
+    "status": Column(_TEXT, ()), "stats": Column(_TEXT, ()),
+    "has_feasible_set": Column(_BOOL, ()), "feasible_A": Column(_FLOAT, ("feas", "nx")),
+    "feasible_b": Column(_FLOAT, ("feas",)),
+}
+
+
+def _region_columns():
+    """Every region column, in the order of ``fields(Region)``."""
+    return {key: col for f in fields(Region) for key, col in REGION_LAYOUT[f.name][0].items()}
+
+
+def _facet_sources(n_sources, kinds, indices):
+    """One region's facet sources: a tuple per facet of ``n_sources[f]`` FacetSource."""
+    ends = np.cumsum(n_sources)
+    return tuple(tuple(FacetSource(_FACET_KINDS[k], int(i)) for k, i in zip(kinds[a:b], indices[a:b]))
+                 for a, b in zip(ends - n_sources, ends))
+
+
+def _stack(blocks, col, tail):
+    """The column ``col`` of the file: the regions' blocks of rows, concatenated."""
+    rows = [np.asarray(b, dtype=col.dtype).reshape((-1, *tail)) for b in blocks]
+    return np.concatenate(rows) if rows else np.zeros((0, *tail), dtype=col.dtype)
 
 
 def save_partition(part, path):
-    """Write ``part`` to ``path`` (``.npz``; numpy appends the suffix if missing)."""
+    """Write ``part`` to ``path`` (``.npz``; numpy appends the suffix if missing).
+
+    Parameters
+    ----------
+    part : Partition
+    path : str or os.PathLike
+    """
     q = part.mpqp
-    regs = part.regions
-    sources = [s for r in regs for srcs in r.facet_sources for s in srcs]
+    dims = dict(nx=q.nx, nz=q.nz)
     data = dict(
-        format=np.array(FORMAT), version=np.array(VERSION),
+        format=np.array(FORMAT), version=np.array(VERSION, dtype=np.int64),
         status=np.array(part.status.value), stats=np.array(json.dumps(part.stats)),
-        H=q.H, F=q.F, G=q.G, w=q.w, S=q.S, c=q.c, Y=q.Y, nu=np.array(q.nu),
+        H=q.H, F=q.F, G=q.G, w=q.w, S=q.S, c=q.c, Y=q.Y, nu=np.array(q.nu, dtype=np.int64),
         has_domain=np.array(q.domain is not None),
         domain_A=q.domain.A if q.domain is not None else np.zeros((0, q.nx)),
         domain_b=q.domain.b if q.domain is not None else np.zeros(0),
@@ -43,87 +137,189 @@ def save_partition(part, path):
         label_kind=np.array([_LABEL_KINDS.index(lab.kind) for lab in q.labels], dtype=np.int64),
         label_step=np.array([lab.step for lab in q.labels], dtype=np.int64),
         label_row=np.array([lab.row for lab in q.labels], dtype=np.int64),
-        n_rows=np.array([r.polytope.n_constraints for r in regs], dtype=np.int64),
-        poly_A=np.vstack([r.polytope.A for r in regs]),
-        poly_b=np.concatenate([r.polytope.b for r in regs]),
-        n_active=np.array([len(r.active_set) for r in regs], dtype=np.int64),
-        active=np.array([i for r in regs for i in r.active_set], dtype=np.int64),
-        Z=np.stack([r.Z for r in regs]), z0=np.stack([r.z0 for r in regs]),
-        L=np.vstack([r.L for r in regs]).reshape(-1, q.nx), l=np.concatenate([r.l for r in regs]),
-        P=np.stack([r.P for r in regs]), q=np.stack([r.q for r in regs]),
-        r=np.array([r.r for r in regs]),
-        interior=np.stack([r.interior_point for r in regs]), radius=np.array([r.radius for r in regs]),
-        degenerate=np.array([r.degenerate for r in regs]),
-        n_sources=np.array([len(s) for r in regs for s in r.facet_sources], dtype=np.int64),
-        source_kind=np.array([_SOURCE_KINDS.index(s.kind) for s in sources], dtype=np.int64),
-        source_index=np.array([s.index for s in sources], dtype=np.int64),
     )
-    np.savez(path, **data)
+    for key, col in _region_columns().items():
+        data[key] = _stack([col.block(r) for r in part.regions], col, tuple(dims[d] for d in col.shape[1:]))
+    write_npz(path, data)
 
 
-def _split(flat, counts):
-    return np.split(flat, np.cumsum(counts)[:-1]) if len(counts) else []
-
-
-def load_partition(path):
+def load_partition(path, *, tol=1e-6):
     """Read a partition written by :func:`save_partition`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    tol : float
+        Relative tolerance of the consistency checks: each region's Chebyshev ball must lie in
+        its polytope, and its law satisfy the problem's constraints at the ball's centre (the
+        active ones with equality), to ``tol`` times the scale of the rows involved.
+
+    Returns
+    -------
+    Partition
 
     Raises
     ------
     FileFormatError
-        If the file is missing, not an npz archive, truncated, of a foreign format, of an
-        unknown version, or inconsistent.
+        If the file is not an npz archive, is truncated, damaged (its checksum does not match)
+        or edited, of a foreign format or another version, or inconsistent in any count,
+        index, shape, dtype or region.
+    OSError
+        If ``path`` cannot be opened (:class:`FileNotFoundError` if it does not exist): the
+        error is about the path, not the content of a file.
     """
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            data = {k: f[k] for k in f.files}
-    except FileNotFoundError:
-        raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise FileFormatError(f"{path} is not a readable .npz archive: {exc}") from exc
-    if "format" not in data or data["format"].shape != () or str(data["format"]) != FORMAT:
+    tol = as_positive(tol, "tol")
+    d = read_npz(path)
+    fmt = d.get("format")
+    if fmt is None or fmt.shape != () or fmt.dtype.kind != "U" or str(fmt) != FORMAT:
         raise FileFormatError(f"{path} is not an {FORMAT} file")
-    version = int(data["version"]) if "version" in data else None
-    if version != VERSION:
-        raise FileFormatError(f"{path} has format version {version}; this empc reads version {VERSION}")
+    version = d.get("version")
+    if version is None or version.shape != () or version.dtype.kind not in "iu":
+        raise FileFormatError(f"{path} has no integer format version (got {version!r})")
+    if int(version) != VERSION:
+        raise FileFormatError(f"{path} has format version {int(version)}; this empc reads version {VERSION} only"
+                              + (" (version 1 had no checksum: solve and save again)" if int(version) == 1 else ""))
     try:
-        return _build(data)
-    except KeyError as exc:
-        raise FileFormatError(f"{path} lacks the entry {exc}") from exc
-    except (DimensionError, ValueError, IndexError, TypeError) as exc:
+        _check_columns(d)
+        if str(d[CHECKSUM_KEY]) != checksum(d):
+            raise ValueError("its checksum does not match its arrays: the file is damaged or was edited")
+        dims = _dimensions(d)
+        _check_ranges(d, dims)
+        part = _build(d)
+        _check_regions(part, tol)
+    except (DimensionError, ValueError, RecursionError) as exc:  # RecursionError: JSON nested too deep
         raise FileFormatError(f"{path} is inconsistent: {exc}") from exc
+    return part
+
+
+def _check_columns(d):
+    """Every key present and no other, each of its dtype and number of dimensions."""
+    layout = {**_HEADER, **_PROBLEM, **_region_columns()}
+    if set(d) != set(layout):
+        missing, extra = sorted(set(layout) - set(d)), sorted(set(d) - set(layout))
+        raise ValueError(f"it lacks the entries {missing} and has the unknown entries {extra}")
+    for key, col in layout.items():
+        arr = d[key]
+        ok = arr.dtype.kind == "U" if col.dtype == _TEXT else arr.dtype.newbyteorder("=") == col.dtype
+        if not ok or arr.ndim != len(col.shape):
+            raise ValueError(f"{key} is a {arr.ndim}-d array of {arr.dtype}, expected {len(col.shape)}-d of {col.dtype}")
+
+
+def _dimensions(d):
+    """The sizes the shapes are named by, after checking the counts and every shape."""
+    dims = dict(nz=d["H"].shape[0], nx=d["F"].shape[1], m=d["G"].shape[0], dom=d["domain_A"].shape[0],
+                feas=d["feasible_A"].shape[0], R=len(d["n_rows"]))
+    # At least one facet per region and one source per facet; each count at most its column's
+    # length, so that their sums cannot overflow.
+    for count, dim, column, least in (("n_rows", "rows", "polytope_b", 1), ("n_active", "active", "active_set", 0),
+                                      ("n_sources", "sources", "facet_kind", 1)):
+        c = d[count]
+        if np.any(c < least) or np.any(c > len(d[column])):
+            raise ValueError(f"{count} must hold counts in [{least}, {len(d[column])}]")
+        dims[dim] = int(c.sum())
+    for key, col in {**_HEADER, **_PROBLEM, **_region_columns()}.items():
+        expected = tuple(dims[n] for n in col.shape)
+        if d[key].shape != expected:
+            raise ValueError(f"{key} has shape {d[key].shape}, expected {expected} from the counts")
+    return dims
+
+
+def _check_ranges(d, dims):
+    """Every index in its range, every flag matching its data, every number finite."""
+    m = dims["m"]
+    for key, col in {**_PROBLEM, **_region_columns()}.items():
+        if col.dtype == _FLOAT and not np.all(np.isfinite(d[key])):
+            raise ValueError(f"{key} contains NaN or inf")
+    if not 1 <= int(d["nu"]) <= dims["nz"]:
+        raise ValueError(f"nu={int(d['nu'])} is outside [1, nz={dims['nz']}]")
+    for flag, dim in (("has_domain", "dom"), ("has_feasible_set", "feas")):
+        if not bool(d[flag]) and dims[dim]:
+            raise ValueError(f"{flag} is False but the file holds {dims[dim]} rows of that set")
+    _check_index(d["label_kind"], 0, len(_LABEL_KINDS), "label_kind")
+    _check_index(d["label_step"], -1, None, "label_step")
+    _check_index(d["label_row"], 0, None, "label_row")
+    _check_index(d["facet_kind"], 0, len(_FACET_KINDS), "facet_kind")
+    kind, index = d["facet_kind"], d["facet_index"]
+    code = {k: _FACET_KINDS.index(k) for k in FacetKind}
+    for k, lo, hi in ((FacetKind.PRIMAL, 0, m), (FacetKind.DUAL, 0, m), (FacetKind.PARAMETER, 0, m),
+                      (FacetKind.DOMAIN, 0, dims["dom"]), (FacetKind.DEGENERATE, -1, 0)):
+        _check_index(index[kind == code[k]], lo, hi, f"facet_index of {k.value} facets")
+    _check_index(d["active_set"], 0, m, "active_set")
+    region_of = np.repeat(np.arange(dims["R"]), d["n_active"])
+    if np.any(np.diff(d["active_set"])[region_of[1:] == region_of[:-1]] <= 0):
+        raise ValueError("active_set must be sorted and without repeats within each region")
+    if not np.all(d["radius"] > 0):
+        raise ValueError("radius must be positive (regions are full-dimensional)")
+    if str(d["status"]) not in {s.value for s in EnumerationStatus}:
+        raise ValueError(f"status {str(d['status'])!r} is not an EnumerationStatus")
+    if not isinstance(json.loads(str(d["stats"])), dict):
+        raise ValueError("stats must be a JSON object")
+
+
+def _check_index(values, lo, hi, name):
+    """``lo <= values < hi`` (no upper bound if ``hi`` is None)."""
+    if np.any(values < lo) or (hi is not None and np.any(values >= hi)):
+        raise ValueError(f"{name} must lie in [{lo}, {'∞' if hi is None else hi})")
+
+
+def _split(arr, counts):
+    """``arr`` cut into consecutive blocks of ``counts[i]`` rows."""
+    return np.split(arr, np.cumsum(counts)[:-1]) if len(counts) else []
+
+
+def _blocks(arr, col, d):
+    """A region column cut into one block per region (a one-row block as that row)."""
+    first = col.shape[0]
+    if first == "R":
+        return list(arr)
+    if first == "sources":
+        return _split(arr, [int(c.sum()) for c in _split(d["n_sources"], d["n_rows"])])
+    return _split(arr, d[{"rows": "n_rows", "active": "n_active"}[first]])
 
 
 def _build(d):
-    nx = d["F"].shape[1]
     domain = Polytope(d["domain_A"], d["domain_b"]) if bool(d["has_domain"]) else None
     labels = [ConstraintLabel(_LABEL_KINDS[k], int(s), int(r))
               for k, s, r in zip(d["label_kind"], d["label_step"], d["label_row"])]
     q = MPQP(d["H"], d["F"], d["G"], d["w"], d["S"], c=d["c"], domain=domain, nu=int(d["nu"]), Y=d["Y"],
              labels=labels)
-    n_rows, n_active = d["n_rows"], d["n_active"]
-    R = len(n_rows)
-    if d["poly_A"].shape != (n_rows.sum(), nx) or d["Z"].shape != (R, q.nz, nx) or len(d["n_sources"]) != n_rows.sum():
-        raise ValueError("region arrays do not match their counts")
-    for key, shape in dict(z0=(R, q.nz), P=(R, nx, nx), q=(R, nx), r=(R,), interior=(R, nx), radius=(R,),
-                           degenerate=(R,), L=(n_active.sum(), nx), l=(n_active.sum(),)).items():
-        if d[key].shape != shape:
-            raise ValueError(f"{key} has shape {d[key].shape}, expected {shape}")
-    for key in ("poly_A", "poly_b", "Z", "z0", "L", "l", "P", "q", "r", "interior", "radius"):
-        if not np.all(np.isfinite(d[key])):
-            raise ValueError(f"{key} contains NaN or inf")
-    sources = [FacetSource(_SOURCE_KINDS[k], int(i)) for k, i in zip(d["source_kind"], d["source_index"])]
-    src_per_row = [tuple(sources[a:b]) for a, b in zip(np.r_[0, np.cumsum(d["n_sources"])[:-1]],
-                                                       np.cumsum(d["n_sources"]))]
-    row_src = _split(np.arange(len(src_per_row)), n_rows)
+    blocks = {key: _blocks(d[key], col, d) for key, col in _region_columns().items()}
     regions = []
-    for i, (A, b, act, L, l, rows) in enumerate(zip(_split(d["poly_A"], n_rows), _split(d["poly_b"], n_rows),
-                                                     _split(d["active"], n_active), _split(d["L"], n_active),
-                                                     _split(d["l"], n_active), row_src)):
-        regions.append(Region(
-            polytope=Polytope(A, b), active_set=tuple(int(a) for a in act),
-            Z=readonly(d["Z"][i]), z0=readonly(d["z0"][i]), L=readonly(L), l=readonly(l), P=readonly(d["P"][i]), q=readonly(d["q"][i]),
-            r=float(d["r"][i]), interior_point=readonly(d["interior"][i]), radius=float(d["radius"][i]),
-            facet_sources=tuple(src_per_row[j] for j in rows), degenerate=bool(d["degenerate"][i]), nu=q.nu))
+    for i in range(len(d["n_rows"])):
+        values = {}
+        for f in fields(Region):
+            columns, rebuild = REGION_LAYOUT[f.name]
+            values[f.name] = rebuild({key: blocks[key][i] for key in columns}, q)
+        regions.append(Region(**values))
     feasible = Polytope(d["feasible_A"], d["feasible_b"]) if bool(d["has_feasible_set"]) else None
     return Partition(tuple(regions), q, EnumerationStatus(str(d["status"])), json.loads(str(d["stats"])), feasible)
+
+
+def _check_regions(part, tol):
+    """Each region's ball inside its polytope, and its laws the KKT point at the ball's centre.
+
+    At the centre ``x`` the law's ``z`` must be feasible with its active rows tight, the
+    multipliers ``λ`` make the Lagrangian stationary (and are non-negative unless the active
+    set is degenerate), and ``V(x)`` is the QP's value: a file whose regions were swapped or
+    re-cut, even with a recomputed checksum, fails here.
+    """
+    q = part.mpqp
+    for i, reg in enumerate(part.regions):
+        A, b, x = reg.polytope.A, reg.polytope.b, reg.interior_point
+        if np.any(b - A @ x < reg.radius - tol * (1.0 + np.abs(b) + np.abs(A) @ np.abs(x) + reg.radius)):
+            raise ValueError(f"region {i}: its Chebyshev ball does not lie in its polytope")
+        act = list(reg.active_set)
+        z, lam, GA = reg.Z @ x + reg.z0, reg.L @ x + reg.l, q.G[act]
+        slack = q.G @ z - q.w - q.S @ x
+        slack_scale = 1.0 + np.abs(q.G) @ np.abs(z) + np.abs(q.w) + np.abs(q.S) @ np.abs(x)
+        grad = q.H @ z + q.F @ x + q.c + GA.T @ lam
+        grad_scale = 1.0 + np.abs(q.H) @ np.abs(z) + np.abs(q.F) @ np.abs(x) + np.abs(q.c) + np.abs(GA).T @ np.abs(lam)
+        lin = q.F @ x + q.c
+        value = 0.5 * z @ q.H @ z + lin @ z + 0.5 * x @ q.Y @ x
+        value_scale = 1.0 + 0.5 * np.abs(z) @ np.abs(q.H) @ np.abs(z) + np.abs(lin) @ np.abs(z) \
+            + 0.5 * np.abs(x) @ np.abs(q.Y) @ np.abs(x)
+        if (np.any(slack > tol * slack_scale) or np.any(np.abs(slack[act]) > tol * slack_scale[act])
+                or np.any(np.abs(grad) > tol * grad_scale)
+                or (not reg.degenerate and np.any(lam < -tol * (1.0 + np.abs(lam).max(initial=0.0))))
+                or abs(reg.value(x)[0] - value) > tol * value_scale):
+            raise ValueError(f"region {i}: its laws are not the solution of the problem at its Chebyshev centre")

@@ -7,7 +7,7 @@ import numpy as np
 
 from ._validation import KeepsArraysReadOnly, as_count, as_matrix, read_only_view
 from .exceptions import DimensionError
-from .mpqp import MPQP, ConstraintLabel
+from .mpqp import MPQP, ConstraintLabel, LabelKind
 from .polytope import Polytope, as_polytope
 
 __all__ = ["LinearMPC"]
@@ -151,10 +151,10 @@ class LinearMPC(KeepsArraysReadOnly):
             G_rows.append(Gk)
             w_rows.append(self.U.b)
             S_rows.append(np.zeros((self.U.n_constraints, nx)))
-            labels += [ConstraintLabel("input", k, i) for i in range(self.U.n_constraints)]
-        sets = [("state", self.X, k) for k in range(1, N + 1)]
+            labels += [ConstraintLabel(LabelKind.INPUT, k, i) for i in range(self.U.n_constraints)]
+        sets = [(LabelKind.STATE, self.X, k) for k in range(1, N + 1)]
         if self.terminal_set is not None:
-            sets.append(("terminal", self.terminal_set, N))
+            sets.append((LabelKind.TERMINAL, self.terminal_set, N))
         for kind, P, k in sets:
             blk = slice((k - 1) * nx, k * nx)
             G_rows.append(P.A @ Gamma[blk])

@@ -1,6 +1,7 @@
 """Multiparametric quadratic programs and their online (pointwise) solution."""
 
 from dataclasses import dataclass, field
+from enum import Enum
 from functools import cached_property
 from typing import NamedTuple
 
@@ -11,7 +12,20 @@ from .exceptions import DimensionError, InfeasibleError
 from .polytope import Polytope
 from .solvers import LPStatus, solve_qp
 
-__all__ = ["MPQP", "ConstraintLabel", "QPSolution"]
+__all__ = ["MPQP", "ConstraintLabel", "LabelKind", "QPSolution"]
+
+
+class LabelKind(str, Enum):
+    """What a row of ``G z ≤ w + S x`` constrains (the ``kind`` of a :class:`ConstraintLabel`).
+
+    The members are ``str`` valued, so ``label.kind == "terminal"`` keeps working for code
+    written against the plain strings of earlier versions.
+    """
+
+    ROW = "row"  #: a row of an mpQP built directly
+    INPUT = "input"  #: a row of ``U`` at step ``k``
+    STATE = "state"  #: a row of ``X`` at step ``k``
+    TERMINAL = "terminal"  #: a row of the terminal set
 
 
 class ConstraintLabel(NamedTuple):
@@ -19,17 +33,29 @@ class ConstraintLabel(NamedTuple):
 
     Attributes
     ----------
-    kind : str
-        ``"input"``, ``"state"``, ``"terminal"``, or ``"row"`` for an mpQP built directly.
+    kind : LabelKind
+        ``INPUT``, ``STATE``, ``TERMINAL``, or ``ROW`` for an mpQP built directly.
     step : int
         Prediction step ``k`` of the constrained quantity (``u_k`` or ``x_k``); -1 if none.
     row : int
         Row of the constraint set's H-representation (``U``, ``X`` or the terminal set).
     """
 
-    kind: str
+    kind: LabelKind
     step: int
     row: int
+
+
+def _as_label(lab):
+    """A :class:`ConstraintLabel` from a 3-sequence ``(kind, step, row)``, its kind a LabelKind."""
+    try:
+        kind, step, row = lab
+    except (TypeError, ValueError):
+        raise DimensionError(f"labels: each entry must be (kind, step, row), got {lab!r}") from None
+    try:
+        return ConstraintLabel(LabelKind(kind), step, row)
+    except ValueError:
+        raise DimensionError(f"labels: kind must be one of {[k.value for k in LabelKind]}, got {kind!r}") from None
 
 
 class QPSolution(NamedTuple):
@@ -80,13 +106,15 @@ class MPQP(KeepsArraysReadOnly):
     Y : array_like, shape (nx, nx), optional
         Parameter-only quadratic term of the value function; defaults to zero.
     labels : sequence of ConstraintLabel, optional
-        Origin of each constraint row (``LinearMPC.to_mpqp`` fills it).
+        Origin of each constraint row (``LinearMPC.to_mpqp`` fills it); a ``kind`` may be
+        given as a :class:`LabelKind` or its value (``"input"``, ...).
 
     Raises
     ------
     DimensionError
         On inconsistent shapes, non-finite entries, a non-symmetric or non-positive-definite
-        ``H``, or ``nu`` outside ``[1, nz]``.
+        ``H``, ``nu`` outside ``[1, nz]``, or a label that is not ``(kind, step, row)`` with
+        a known kind.
     """
 
     H: np.ndarray
@@ -128,9 +156,9 @@ class MPQP(KeepsArraysReadOnly):
                 raise DimensionError(f"domain has dimension {self.domain.dim}, expected nx={nx}")
         labels = self.labels
         if labels is None:
-            labels = tuple(ConstraintLabel("row", -1, i) for i in range(m))
+            labels = tuple(ConstraintLabel(LabelKind.ROW, -1, i) for i in range(m))
         else:
-            labels = tuple(ConstraintLabel(*lab) for lab in labels)
+            labels = tuple(_as_label(lab) for lab in labels)
             if len(labels) != m:
                 raise DimensionError(f"labels must have one entry per constraint row ({m}), got {len(labels)}")
         for name, val in dict(H=H, F=F, G=G, w=w, S=S, c=c, Y=Y, nu=nu, labels=labels).items():

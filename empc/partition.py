@@ -12,11 +12,25 @@ from .exceptions import DimensionError, InfeasibleError
 from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
 from .polytope import Polytope
 
-__all__ = ["Region", "Partition", "EnumerationStatus", "FacetSource"]
+__all__ = ["Region", "Partition", "EnumerationStatus", "FacetKind", "FacetSource"]
 
 #: ``method="auto"`` gives up on the search tree when its build passes this many inner nodes
 #: per region (the largest benchmark tree, coupled_masses N=5, has 68) and uses the scan.
 AUTO_TREE_NODES_PER_REGION = 100
+
+
+class FacetKind(str, Enum):
+    """The condition a facet of a critical region comes from (the ``kind`` of a :class:`FacetSource`).
+
+    The members are ``str`` valued, so ``source.kind == "primal"`` keeps working for code
+    written against the plain strings of earlier versions.
+    """
+
+    PRIMAL = "primal"  #: mpQP constraint ``index`` becomes active across the facet
+    DUAL = "dual"  #: the multiplier of active constraint ``index`` reaches zero
+    DOMAIN = "domain"  #: row ``index`` of the parameter domain
+    PARAMETER = "parameter"  #: mpQP row ``index`` that involves only ``x``
+    DEGENERATE = "degenerate"  #: a facet of a projected dual cone of an LICQ-violating active set
 
 
 class FacetSource(NamedTuple):
@@ -24,16 +38,13 @@ class FacetSource(NamedTuple):
 
     Attributes
     ----------
-    kind : str
-        ``"primal"`` (constraint ``index`` becomes active across the facet), ``"dual"``
-        (its multiplier reaches zero), ``"domain"`` (row ``index`` of the parameter domain),
-        ``"parameter"`` (mpQP row ``index`` that involves only ``x``), or ``"degenerate"``
-        (a facet of a projected dual cone of an LICQ-violating active set; ``index = -1``).
+    kind : FacetKind
     index : int
-        Row of the mpQP (``primal``, ``dual``, ``parameter``) or of the domain.
+        Row of the mpQP (``PRIMAL``, ``DUAL``, ``PARAMETER``) or of the domain (``DOMAIN``);
+        -1 for ``DEGENERATE``.
     """
 
-    kind: str
+    kind: FacetKind
     index: int
 
 
@@ -346,6 +357,8 @@ class Partition(KeepsArraysReadOnly):
         """Value function ``V*(x)``, shape ``(N,)``; NaN outside."""
         X = as_points(points, self.nx, copy=False)
         idx = self.locate(X, **kwargs)
+        if not self.regions:
+            return np.full(len(X), np.nan)
         P, q, r = self._values
         safe = np.maximum(idx, 0)
         V = 0.5 * np.einsum("ni,nij,nj->n", X, P[safe], X) + np.einsum("ni,ni->n", q[safe], X) + r[safe]
@@ -380,11 +393,25 @@ class Partition(KeepsArraysReadOnly):
         save_partition(self, path)
 
     @classmethod
-    def load(cls, path):
-        """Read a partition written by :meth:`save`; raises :class:`FileFormatError` if malformed."""
+    def load(cls, path, *, tol=1e-6):
+        """Read a partition written by :meth:`save` (see :func:`empc.io.load_partition`).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        tol : float
+            Relative tolerance of the consistency checks of each region's law and ball.
+
+        Raises
+        ------
+        FileFormatError
+            If the file is malformed, damaged, edited or of another format or version.
+        OSError
+            If ``path`` cannot be opened (:class:`FileNotFoundError` if it does not exist).
+        """
         from .io import load_partition
 
-        return load_partition(path)
+        return load_partition(path, tol=tol)
 
     def __repr__(self):
         return f"Partition(n_regions={len(self.regions)}, n_laws={self.n_laws}, status={self.status.value})"

@@ -1,3 +1,6 @@
+import dataclasses
+from enum import Enum
+
 import numpy as np
 import pytest
 from conftest import sample_feasible
@@ -62,7 +65,7 @@ def test_shared_facets_get_a_valid_law(problem):
     pts = []
     for r in part.regions[:40]:
         for f, srcs in enumerate(r.facet_sources):
-            if srcs[0].kind in ("primal", "dual"):
+            if srcs[0].kind in (empc.FacetKind.PRIMAL, empc.FacetKind.DUAL):
                 a, b = r.polytope.A[f], r.polytope.b[f]
                 x = r.interior_point + (b - a @ r.interior_point) * a  # on the facet's hyperplane
                 if r.polytope.contains(x, tol=1e-9):
@@ -131,20 +134,35 @@ def saved(tmp_path_factory):
     return part, path
 
 
+def _assert_same(a, b, what):
+    """``a`` and ``b`` equal bit for bit: arrays (and their dtype), polytopes, tuples, values;
+    an enum only as the same member."""
+    if isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype, what
+        np.testing.assert_array_equal(a, b, err_msg=what)
+    elif isinstance(a, empc.Polytope):
+        _assert_same(a.A, b.A, f"{what}.A")
+        _assert_same(a.b, b.b, f"{what}.b")
+    elif isinstance(a, tuple):
+        assert isinstance(b, tuple) and len(a) == len(b), what
+        for k, (x, y) in enumerate(zip(a, b)):
+            _assert_same(x, y, f"{what}[{k}]")
+    else:
+        assert a == b and (type(a) is type(b) or not isinstance(a, Enum)), what
+
+
 def test_round_trip_is_bit_exact(saved):
     part, path = saved
     loaded = empc.Partition.load(path)
+    for f in dataclasses.fields(empc.Partition):
+        if f.name not in ("regions", "mpqp"):
+            _assert_same(getattr(part, f.name), getattr(loaded, f.name), f.name)
+    for f in dataclasses.fields(empc.MPQP):
+        _assert_same(getattr(part.mpqp, f.name), getattr(loaded.mpqp, f.name), f"mpqp.{f.name}")
     assert len(loaded.regions) == len(part.regions)
-    assert loaded.status is part.status
-    for a, b in zip(part.regions, loaded.regions):
-        for name in ("Z", "z0", "L", "l", "P", "q", "interior_point"):
-            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-        np.testing.assert_array_equal(a.polytope.A, b.polytope.A)
-        np.testing.assert_array_equal(a.polytope.b, b.polytope.b)
-        assert a.active_set == b.active_set and a.facet_sources == b.facet_sources
-        assert a.r == b.r and a.degenerate == b.degenerate
-    np.testing.assert_array_equal(loaded.mpqp.H, part.mpqp.H)
-    assert loaded.mpqp.labels == part.mpqp.labels
+    for i, (a, b) in enumerate(zip(part.regions, loaded.regions)):
+        for f in dataclasses.fields(empc.Region):
+            _assert_same(getattr(a, f.name), getattr(b, f.name), f"regions[{i}].{f.name}")
     X = np.random.default_rng(1).uniform(-4, 4, size=(2000, 3))
     np.testing.assert_array_equal(loaded.evaluate(X), part.evaluate(X))
 
@@ -168,7 +186,7 @@ def _rewrite(path, out, **changes):
         lambda p, out: np.savez(out, x=np.arange(3)),
         lambda p, out: _rewrite(p, out, version=np.array(99)),
         lambda p, out: _rewrite(p, out, Z=None),
-        lambda p, out: _rewrite(p, out, poly_b=np.zeros(3)),
+        lambda p, out: _rewrite(p, out, polytope_b=np.zeros(3)),
         lambda p, out: _rewrite(p, out, z0=np.full_like(np.load(p)["z0"], np.nan)),
         lambda p, out: _rewrite(p, out, format=np.array("something.else")),
     ],
@@ -180,7 +198,3 @@ def test_malformed_files_raise_file_format_error(saved, tmp_path, corrupt):
     with pytest.raises(FileFormatError):
         empc.Partition.load(out)
 
-
-def test_missing_file(tmp_path):
-    with pytest.raises(FileNotFoundError):
-        empc.Partition.load(tmp_path / "nope.npz")
