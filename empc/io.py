@@ -8,9 +8,10 @@ entry per field.  A round trip is bit-exact.
 Loading trusts nothing: every ``.npy`` header is checked against the bytes stored before
 anything is allocated (:mod:`empc._npz`), then the marker, the version, the SHA-256 checksum
 of the arrays, every key, dtype and shape, every count and index range, and finally that each
-region's Chebyshev ball lies in its polytope and its law satisfies its active constraints at
-the ball's centre.  Whatever fails is a :class:`~empc.FileFormatError`: a damaged or edited
-file is refused, never loaded as a different controller.
+region's Chebyshev ball lies in its polytope and its laws are the KKT point of the mpQP at the
+ball's centre (what :class:`Region` promises).  Whatever fails is a
+:class:`~empc.FileFormatError`: a damaged or edited file is refused, never loaded as a
+different controller.
 """
 
 import json
@@ -34,7 +35,7 @@ VERSION = 2
 # The codes written for the kinds: positions in these tuples, part of the format (append only).
 _LABEL_KINDS = (LabelKind.ROW, LabelKind.INPUT, LabelKind.STATE, LabelKind.TERMINAL)
 _FACET_KINDS = (FacetKind.PRIMAL, FacetKind.DUAL, FacetKind.DOMAIN, FacetKind.PARAMETER, FacetKind.DEGENERATE)
-_FLOAT, _INT, _BOOL, _TEXT = np.dtype(np.float64), np.dtype(np.int64), np.dtype(bool), "text"
+_FLOAT, _INT, _BOOL, _TEXT = np.dtype(np.float64), np.dtype(np.int64), np.dtype(bool), np.dtype(str)
 
 
 class Column(NamedTuple):
@@ -42,8 +43,8 @@ class Column(NamedTuple):
 
     Attributes
     ----------
-    dtype : numpy.dtype or "text"
-        ``"text"``: a unicode string of any length.
+    dtype : numpy.dtype
+        A unicode dtype stands for a string of any length.
     shape : tuple of str
         Names of its dimensions (see :func:`_dimensions`).  For a region column the first
         says how many rows each region owns: ``"R"`` one, ``"rows"`` its facets, ``"active"``
@@ -57,30 +58,49 @@ class Column(NamedTuple):
     block: Callable = None
 
 
+def _array(name, shape):
+    """A float array field of :class:`Region`, stored as the column ``name``."""
+    return ({name: Column(_FLOAT, shape, lambda r: getattr(r, name))},
+            lambda blocks, q: read_only_view(blocks[name]))
+
+
+def _scalar(name, dtype, cast):
+    """A number field of :class:`Region`, one per region, rebuilt by ``cast``."""
+    return ({name: Column(dtype, ("R",), lambda r: getattr(r, name))},
+            lambda blocks, q: cast(blocks[name]))
+
+
+def _source_codes(region):
+    return [_FACET_KINDS.index(s.kind) for srcs in region.facet_sources for s in srcs]
+
+
 # Each field of Region: its columns, and how to rebuild the field from one region's blocks
 # (a dict key -> rows; a one-row block arrives as that row) and the mpQP.
 REGION_LAYOUT = {
     "polytope": ({"n_rows": Column(_INT, ("R",), lambda r: r.polytope.n_constraints),
                   "polytope_A": Column(_FLOAT, ("rows", "nx"), lambda r: r.polytope.A),
                   "polytope_b": Column(_FLOAT, ("rows",), lambda r: r.polytope.b)},
-                 lambda b, q: Polytope(b["polytope_A"], b["polytope_b"])),
+                 lambda blocks, q: Polytope(blocks["polytope_A"], blocks["polytope_b"])),
     "active_set": ({"n_active": Column(_INT, ("R",), lambda r: len(r.active_set)),
                     "active_set": Column(_INT, ("active",), lambda r: r.active_set)},
-                   lambda b, q: tuple(int(i) for i in b["active_set"])),
-    **{name: ({name: Column(_FLOAT, shape, lambda r, name=name: getattr(r, name))},
-              lambda b, q, name=name: read_only_view(b[name]))
-       for name, shape in dict(Z=("R", "nz", "nx"), z0=("R", "nz"), L=("active", "nx"), l=("active",),
-                               P=("R", "nx", "nx"), q=("R", "nx"), interior_point=("R", "nx")).items()},
-    **{name: ({name: Column(dtype, ("R",), lambda r, name=name: getattr(r, name))},
-              lambda b, q, name=name, cast=cast: cast(b[name]))
-       for name, dtype, cast in (("r", _FLOAT, float), ("radius", _FLOAT, float), ("degenerate", _BOOL, bool))},
+                   lambda blocks, q: tuple(int(i) for i in blocks["active_set"])),
+    "Z": _array("Z", ("R", "nz", "nx")),
+    "z0": _array("z0", ("R", "nz")),
+    "L": _array("L", ("active", "nx")),
+    "l": _array("l", ("active",)),
+    "P": _array("P", ("R", "nx", "nx")),
+    "q": _array("q", ("R", "nx")),
+    "r": _scalar("r", _FLOAT, float),
+    "interior_point": _array("interior_point", ("R", "nx")),
+    "radius": _scalar("radius", _FLOAT, float),
     "facet_sources": ({"n_sources": Column(_INT, ("rows",), lambda r: [len(s) for s in r.facet_sources]),
-                       "facet_kind": Column(_INT, ("sources",), lambda r: [_FACET_KINDS.index(s.kind)
-                                                                            for srcs in r.facet_sources for s in srcs]),
-                       "facet_index": Column(_INT, ("sources",), lambda r: [s.index for srcs in r.facet_sources
-                                                                             for s in srcs])},
-                      lambda b, q: _facet_sources(b["n_sources"], b["facet_kind"], b["facet_index"])),
-    "nu": ({}, lambda b, q: q.nu),
+                       "facet_kind": Column(_INT, ("sources",), _source_codes),
+                       "facet_index": Column(_INT, ("sources",),
+                                             lambda r: [s.index for srcs in r.facet_sources for s in srcs])},
+                      lambda blocks, q: _facet_sources(blocks["n_sources"], blocks["facet_kind"],
+                                                       blocks["facet_index"])),
+    "degenerate": _scalar("degenerate", _BOOL, bool),
+    "nu": ({}, lambda blocks, q: q.nu),  # the mpQP's
 }
 
 _HEADER = {"format": Column(_TEXT, ()), "version": Column(_INT, ()), CHECKSUM_KEY: Column(_TEXT, ())}
@@ -151,8 +171,8 @@ def load_partition(path, *, tol=1e-6):
     path : str or os.PathLike
     tol : float
         Relative tolerance of the consistency checks: each region's Chebyshev ball must lie in
-        its polytope, and its law satisfy the problem's constraints at the ball's centre (the
-        active ones with equality), to ``tol`` times the scale of the rows involved.
+        its polytope, and its laws (``z``, ``λ``, ``V``) satisfy the KKT conditions of the
+        mpQP at the ball's centre, to ``tol`` times the scale of the terms involved.
 
     Returns
     -------
@@ -185,8 +205,8 @@ def load_partition(path, *, tol=1e-6):
             raise ValueError("its checksum does not match its arrays: the file is damaged or was edited")
         dims = _dimensions(d)
         _check_ranges(d, dims)
+        _check_regions(d, tol)
         part = _build(d)
-        _check_regions(part, tol)
     except (DimensionError, ValueError, RecursionError) as exc:  # RecursionError: JSON nested too deep
         raise FileFormatError(f"{path} is inconsistent: {exc}") from exc
     return part
@@ -200,9 +220,10 @@ def _check_columns(d):
         raise ValueError(f"it lacks the entries {missing} and has the unknown entries {extra}")
     for key, col in layout.items():
         arr = d[key]
-        ok = arr.dtype.kind == "U" if col.dtype == _TEXT else arr.dtype.newbyteorder("=") == col.dtype
+        ok = arr.dtype.kind == "U" if col.dtype.kind == "U" else arr.dtype.newbyteorder("=") == col.dtype
         if not ok or arr.ndim != len(col.shape):
-            raise ValueError(f"{key} is a {arr.ndim}-d array of {arr.dtype}, expected {len(col.shape)}-d of {col.dtype}")
+            raise ValueError(f"{key} is a {arr.ndim}-d array of {arr.dtype}, "
+                             f"expected {len(col.shape)}-d of {'str' if col.dtype.kind == 'U' else col.dtype}")
 
 
 def _dimensions(d):
@@ -295,31 +316,47 @@ def _build(d):
     return Partition(tuple(regions), q, EnumerationStatus(str(d["status"])), json.loads(str(d["stats"])), feasible)
 
 
-def _check_regions(part, tol):
+def _check_regions(d, tol):
     """Each region's ball inside its polytope, and its laws the KKT point at the ball's centre.
 
     At the centre ``x`` the law's ``z`` must be feasible with its active rows tight, the
     multipliers ``λ`` make the Lagrangian stationary (and are non-negative unless the active
     set is degenerate), and ``V(x)`` is the QP's value: a file whose regions were swapped or
-    re-cut, even with a recomputed checksum, fails here.
+    re-cut, even with a recomputed checksum, fails here.  Each test is ``|residual| ≤ tol``
+    times the sum of the absolute values of its terms (plus one).
     """
-    q = part.mpqp
-    for i, reg in enumerate(part.regions):
-        A, b, x = reg.polytope.A, reg.polytope.b, reg.interior_point
-        if np.any(b - A @ x < reg.radius - tol * (1.0 + np.abs(b) + np.abs(A) @ np.abs(x) + reg.radius)):
-            raise ValueError(f"region {i}: its Chebyshev ball does not lie in its polytope")
-        act = list(reg.active_set)
-        z, lam, GA = reg.Z @ x + reg.z0, reg.L @ x + reg.l, q.G[act]
-        slack = q.G @ z - q.w - q.S @ x
-        slack_scale = 1.0 + np.abs(q.G) @ np.abs(z) + np.abs(q.w) + np.abs(q.S) @ np.abs(x)
-        grad = q.H @ z + q.F @ x + q.c + GA.T @ lam
-        grad_scale = 1.0 + np.abs(q.H) @ np.abs(z) + np.abs(q.F) @ np.abs(x) + np.abs(q.c) + np.abs(GA).T @ np.abs(lam)
-        lin = q.F @ x + q.c
-        value = 0.5 * z @ q.H @ z + lin @ z + 0.5 * x @ q.Y @ x
-        value_scale = 1.0 + 0.5 * np.abs(z) @ np.abs(q.H) @ np.abs(z) + np.abs(lin) @ np.abs(z) \
-            + 0.5 * np.abs(x) @ np.abs(q.Y) @ np.abs(x)
-        if (np.any(slack > tol * slack_scale) or np.any(np.abs(slack[act]) > tol * slack_scale[act])
-                or np.any(np.abs(grad) > tol * grad_scale)
-                or (not reg.degenerate and np.any(lam < -tol * (1.0 + np.abs(lam).max(initial=0.0))))
-                or abs(reg.value(x)[0] - value) > tol * value_scale):
-            raise ValueError(f"region {i}: its laws are not the solution of the problem at its Chebyshev centre")
+    H, F, G, w, S, c, Y = (d[k] for k in ("H", "F", "G", "w", "S", "c", "Y"))
+    X, radius, n_rows, n_active = d["interior_point"], d["radius"], d["n_rows"], d["n_active"]
+    absX = np.abs(X)
+    # The ball: each facet row against its own region's centre and radius.
+    row_region = np.repeat(np.arange(len(n_rows)), n_rows)
+    A, b, rad = d["polytope_A"], d["polytope_b"], radius[row_region]
+    gap = b - np.einsum("ij,ij->i", A, X[row_region])
+    inside = gap >= rad - tol * (1.0 + np.abs(b) + np.einsum("ij,ij->i", np.abs(A), absX[row_region]) + rad)
+    # The laws at the centres: z (R, nz), λ (n_active.sum(),), one row of G per active entry.
+    z = np.einsum("rij,rj->ri", d["Z"], X) + d["z0"]
+    act_region, act = np.repeat(np.arange(len(n_active)), n_active), d["active_set"]
+    lam = np.einsum("ij,ij->i", d["L"], X[act_region]) + d["l"]
+    slack = z @ G.T - w - X @ S.T
+    slack_scale = 1.0 + np.abs(z) @ np.abs(G).T + np.abs(w) + absX @ np.abs(S).T
+    tight = np.abs(slack[act_region, act]) <= tol * slack_scale[act_region, act]
+    grad = z @ H.T + X @ F.T + c
+    grad_scale = 1.0 + np.abs(z) @ np.abs(H).T + absX @ np.abs(F).T + np.abs(c)
+    np.add.at(grad, act_region, G[act] * lam[:, None])
+    np.add.at(grad_scale, act_region, np.abs(G[act] * lam[:, None]))
+    lam_scale = np.ones(len(n_active))
+    np.maximum.at(lam_scale, act_region, 1.0 + np.abs(lam))
+    signed = (lam >= -tol * lam_scale[act_region]) | d["degenerate"][act_region]
+    lin = X @ F.T + c
+    quad_z, quad_x = 0.5 * np.einsum("ri,ij,rj->r", z, H, z), 0.5 * np.einsum("ri,ij,rj->r", X, Y, X)
+    value = quad_z + np.einsum("ri,ri->r", lin, z) + quad_x
+    value_scale = 1.0 + np.abs(quad_z) + np.einsum("ri,ri->r", np.abs(lin), np.abs(z)) + np.abs(quad_x)
+    stored = 0.5 * np.einsum("ri,rij,rj->r", X, d["P"], X) + np.einsum("ri,ri->r", d["q"], X) + d["r"]
+    if not inside.all():
+        raise ValueError(f"region {row_region[~inside][0]}: its Chebyshev ball does not lie in its polytope")
+    ok = ((slack <= tol * slack_scale).all(axis=1) & (np.abs(grad) <= tol * grad_scale).all(axis=1)
+          & (np.abs(stored - value) <= tol * value_scale))
+    ok &= np.bincount(act_region, weights=~(tight & signed), minlength=len(ok)) == 0
+    if not ok.all():
+        raise ValueError(f"region {np.flatnonzero(~ok)[0]}: its laws are not the solution of the problem "
+                         "at its Chebyshev centre")

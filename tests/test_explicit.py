@@ -125,9 +125,9 @@ def test_facet_sources_name_real_constraints(di_partition):
         for srcs in r.facet_sources:
             for s in srcs:
                 kinds.add(s.kind)
-                if s.kind in ("primal", "dual", "parameter"):
+                if s.kind in (empc.FacetKind.PRIMAL, empc.FacetKind.DUAL, empc.FacetKind.PARAMETER):
                     assert 0 <= s.index < q.n_constraints
-    assert {"primal", "dual", "domain"} <= kinds
+    assert {empc.FacetKind.PRIMAL, empc.FacetKind.DUAL, empc.FacetKind.DOMAIN} <= kinds
 
 
 # ----------------------------------------------------------------------------- random problems

@@ -28,9 +28,9 @@ def test_labels_map_rows_back_to_the_mpc():
     q = mpc.to_mpqp()
     assert q.n_constraints == 3 * 2 + 3 * 4
     kinds = [lab.kind for lab in q.labels]
-    assert kinds.count("input") == 6 and kinds.count("state") == 12
+    assert kinds.count(empc.LabelKind.INPUT) == 6 and kinds.count(empc.LabelKind.STATE) == 12
     lab = q.labels[6 + 4 + 1]
-    assert lab == ("state", 2, 1)
+    assert lab == (empc.LabelKind.STATE, 2, 1)
 
 
 def test_online_solution_and_infeasible_state():
@@ -50,7 +50,7 @@ def test_terminal_set_adds_rows():
     m2 = LinearMPC(mpc.A, mpc.B, mpc.Q, mpc.R, N=3, X=mpc.X, U=mpc.U, terminal_set=Xf)
     q = m2.to_mpqp()
     assert q.n_constraints == mpc.to_mpqp().n_constraints + 4
-    assert q.labels[-1].kind == "terminal"
+    assert q.labels[-1].kind is empc.LabelKind.TERMINAL
 
 
 A2, B2 = np.eye(2), np.ones((2, 1))
