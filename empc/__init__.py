@@ -11,6 +11,8 @@ from .exceptions import (
                          EmpcError,
                          FileFormatError,
                          InfeasibleError,
+                         InvalidValueError,
+                         SamplingError,
                          SolverError,
                          UnboundedError,
 )
@@ -26,7 +28,6 @@ from .mpqp import MPQP, ConstraintLabel, QPSolution
 from .partition import EnumerationStatus, FacetSource, Partition, Region
 from .polytope import Polytope
 from .sampling import (
-                         SamplingError,
                          grid,
                          hit_and_run,
                          paper_hit_and_run,
@@ -53,6 +54,7 @@ __all__ = [
     "FacetSource",
     "FileFormatError",
     "InfeasibleError",
+    "InvalidValueError",
     "LinearMPC",
     "MPQP",
     "Partition",

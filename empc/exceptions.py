@@ -1,18 +1,27 @@
 """Exceptions raised by :mod:`empc`.
 
-Every exception subclasses :class:`EmpcError` *and* a builtin, so callers may catch either
-(``except ValueError`` keeps working for shape errors).
+Every exception subclasses :class:`EmpcError` *and* a builtin, so callers may catch either.
+Bad arguments fall into three kinds, after the builtins they extend:
+
+* :class:`ArgumentError` (a ``TypeError``): the argument is of the wrong type, or arguments
+  that go together are not given together;
+* :class:`DimensionError` (a ``ValueError``): an array has the wrong shape or size;
+* :class:`InvalidValueError` (a ``ValueError``): the type and shape are right, the value is
+  not (NaN or inf, a negative weight, a matrix that is not positive definite, an unknown
+  option name, a point outside its set, a quantity that is undefined for these inputs).
 """
 
 __all__ = [
     "EmpcError",
     "ArgumentError",
     "DimensionError",
+    "InvalidValueError",
     "InfeasibleError",
     "UnboundedError",
     "SolverError",
     "FileFormatError",
     "ConvergenceError",
+    "SamplingError",
 ]
 
 
@@ -21,11 +30,23 @@ class EmpcError(Exception):
 
 
 class DimensionError(EmpcError, ValueError):
-    """An argument has the wrong shape, or contains NaN / inf, or is otherwise malformed."""
+    """An array argument has the wrong shape, number of rows or columns, or length."""
+
+
+class InvalidValueError(EmpcError, ValueError):
+    """An argument of the right type and shape has a value outside its domain.
+
+    NaN or inf entries, a negative or non-finite number where a positive one is needed, a
+    weight that is not positive (semi)definite, an unknown option name, a point outside the
+    set it must lie in, or inputs for which the requested quantity is undefined.
+    """
 
 
 class ArgumentError(EmpcError, TypeError):
-    """An argument has the wrong type (an option that must be a bool, a number, an MPQP, ...)."""
+    """An argument has the wrong type (an option that must be a bool, a number, an MPQP, ...).
+
+    Also raised when arguments that only make sense together are not given together.
+    """
 
 
 class InfeasibleError(EmpcError, ValueError):
@@ -56,3 +77,7 @@ class ConvergenceError(EmpcError, RuntimeError):
     def __init__(self, message, iterate=None):
         super().__init__(message)
         self.iterate = iterate
+
+
+class SamplingError(EmpcError, RuntimeError):
+    """A sampler could not produce the requested points (e.g. a vanishing acceptance rate)."""

@@ -6,14 +6,10 @@ Every stochastic function takes an injected ``rng`` (:class:`numpy.random.Genera
 import numpy as np
 
 from ._validation import as_count, as_points, as_positive
-from .exceptions import DimensionError, EmpcError, UnboundedError
+from .exceptions import DimensionError, SamplingError, UnboundedError
 from .polytope import as_polytope
 
 __all__ = ["hit_and_run", "paper_hit_and_run", "uniform_rejection", "grid", "SamplingError"]
-
-
-class SamplingError(EmpcError, RuntimeError):
-    """A sampler could not produce the requested points (e.g. a vanishing acceptance rate)."""
 
 
 def _check(P, rng):
