@@ -1,24 +1,49 @@
 """The one place where user input is coerced to float64 arrays and checked.
 
-Every public function validates its arguments here, once, and then trusts them.
+Every public function validates its arguments here, once, and then trusts them.  What the
+checks raise: :class:`~empc.ArgumentError` for what is not real and numeric (complex values,
+text, ``None``, a bool where a number is asked for), :class:`~empc.DimensionError` for a wrong
+or ragged shape, :class:`~empc.InvalidValueError` for NaN, inf and numbers out of range.
 """
+
+import numbers
 
 import numpy as np
 
-from .exceptions import DimensionError
+from .exceptions import ArgumentError, DimensionError, InvalidValueError
 
 
 def _as_float_array(x, name, copy=True):
-    try:
-        arr = np.array(x, dtype=np.float64, copy=True) if copy else np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"{name} must be numeric array-like, got {type(x).__name__}") from exc
-    return arr
+    """``x`` as float64, refusing what a cast would change or invent.
+
+    numpy would keep only the real part of complex values (with a warning), read strings such
+    as ``"1.5"`` as numbers and turn ``None`` into NaN in object arrays; each is refused here.
+    """
+    given = type(x).__name__
+    if not isinstance(x, np.ndarray):
+        try:
+            x = np.asarray(x)
+        except ValueError as exc:  # numpy's "inhomogeneous shape": a ragged nested sequence
+            raise DimensionError(f"{name} must be a rectangular array, got nested sequences of unequal "
+                                 f"lengths") from exc
+    kind = x.dtype.kind
+    if kind == "c":
+        raise ArgumentError(f"{name} must be real, got complex values (dtype {x.dtype})")
+    if kind == "O":  # mixed Python objects: numpy would read None as NaN and "1.5" as 1.5
+        bad = [v for v in x.flat if not isinstance(v, numbers.Real)]
+        if bad:
+            raise ArgumentError(f"{name} must hold real numbers only, got {bad[0]!r}")
+        return np.array(x, dtype=np.float64)
+    if kind not in "biuf":
+        raise ArgumentError(f"{name} must be numeric array-like, got {given} of dtype {x.dtype}")
+    return np.array(x, dtype=np.float64, copy=True) if copy else np.asarray(x, dtype=np.float64)
 
 
 def _check_finite(arr, name):
     if not np.all(np.isfinite(arr)):
-        raise DimensionError(f"{name} contains NaN or inf")
+        first = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        where = f" (first at index {first[0] if len(first) == 1 else first})" if first else ""
+        raise InvalidValueError(f"{name} contains NaN or inf{where}")
 
 
 def as_matrix(x, name, rows=None, cols=None, allow_empty_rows=False):
@@ -78,24 +103,46 @@ def as_points(X, dim, name="points", allow_single=True, copy=True):
     return arr
 
 
+def _is_real_number(x):
+    """A real scalar that is not a bool (``True`` as a tolerance or a count is a mistake)."""
+    if isinstance(x, np.ndarray) and x.ndim == 0:
+        x = x[()]
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
 def as_positive(x, name, strict=True):
-    """Return ``x`` as a float that is positive (or non-negative when ``strict=False``)."""
-    try:
-        val = float(x)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"{name} must be a real number, got {x!r}") from exc
+    """Return ``x`` as a float that is positive (or non-negative when ``strict=False``).
+
+    Raises
+    ------
+    ArgumentError
+        If ``x`` is not a real number (a string, a bool, a complex number, an array).
+    InvalidValueError
+        If it is NaN, infinite or out of range.
+    """
+    if not _is_real_number(x):
+        raise ArgumentError(f"{name} must be a real number, got {x!r}")
+    val = float(x)
     if not np.isfinite(val) or (val <= 0 if strict else val < 0):
         kind = "positive" if strict else "non-negative"
-        raise DimensionError(f"{name} must be a finite {kind} number, got {x!r}")
+        raise InvalidValueError(f"{name} must be a finite {kind} number, got {x!r}")
     return val
 
 
 def as_count(x, name, minimum=0):
-    """Return ``x`` as an ``int`` that is at least ``minimum`` (booleans are rejected)."""
+    """Return ``x`` as an ``int`` that is at least ``minimum`` (booleans are rejected).
+
+    Raises
+    ------
+    ArgumentError
+        If ``x`` is not an integer (``2.0`` and ``True`` are not).
+    InvalidValueError
+        If it is below ``minimum``.
+    """
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
-        raise DimensionError(f"{name} must be an integer, got {x!r}")
+        raise ArgumentError(f"{name} must be an integer, got {x!r}")
     if x < minimum:
-        raise DimensionError(f"{name} must be >= {minimum}, got {x}")
+        raise InvalidValueError(f"{name} must be >= {minimum}, got {x}")
     return int(x)
 
 

@@ -6,7 +6,7 @@ from functools import cached_property
 import numpy as np
 
 from ._validation import KeepsArraysReadOnly, as_count, as_matrix, read_only_view
-from .exceptions import DimensionError
+from .exceptions import InvalidValueError
 from .mpqp import MPQP, ConstraintLabel
 from .polytope import Polytope, as_polytope
 
@@ -15,11 +15,11 @@ __all__ = ["LinearMPC"]
 
 def _check_psd(M, name, strict):
     if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(M).max())):
-        raise DimensionError(f"{name} must be symmetric")
+        raise InvalidValueError(f"{name} must be symmetric")
     lo = np.linalg.eigvalsh(M).min()
     thresh = 1e-12 * max(1.0, np.abs(M).max())
     if (strict and lo <= thresh) or (not strict and lo < -thresh):
-        raise DimensionError(f"{name} must be positive {'definite' if strict else 'semidefinite'}, "
+        raise InvalidValueError(f"{name} must be positive {'definite' if strict else 'semidefinite'}, "
                              f"smallest eigenvalue {lo:.3g}")
 
 
@@ -58,8 +58,11 @@ class LinearMPC(KeepsArraysReadOnly):
     Raises
     ------
     DimensionError
-        On mismatched dimensions, non-finite entries, ``Q``/``QN`` not PSD, ``R`` not PD, a
-        set of the wrong dimension or ``N < 1``.
+        On mismatched dimensions or a set of the wrong dimension.
+    InvalidValueError
+        On non-finite entries, ``Q``/``QN`` not PSD, ``R`` not PD or ``N < 1``.
+    ArgumentError
+        On a non-numeric matrix, a non-integer ``N`` or a set that is not a Polytope.
     """
 
     A: np.ndarray

@@ -53,5 +53,5 @@ def test_dataset_validates_and_is_read_only():
         Dataset(np.zeros((3, 2)), np.zeros((3, 1)), np.zeros((3, 2, 1)))
     with pytest.raises(empc.DimensionError, match="u"):
         Dataset(np.zeros((3, 2)), np.zeros((2, 1)), np.zeros((3, 1, 2)))
-    with pytest.raises(empc.DimensionError, match="x"):
+    with pytest.raises(empc.InvalidValueError, match="x"):
         Dataset(np.full((3, 2), np.nan), np.zeros((3, 1)), np.zeros((3, 1, 2)))

@@ -251,16 +251,16 @@ def test_unbounded_and_infeasible_problems():
         empc.solve_explicit(q)
 
 
-@pytest.mark.parametrize("kwargs", [dict(region_tol=0), dict(step=-1), dict(max_regions=0),
-                                    dict(max_regions=2.5), dict(time_limit=0), dict(time_limit=-1.0),
-                                    dict(method="simplex"), dict(method="geometric", exhaustive=True)])
+@pytest.mark.parametrize("kwargs", [dict(region_tol=0), dict(step=-1), dict(max_regions=0), dict(time_limit=0),
+                                    dict(time_limit=-1.0), dict(method="simplex"),
+                                    dict(method="geometric", exhaustive=True)])
 def test_bad_option_values(kwargs):
-    with pytest.raises(DimensionError):
+    with pytest.raises(ValueError):
         empc.solve_explicit(_di_rows(), **kwargs)
 
 
 @pytest.mark.parametrize("kwargs", [dict(time_limit="soon"), dict(time_limit=True), dict(progress=1),
-                                    dict(exhaustive="yes"), dict(executor=4)])
+                                    dict(exhaustive="yes"), dict(executor=4), dict(max_regions=2.5)])
 def test_bad_option_types(kwargs):
     # time_limit=True is a bool, not one second
     with pytest.raises(empc.ArgumentError):

@@ -24,3 +24,60 @@ def test_sampling_error_lives_in_exceptions_and_stays_importable_from_sampling()
 
     assert from_sampling is SamplingError is empc.SamplingError
     assert SamplingError.__module__ == "empc.exceptions"
+
+
+# ------------------------------------------------------------ arrays: complex, text, None, ragged
+@pytest.fixture(scope="module")
+def di(di_partition):
+    mpc, part = di_partition
+    return mpc, part, empc.max_control_invariant_set(mpc.A, mpc.B, mpc.X, mpc.U)
+
+
+def _strict(fn, *args, **kwargs):
+    """Call ``fn`` with warnings as errors: a refusal must not be a warning plus a cast."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return fn(*args, **kwargs)
+
+
+def test_complex_states_are_refused_not_cast_to_their_real_part(di):
+    mpc, part, C = di
+    x = np.array([[1.0 + 1e-3j, 0.5]])
+    for call in (lambda: part.evaluate(x), lambda: part.locate(x), lambda: mpc.solve_online(x[0]),
+                 lambda: empc.simulate.simulate(mpc.A, mpc.B, part.evaluate, x, 2),
+                 lambda: empc.hit_and_run(C, 2, rng=np.random.default_rng(0), x0=x[0])):
+        with pytest.raises(ArgumentError, match="complex"):
+            _strict(call)
+    with pytest.raises(ArgumentError, match="A must be real"):
+        _strict(empc.LinearMPC, mpc.A + 0j, mpc.B, mpc.Q, mpc.R, 2, mpc.X, mpc.U)
+
+
+@pytest.mark.parametrize("bad, exc, msg", [
+    ([[1.0, None]], ArgumentError, "real numbers only"),   # numpy would read None as NaN
+    ([["1", "2"]], ArgumentError, "numeric"),               # and "1" as 1.0
+    ([[1.0, 2.0], [3.0]], DimensionError, "rectangular"),
+    ([[1.0, np.inf]], InvalidValueError, r"NaN or inf \(first at index \(0, 1\)\)"),
+])
+def test_points_that_are_not_real_numbers_get_a_typed_error(di, bad, exc, msg):
+    _, part, _ = di
+    with pytest.raises(exc, match=msg):
+        _strict(part.evaluate, bad)
+
+
+@pytest.mark.parametrize("bad, exc", [("1e-9", ArgumentError), (True, ArgumentError), (1j, ArgumentError),
+                                      (None, ArgumentError), (-1.0, InvalidValueError),
+                                      (np.nan, InvalidValueError)])
+def test_a_tolerance_must_be_a_real_number_in_range(di, bad, exc):
+    mpc, _, _ = di
+    with pytest.raises(exc, match="tol"):
+        empc.simulate.SafetyProjection(mpc.A, mpc.B, mpc.X, mpc.U, tol=bad)
+
+
+@pytest.mark.parametrize("bad, exc", [(2.0, ArgumentError), (True, ArgumentError), ("3", ArgumentError),
+                                      (0, InvalidValueError)])
+def test_a_count_must_be_an_integer_in_range(di, bad, exc):
+    mpc, part, _ = di
+    with pytest.raises(exc, match="steps"):
+        empc.simulate.simulate(mpc.A, mpc.B, part.evaluate, [[0.1, 0.1]], bad)

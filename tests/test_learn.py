@@ -175,7 +175,7 @@ def test_gradient_data_beats_values_alone_on_small_sets(di_partition):
 
 
 def test_bad_arguments(small_problem):
-    with pytest.raises(empc.DimensionError, match="lr"):
+    with pytest.raises(empc.InvalidValueError, match="lr"):
         TrainConfig(lr=0)
     with pytest.raises(empc.DimensionError, match="betas"):
         TrainConfig(betas=(0.9, 1.0))

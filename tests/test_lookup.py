@@ -3,7 +3,7 @@ import pytest
 from conftest import sample_feasible
 
 import empc
-from empc import DimensionError, FileFormatError, InfeasibleError
+from empc import DimensionError, FileFormatError, InfeasibleError, InvalidValueError
 
 PROBLEMS = {
     "double_integrator": lambda: empc.examples.double_integrator(),
@@ -116,9 +116,9 @@ def test_bad_lookup_arguments():
         part.locate(np.zeros((3, 3)))
     with pytest.raises(DimensionError):
         part.locate(np.zeros((3, 2)), method="bsp")
-    with pytest.raises(DimensionError):
+    with pytest.raises(InvalidValueError):
         part.locate(np.zeros((3, 2)), tol=-1.0)
-    with pytest.raises(DimensionError):
+    with pytest.raises(InvalidValueError):
         part.evaluate([[np.nan, 0.0]])
 
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import empc
-from empc import MPQP, DimensionError, InfeasibleError, LinearMPC, Polytope
+from empc import MPQP, ArgumentError, DimensionError, InfeasibleError, InvalidValueError, LinearMPC, Polytope
 
 
 def test_condensed_cost_equals_simulated_cost():
@@ -58,27 +58,27 @@ X2, U1 = Polytope.from_box([-1, -1], [1, 1]), Polytope.from_box([-1], [1])
 
 
 @pytest.mark.parametrize(
-    "kwargs",
+    "kwargs, error",
     [
-        dict(A=np.ones((2, 3))),
-        dict(B=np.ones((3, 1))),
-        dict(Q=-np.eye(2)),
-        dict(Q=np.array([[1.0, 2.0], [0.0, 1.0]])),
-        dict(R=np.array([[0.0]])),
-        dict(R=np.array([[-1.0]])),
-        dict(N=0),
-        dict(N=2.5),
-        dict(X=Polytope.from_box([-1], [1])),
-        dict(U="box"),
-        dict(QN=np.eye(3)),
-        dict(A=np.array([[np.nan, 0], [0, 1]])),
-        dict(terminal_set=Polytope.from_box([-1, -1, -1], [1, 1, 1])),
+        (dict(A=np.ones((2, 3))), DimensionError),
+        (dict(B=np.ones((3, 1))), DimensionError),
+        (dict(Q=-np.eye(2)), InvalidValueError),
+        (dict(Q=np.array([[1.0, 2.0], [0.0, 1.0]])), InvalidValueError),
+        (dict(R=np.array([[0.0]])), InvalidValueError),
+        (dict(R=np.array([[-1.0]])), InvalidValueError),
+        (dict(N=0), InvalidValueError),
+        (dict(N=2.5), ArgumentError),
+        (dict(X=Polytope.from_box([-1], [1])), DimensionError),
+        (dict(U="box"), DimensionError),
+        (dict(QN=np.eye(3)), DimensionError),
+        (dict(A=np.array([[np.nan, 0], [0, 1]])), InvalidValueError),
+        (dict(terminal_set=Polytope.from_box([-1, -1, -1], [1, 1, 1])), DimensionError),
     ],
 )
-def test_linear_mpc_bad_input(kwargs):
+def test_linear_mpc_bad_input(kwargs, error):
     args = dict(A=A2, B=B2, Q=np.eye(2), R=np.eye(1), N=2, X=X2, U=U1)
     args.update(kwargs)
-    with pytest.raises(DimensionError):
+    with pytest.raises(error):
         LinearMPC(**args)
 
 
@@ -107,5 +107,5 @@ def test_bad_state_for_online_solve():
     q = empc.examples.double_integrator().to_mpqp()
     with pytest.raises(DimensionError):
         q.solve_at([1.0, 2.0, 3.0])
-    with pytest.raises(DimensionError):
+    with pytest.raises(InvalidValueError):
         q.solve_at([np.nan, 0.0])

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import empc
-from empc import DimensionError, InfeasibleError, Polytope, UnboundedError
+from empc import ArgumentError, DimensionError, InfeasibleError, InvalidValueError, Polytope, UnboundedError
 from empc.polytope import minimal_rows
 from empc.solvers import solve_lp
 
@@ -72,24 +72,24 @@ def test_intersection_emptiness_boundedness():
 
 
 @pytest.mark.parametrize(
-    "make",
+    "make, error",
     [
-        lambda: Polytope([[1.0, np.nan]], [1.0]),
-        lambda: Polytope([[1.0, 0.0]], [np.inf]),
-        lambda: Polytope([[1.0, 0.0]], [1.0, 2.0]),
-        lambda: Polytope([1.0, 0.0], [1.0]),
-        lambda: Polytope("abc", [1.0]),
-        lambda: Polytope.from_box([1, 0], [0, 1]),
-        lambda: Polytope.from_box([0, 0], [1, 1, 1]),
-        lambda: Polytope.from_vertices([[0, 0], [1, 1], [2, 2]]),
-        lambda: Polytope.from_box([0, 0], [1, 1]).contains(np.zeros((3, 3))),
-        lambda: Polytope.from_box([0, 0], [1, 1]).contains([[np.nan, 0.0]]),
-        lambda: Polytope.from_box([0, 0], [1, 1]).intersect(Polytope.from_box([0], [1])),
-        lambda: Polytope.from_box([0, 0], [1, 1]).project([0, 0]),
+        (lambda: Polytope([[1.0, np.nan]], [1.0]), InvalidValueError),
+        (lambda: Polytope([[1.0, 0.0]], [np.inf]), InvalidValueError),
+        (lambda: Polytope([[1.0, 0.0]], [1.0, 2.0]), DimensionError),
+        (lambda: Polytope([1.0, 0.0], [1.0]), DimensionError),
+        (lambda: Polytope("abc", [1.0]), ArgumentError),
+        (lambda: Polytope.from_box([1, 0], [0, 1]), DimensionError),
+        (lambda: Polytope.from_box([0, 0], [1, 1, 1]), DimensionError),
+        (lambda: Polytope.from_vertices([[0, 0], [1, 1], [2, 2]]), DimensionError),
+        (lambda: Polytope.from_box([0, 0], [1, 1]).contains(np.zeros((3, 3))), DimensionError),
+        (lambda: Polytope.from_box([0, 0], [1, 1]).contains([[np.nan, 0.0]]), InvalidValueError),
+        (lambda: Polytope.from_box([0, 0], [1, 1]).intersect(Polytope.from_box([0], [1])), DimensionError),
+        (lambda: Polytope.from_box([0, 0], [1, 1]).project([0, 0]), DimensionError),
     ],
 )
-def test_bad_input_raises_dimension_error(make):
-    with pytest.raises(DimensionError):
+def test_bad_input_raises_a_typed_error(make, error):
+    with pytest.raises(error):
         make()
 
 

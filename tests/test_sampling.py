@@ -120,13 +120,13 @@ def test_bad_arguments():
     rng = np.random.default_rng(0)
     with pytest.raises(empc.DimensionError, match="rng"):
         empc.hit_and_run(P, 5, rng=0)
-    with pytest.raises(empc.DimensionError, match="n"):
+    with pytest.raises(empc.InvalidValueError, match="n"):
         empc.hit_and_run(P, 0, rng=rng)
-    with pytest.raises(empc.DimensionError, match="thin"):
+    with pytest.raises(empc.InvalidValueError, match="thin"):
         empc.hit_and_run(P, 5, rng=rng, thin=0)
     with pytest.raises(empc.UnboundedError):
         empc.hit_and_run(empc.Polytope(np.array([[1.0, 0.0]]), np.array([1.0])), 5, rng=rng)
     with pytest.raises(empc.DimensionError, match="full-dimensional"):
         empc.paper_hit_and_run(empc.Polytope(np.vstack([np.eye(2), -np.eye(2)]), np.r_[1, 0, 0, 0.0]), 5, rng=rng)
-    with pytest.raises(empc.DimensionError, match="points_per_dim"):
+    with pytest.raises(empc.InvalidValueError, match="points_per_dim"):
         empc.grid(P, 1)

@@ -101,13 +101,13 @@ def test_multiplier_law_checked_except_on_degenerate_regions(part):
 
 
 @pytest.mark.parametrize("kwargs,error", [
-    (dict(n=0), empc.DimensionError),
-    (dict(n=2.5), empc.DimensionError),
-    (dict(n=True), empc.DimensionError),
+    (dict(n=0), empc.InvalidValueError),
+    (dict(n=2.5), empc.ArgumentError),
+    (dict(n=True), empc.ArgumentError),
     (dict(rng="a"), empc.ArgumentError),
     (dict(rng=0), empc.ArgumentError),
-    (dict(atol=-1.0), empc.DimensionError),
-    (dict(margin=np.nan), empc.DimensionError),
+    (dict(atol=-1.0), empc.InvalidValueError),
+    (dict(margin=np.nan), empc.InvalidValueError),
 ])
 def test_bad_arguments(part, kwargs, error):
     with pytest.raises(error):
