@@ -46,6 +46,15 @@ def _check_finite(arr, name):
         raise InvalidValueError(f"{name} contains NaN or inf{where}")
 
 
+def as_real_array(x, name):
+    """Return ``x`` as a float64 array of any shape, NaN and inf allowed.
+
+    For outputs of user code (a policy's inputs), whose shape the caller checks.  Complex
+    values, text and ``None`` are refused with :class:`~empc.ArgumentError`.
+    """
+    return _as_float_array(x, name, copy=False)
+
+
 def as_matrix(x, name, rows=None, cols=None, allow_empty_rows=False):
     """Return ``x`` as a read-only finite float64 matrix of shape ``(rows, cols)``.
 

@@ -4,8 +4,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import KeepsArraysReadOnly, as_count, as_points, as_positive, as_system
-from .exceptions import DimensionError, InfeasibleError
+from ._validation import KeepsArraysReadOnly, as_count, as_points, as_positive, as_real_array, as_system
+from .exceptions import ArgumentError, DimensionError, InfeasibleError, InvalidValueError
+from .mpc import LinearMPC
 from .polytope import as_polytope
 from .solvers import LPStatus, solve_qp
 
@@ -19,9 +20,9 @@ class Trajectories(KeepsArraysReadOnly):
     Attributes
     ----------
     states : ndarray, shape (T, steps + 1, nx)
-        ``x_0 … x_steps``.
+        ``x_0 … x_steps``.  NaN after a trajectory ended (see :func:`simulate`).
     inputs : ndarray, shape (T, steps, nu)
-        ``u_0 … u_{steps-1}``.
+        ``u_0 … u_{steps-1}``.  NaN where the policy returned NaN and after.
     """
 
     states: np.ndarray
@@ -41,47 +42,77 @@ class Trajectories(KeepsArraysReadOnly):
         Returns
         -------
         state_violations, input_violations : ndarray of int, shape (T,)
-            Number of violating steps per trajectory (a NaN input or state counts as one).
+            Number of violating steps per trajectory (a NaN or infinite input or state counts
+            as one).
         """
         T, S1, nx = self.states.shape
-        xs = self.states[:, 1:].reshape(-1, nx)
-        us = self.inputs.reshape(-1, self.inputs.shape[2])
-        bad_x = ~X.contains(np.nan_to_num(xs, nan=np.inf), tol) | np.isnan(xs).any(axis=1)
-        bad_u = ~U.contains(np.nan_to_num(us, nan=np.inf), tol) | np.isnan(us).any(axis=1)
-        return bad_x.reshape(T, -1).sum(axis=1), bad_u.reshape(T, -1).sum(axis=1)
+        X = as_polytope(X, "X", nx)
+        U = as_polytope(U, "U", self.inputs.shape[2])
+        tol = as_positive(tol, "tol", strict=False)
+        return (_outside(X, self.states[:, 1:].reshape(-1, nx), tol).reshape(T, S1 - 1).sum(axis=1),
+                _outside(U, self.inputs.reshape(-1, U.dim), tol).reshape(T, S1 - 1).sum(axis=1))
+
+
+def _outside(P, points, tol):
+    """Which rows of ``points`` (n, d) lie outside ``P``; a row with NaN or inf always does."""
+    finite = np.all(np.isfinite(points), axis=1)
+    out = ~finite
+    out[finite] = ~P.contains(points[finite], tol)
+    return out
 
 
 def simulate(A, B, policy, x0, steps):
     """Simulate ``x⁺ = A x + B policy(x)`` from a batch of initial states.
+
+    A trajectory ends where the policy returns NaN (or inf) for it, as ``Partition.evaluate``
+    does for a state outside its feasible set: every later state and input is NaN, and
+    the policy is called only on the trajectories still running.  The other trajectories go
+    on, and :meth:`Trajectories.violations` counts each NaN step as a violation.
 
     Parameters
     ----------
     A : array_like, shape (nx, nx)
     B : array_like, shape (nx, nu)
     policy : callable
-        Maps states (T, nx) to inputs (T, nu) (a batch at a time, e.g. ``Partition.evaluate``
-        or a trained net).
+        Maps states (T', nx) to inputs (T', nu), a batch at a time (e.g. ``Partition.evaluate``
+        or a trained net); ``T'`` is the number of trajectories still running.
     x0 : array_like, shape (T, nx)
     steps : int
 
     Returns
     -------
     Trajectories
+
+    Raises
+    ------
+    ArgumentError
+        If ``policy`` is not callable or returns something that is not a real array.
+    DimensionError
+        If ``policy`` returns an array of another shape than (T', nu) (a scalar included).
     """
     A, B = as_system(A, B)
-    x = as_points(x0, A.shape[0], "x0").copy()
+    x = as_points(x0, A.shape[0], "x0")
     steps = as_count(steps, "steps", minimum=1)
+    if not callable(policy):
+        raise ArgumentError(f"policy must be callable, got {type(policy).__name__}")
     T, nx = x.shape
-    states = np.empty((T, steps + 1, nx))
-    inputs = np.empty((T, steps, B.shape[1]))
+    nu = B.shape[1]
+    states = np.full((T, steps + 1, nx), np.nan)
+    inputs = np.full((T, steps, nu), np.nan)
     states[:, 0] = x
+    running = np.arange(T)
     for k in range(steps):
-        u = np.asarray(policy(x), dtype=float).reshape(T, -1)
-        if u.shape[1] != B.shape[1]:
-            raise DimensionError(f"policy returned inputs of shape {u.shape}, expected ({T}, {B.shape[1]})")
-        inputs[:, k] = u
-        x = x @ A.T + u @ B.T
-        states[:, k + 1] = x
+        if not len(running):
+            break
+        xr = states[running, k]
+        u = as_real_array(policy(xr), f"the policy's output at step {k}")
+        if u.shape != (len(running), nu):
+            raise DimensionError(f"policy must map states of shape {xr.shape} to inputs of shape "
+                                 f"({len(running)}, {nu}), it returned shape {u.shape} at step {k}")
+        inputs[running, k] = u
+        states[running, k + 1] = xr @ A.T + u @ B.T
+        # a NaN input (a state outside the policy's domain) ends the trajectory
+        running = running[np.all(np.isfinite(states[running, k + 1]), axis=1)]
     return Trajectories(states, inputs)
 
 
@@ -101,20 +132,28 @@ def normalized_cost(mpc, traj):
     Returns
     -------
     ndarray, shape (T,)
+        NaN for a trajectory that ended early (see :func:`simulate`).
 
     Raises
     ------
-    DimensionError
+    ArgumentError
+        If ``mpc`` is not a :class:`~empc.LinearMPC` or ``traj`` not :class:`Trajectories`.
+    InvalidValueError
         If some trajectory starts at the origin (``J`` is undefined there).
 
     Notes
     -----
     Winqvist, Venkitaraman & Wahlberg, Section 6.
     """
+    if not isinstance(mpc, LinearMPC):
+        raise ArgumentError(f"mpc must be a LinearMPC, got {type(mpc).__name__}")
+    if not isinstance(traj, Trajectories):
+        raise ArgumentError(f"traj must be Trajectories, got {type(traj).__name__}")
     x0 = traj.states[:, 0]
     norm2 = np.einsum("ti,ti->t", x0, x0)
     if np.any(norm2 == 0):
-        raise DimensionError("J is undefined for a trajectory starting at the origin")
+        raise InvalidValueError(f"J is undefined for a trajectory starting at the origin "
+                                f"(trajectory {int(np.flatnonzero(norm2 == 0)[0])})")
     return mpc.trajectory_cost(traj.states, traj.inputs) / norm2
 
 
@@ -165,10 +204,15 @@ class SafetyProjection:
         InfeasibleError
             If no admissible input keeps some state's successor in the safe set (that state
             lies outside the safe set's predecessor set).
+        InvalidValueError
+            If ``x`` or ``u_hat`` contains NaN or inf (a NaN proposal has no nearest safe
+            input; passing it through would call NaN safe).
+        DimensionError
+            If the shapes are not (T, nx) and (T, nu).
         """
         X = as_points(x, self.A.shape[0], "x")
-        Uh = np.asarray(u_hat, dtype=float).reshape(len(X), -1)
-        if Uh.shape[1] != self.B.shape[1]:
+        Uh = as_points(u_hat, self.B.shape[1], "u_hat")
+        if len(Uh) != len(X):
             raise DimensionError(f"u_hat must have shape ({len(X)}, {self.B.shape[1]}), got {Uh.shape}")
         h = self._rhs(X)
         if self.B.shape[1] == 1:

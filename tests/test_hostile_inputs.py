@@ -81,3 +81,63 @@ def test_a_count_must_be_an_integer_in_range(di, bad, exc):
     mpc, part, _ = di
     with pytest.raises(exc, match="steps"):
         empc.simulate.simulate(mpc.A, mpc.B, part.evaluate, [[0.1, 0.1]], bad)
+
+
+# ------------------------------------------------------------------------------------ simulate
+def test_a_policy_that_returns_a_scalar_gets_a_shape_error(di):
+    mpc, _, _ = di
+    x0 = np.array([[1.0, 1.0], [0.5, 0.5]])
+    with pytest.raises(DimensionError, match=r"returned shape \(\) at step 0"):
+        empc.simulate.simulate(mpc.A, mpc.B, lambda x: 1.0, x0, 3)
+    with pytest.raises(DimensionError, match=r"returned shape \(2,\)"):
+        empc.simulate.simulate(mpc.A, mpc.B, lambda x: x[:, 0], x0, 3)  # (T,) is not (T, nu)
+    with pytest.raises(ArgumentError, match="complex"):
+        _strict(empc.simulate.simulate, mpc.A, mpc.B, lambda x: x[:, :1] + 0j, x0, 3)
+    with pytest.raises(ArgumentError, match="callable"):
+        empc.simulate.simulate(mpc.A, mpc.B, "lqr", x0, 3)
+
+
+@pytest.fixture(scope="module")
+def di_n1():
+    """The double integrator with N = 1: its feasible set is larger than C∞."""
+    mpc = empc.examples.double_integrator(N=1)
+    return mpc, empc.solve_explicit(mpc.mpqp)
+
+
+def test_a_partition_policy_from_outside_c_inf_ends_the_trajectory_with_nan(di_n1):
+    mpc, part = di_n1
+    x_leaves = np.array([0.4350025, -3.91699259])  # feasible, but x_1 is not: u(x_1) is NaN
+    assert part.locate(x_leaves)[0] >= 0
+    x0 = np.array([[0.1, 0.1], x_leaves, [5.0, 5.0]])  # stays; leaves at step 1; outside at step 0
+    traj = empc.simulate.simulate(mpc.A, mpc.B, part.evaluate, x0, 6)
+    ended = np.isnan(traj.inputs[:, :, 0])
+    np.testing.assert_array_equal(ended.argmax(axis=1)[1:], [1, 0])
+    assert not ended[0].any() and ended[1, 1:].all() and ended[2].all()
+    assert np.isnan(traj.states[1, 2:]).all() and np.isfinite(traj.states[1, :2]).all()
+    # the documented count: every NaN step is a violation, and J is NaN for the ended ones
+    sv, iv = traj.violations(mpc.X, mpc.U)
+    np.testing.assert_array_equal(sv, [0, 5, 6])  # x_1 of the second one is still in X
+    np.testing.assert_array_equal(iv, [0, 5, 6])
+    J = empc.simulate.normalized_cost(mpc, traj)
+    assert np.isfinite(J[0]) and np.isnan(J[1:]).all()
+
+
+def test_the_policy_sees_only_the_running_trajectories(di_n1):
+    mpc, part = di_n1
+    seen = []
+
+    def policy(x):
+        seen.append(len(x))
+        return part.evaluate(x)
+
+    empc.simulate.simulate(mpc.A, mpc.B, policy, np.array([[0.1, 0.1], [0.4350025, -3.91699259]]), 3)
+    assert seen == [2, 2, 1]
+
+
+def test_safety_projection_refuses_a_nan_proposal(di):
+    mpc, _, C = di
+    proj = empc.simulate.SafetyProjection(mpc.A, mpc.B, C, mpc.U)
+    with pytest.raises(InvalidValueError, match="u_hat"):
+        proj(np.array([[0.5, 0.5]]), np.array([[np.nan]]))
+    with pytest.raises(DimensionError, match="u_hat"):
+        proj(np.array([[0.5, 0.5], [0.1, 0.1]]), np.array([[0.0]]))

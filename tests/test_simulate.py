@@ -38,7 +38,7 @@ def test_normalized_cost_by_hand(di):
     assert J[0] == pytest.approx(expected)
     sv, iv = Trajectories(states, inputs).violations(mpc.X, mpc.U)
     assert sv[0] == 1 and iv[0] == 0      # x_3 = (7, 2) leaves |x| ≤ 5
-    with pytest.raises(empc.DimensionError, match="origin"):
+    with pytest.raises(empc.InvalidValueError, match="origin"):
         normalized_cost(mpc, Trajectories(np.zeros((1, 4, 2)), inputs))
 
 
