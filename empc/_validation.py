@@ -55,6 +55,21 @@ def as_real_array(x, name):
     return _as_float_array(x, name, copy=False)
 
 
+def as_array(x, name, shape):
+    """Return ``x`` as a read-only finite float64 array of exactly ``shape``.
+
+    ``shape`` is a tuple whose ``None`` entries match any length (``(None, 3)`` is any
+    ``(n, 3)``); it is checked before the entries, so a NaN never reads like a shape error.
+    """
+    arr = _as_float_array(x, name)
+    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise DimensionError(f"{name} must have shape {want}, got {arr.shape}")
+    _check_finite(arr, name)
+    arr.setflags(write=False)
+    return arr
+
+
 def as_matrix(x, name, rows=None, cols=None, allow_empty_rows=False):
     """Return ``x`` as a read-only finite float64 matrix of shape ``(rows, cols)``.
 

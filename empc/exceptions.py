@@ -21,6 +21,7 @@ __all__ = [
     "SolverError",
     "FileFormatError",
     "ConvergenceError",
+    "DivergenceError",
     "SamplingError",
 ]
 
@@ -77,6 +78,20 @@ class ConvergenceError(EmpcError, RuntimeError):
     def __init__(self, message, iterate=None):
         super().__init__(message)
         self.iterate = iterate
+
+
+class DivergenceError(EmpcError, RuntimeError):
+    """An iterative computation left the finite numbers (a training loss became NaN or inf).
+
+    Attributes
+    ----------
+    indices : tuple of int
+        Which of the computations run together diverged (e.g. the nets of an ensemble).
+    """
+
+    def __init__(self, message, indices=()):
+        super().__init__(message)
+        self.indices = tuple(indices)
 
 
 class SamplingError(EmpcError, RuntimeError):

@@ -5,8 +5,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from empc import InfeasibleError, Partition
-from empc._validation import KeepsArraysReadOnly, as_matrix, as_points, readonly
-from empc.exceptions import DimensionError
+from empc._validation import KeepsArraysReadOnly, as_array, as_matrix, as_points, readonly
+from empc.exceptions import ArgumentError
 
 __all__ = ["Dataset", "label_by_lookup", "label_by_online_qp"]
 
@@ -33,9 +33,7 @@ class Dataset(KeepsArraysReadOnly):
         x = as_matrix(self.x, "x")
         n, nx = x.shape
         u = as_matrix(self.u, "u", rows=n)
-        du = np.asarray(self.du, dtype=float)
-        if du.shape != (n, u.shape[1], nx) or not np.all(np.isfinite(du)):
-            raise DimensionError(f"du must be finite with shape {(n, u.shape[1], nx)}, got {du.shape}")
+        du = as_array(self.du, "du", (n, u.shape[1], nx))
         for name, arr in (("x", x), ("u", u), ("du", du)):
             object.__setattr__(self, name, readonly(arr))
 
@@ -75,7 +73,7 @@ def label_by_lookup(partition, x, *, tol=1e-9):
         If any state lies outside the partition's feasible set (nothing is dropped silently).
     """
     if not isinstance(partition, Partition):
-        raise DimensionError(f"partition must be an empc.Partition, got {type(partition).__name__}")
+        raise ArgumentError(f"partition must be an empc.Partition, got {type(partition).__name__}")
     x = as_points(x, partition.nx, "x", allow_single=False)
     u, du = partition.evaluate_and_jacobian(x, tol=tol)
     outside = np.flatnonzero(np.isnan(u[:, 0]))

@@ -1,6 +1,6 @@
 """The gradient-regularized (Sobolev) training loss of the paper."""
 
-
+from empc._validation import as_positive
 from empc.exceptions import DimensionError
 
 from .models import input_jacobian
@@ -31,14 +31,22 @@ def sobolev_loss(net, x, u, du, gamma):
     torch.Tensor, shape ()
         A sum over the batch (not a mean), differentiable in the net's parameters.
 
+    Raises
+    ------
+    ArgumentError
+        If ``gamma`` is not a real number.
+    InvalidValueError
+        If ``gamma`` is negative, NaN or inf.
+    DimensionError
+        If the shapes of ``u`` and ``du`` do not fit the net's output at ``x``.
+
     Notes
     -----
     Winqvist, Venkitaraman & Wahlberg, "Learning models of model predictive controllers
     using gradient data", eq. (7); Czarnecki et al., "Sobolev training for neural networks",
     NeurIPS 2017.
     """
-    if gamma < 0:
-        raise DimensionError(f"gamma must be non-negative, got {gamma}")
+    gamma = as_positive(gamma, "gamma", strict=False)
     y, J = input_jacobian(net, x)
     if u.shape != y.shape or du.shape != J.shape:
         raise DimensionError(f"u and du must have shapes {tuple(y.shape)} and {tuple(J.shape)}, "

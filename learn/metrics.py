@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from empc.exceptions import DimensionError
+from empc._validation import as_real_array
+from empc.exceptions import DimensionError, InvalidValueError
 
 __all__ = ["nmse", "to_db"]
 
@@ -26,17 +27,21 @@ def nmse(u_hat, u):
 
     Raises
     ------
+    ArgumentError
+        If an argument is not a real array (complex values included).
     DimensionError
-        On mismatched shapes, non-finite entries, or ``u ≡ 0`` (the ratio is undefined).
+        On mismatched shapes.
+    InvalidValueError
+        On non-finite entries, or ``u ≡ 0`` (the ratio is undefined).
     """
-    u_hat, u = np.asarray(u_hat, dtype=float), np.asarray(u, dtype=float)
+    u_hat, u = as_real_array(u_hat, "u_hat"), as_real_array(u, "u")
     if u_hat.shape != u.shape or u.ndim != 2:
         raise DimensionError(f"u_hat and u must have the same (n, nu) shape, got {u_hat.shape} and {u.shape}")
     if not (np.all(np.isfinite(u_hat)) and np.all(np.isfinite(u))):
-        raise DimensionError("u_hat and u must be finite")
+        raise InvalidValueError("u_hat and u must be finite")
     power = np.mean(np.sum(u * u, axis=1))
     if power == 0:
-        raise DimensionError("NMSE is undefined when every target u is zero")
+        raise InvalidValueError("NMSE is undefined when every target u is zero")
     return float(np.mean(np.sum((u_hat - u) ** 2, axis=1)) / power)
 
 

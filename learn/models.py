@@ -4,9 +4,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from empc.exceptions import DimensionError
+from empc._validation import as_count
+from empc.exceptions import ArgumentError, DimensionError, InvalidValueError
 
-__all__ = ["DEFAULT_HIDDEN", "mlp", "relu_layers", "input_jacobian", "init_parameters", "set_parameters"]
+__all__ = ["DEFAULT_HIDDEN", "mlp", "relu_layers", "check_finite", "input_jacobian", "init_parameters",
+           "set_parameters"]
 
 #: Default hidden widths.  The paper does not state its architecture; the authors' earlier
 #: code used two hidden layers of 8 units.  We use two layers of 16: in our runs it reached
@@ -16,10 +18,13 @@ DEFAULT_HIDDEN = (16, 16)
 
 
 def _widths(nx, nu, hidden):
-    hidden = tuple(int(h) for h in hidden)
-    if int(nx) < 1 or int(nu) < 1 or any(h < 1 for h in hidden):
-        raise DimensionError(f"nx, nu and every hidden width must be positive, got {nx}, {nu}, {hidden}")
-    return (int(nx), *hidden, int(nu))
+    """``(nx, *hidden, nu)`` as positive ints; ``int()`` would read ``2.7`` as 2, so it is refused."""
+    try:
+        hidden = tuple(hidden)
+    except TypeError as exc:
+        raise ArgumentError(f"hidden must be a sequence of layer widths, got {hidden!r}") from exc
+    return (as_count(nx, "nx", minimum=1), *(as_count(h, "hidden", minimum=1) for h in hidden),
+            as_count(nu, "nu", minimum=1))
 
 
 def mlp(nx, nu, hidden=DEFAULT_HIDDEN, *, dtype=torch.float64):
@@ -37,6 +42,13 @@ def mlp(nx, nu, hidden=DEFAULT_HIDDEN, *, dtype=torch.float64):
     -------
     torch.nn.Sequential
         With torch's default initialization; :func:`set_parameters` loads given weights.
+
+    Raises
+    ------
+    ArgumentError
+        If a width is not an integer (``2.7`` is not read as 2).
+    InvalidValueError
+        If a width is below 1.
     """
     widths = _widths(nx, nu, hidden)
     layers = []
@@ -62,21 +74,44 @@ def relu_layers(net):
 
     Raises
     ------
+    ArgumentError
+        If the net is not such an alternation.
     DimensionError
-        If the net is not such an alternation or the widths do not chain.
+        If the widths do not chain.
     """
     if not isinstance(net, nn.Sequential):
-        raise DimensionError(f"net must be a torch.nn.Sequential, got {type(net).__name__}")
+        raise ArgumentError(f"net must be a torch.nn.Sequential, got {type(net).__name__}")
     mods = list(net)
     ok = len(mods) % 2 == 1 and all(isinstance(m, nn.Linear) for m in mods[::2]) \
         and all(isinstance(m, nn.ReLU) for m in mods[1::2])
     if not ok:
-        raise DimensionError("net must alternate Linear and ReLU layers, starting and ending with Linear")
+        raise ArgumentError("net must alternate Linear and ReLU layers, starting and ending with Linear")
     linears = mods[::2]
     for a, b in zip(linears[:-1], linears[1:]):
         if a.out_features != b.in_features:
             raise DimensionError(f"layer widths do not chain: {a.out_features} → {b.in_features}")
     return linears
+
+
+def check_finite(net, name="net"):
+    """Check that every weight and bias of a ReLU net is finite.
+
+    Parameters
+    ----------
+    net : torch.nn.Sequential
+        See :func:`relu_layers`.
+    name : str
+        How the net is called in the error message.
+
+    Raises
+    ------
+    InvalidValueError
+        Naming the first layer (0-based, among the ``Linear`` ones) with NaN or inf.
+    """
+    for i, lin in enumerate(relu_layers(net)):
+        for part in ("weight", "bias"):
+            if not bool(torch.isfinite(getattr(lin, part)).all()):
+                raise InvalidValueError(f"{name} has NaN or inf in the {part} of its Linear layer {i}")
 
 
 def input_jacobian(net, x):

@@ -22,11 +22,11 @@ import numpy as np
 
 import empc
 from empc._validation import KeepsArraysReadOnly, read_only_view
-from empc.exceptions import DimensionError
+from empc.exceptions import ArgumentError, DimensionError
 from empc.polytope import as_polytope, chebyshev_ball, minimal_rows
 from empc.solvers import solve_lp
 
-from .models import relu_layers
+from .models import check_finite, relu_layers
 
 __all__ = ["ActivationRegion", "NetRegions", "PartitionComparison", "linear_regions", "compare_with_partition",
            "ENGINES"]
@@ -402,6 +402,7 @@ def linear_regions(net, domain, *, engine="auto", tol=1e-9, max_regions=1_000_00
     networks have surprisingly few activation patterns", NeurIPS 2019 (their counting by
     traversal); polygon clipping: Sutherland & Hodgman, CACM 17 (1974).
     """
+    check_finite(net)
     layers = _weights(net)
     nx = layers[0][0].shape[1]
     as_polytope(domain, "domain", nx)
@@ -474,6 +475,9 @@ def compare_with_partition(net_regions, partition, *, grad_tol=1e-6, tol=1e-9):
     -------
     PartitionComparison
     """
+    if not isinstance(net_regions, NetRegions):
+        raise ArgumentError(f"net_regions must be learn.NetRegions (from linear_regions), got "
+                            f"{type(net_regions).__name__}")
     if not isinstance(partition, empc.Partition):
         raise DimensionError(f"partition must be an empc.Partition, got {type(partition).__name__}")
     if partition.nx != net_regions.domain.dim:

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from empc._validation import KeepsArraysReadOnly, as_count, as_positive, readonly
-from empc.exceptions import DimensionError
+from empc._validation import KeepsArraysReadOnly, as_count, as_points, as_positive, as_vector, readonly
+from empc.exceptions import ArgumentError, DimensionError, DivergenceError, InvalidValueError
 
 from .data import Dataset
 from .ensemble import (
@@ -72,7 +72,11 @@ class TrainConfig:
     keep_best: bool = False
 
     def __post_init__(self):
-        object.__setattr__(self, "hidden", tuple(as_count(h, "hidden", minimum=1) for h in self.hidden))
+        try:
+            hidden = tuple(self.hidden)
+        except TypeError as exc:
+            raise ArgumentError(f"hidden must be a sequence of layer widths, got {self.hidden!r}") from exc
+        object.__setattr__(self, "hidden", tuple(as_count(h, "hidden", minimum=1) for h in hidden))
         as_positive(self.lr, "lr")
         if self.lr_final is not None:
             as_positive(self.lr_final, "lr_final")
@@ -81,9 +85,10 @@ class TrainConfig:
         as_positive(self.stop_loss, "stop_loss", strict=False)
         as_positive(self.eps, "eps")
         if not isinstance(self.keep_best, (bool, np.bool_)):
-            raise DimensionError(f"keep_best must be True or False, got {self.keep_best!r}")
-        if len(self.betas) != 2 or not all(0 <= b < 1 for b in self.betas):
-            raise DimensionError(f"betas must be two numbers in [0, 1), got {self.betas}")
+            raise ArgumentError(f"keep_best must be True or False, got {self.keep_best!r}")
+        betas = as_vector(self.betas, "betas", size=2)
+        if not np.all((0 <= betas) & (betas < 1)):
+            raise InvalidValueError(f"betas must be two numbers in [0, 1), got {self.betas}")
 
     def lr_at(self, epoch):
         """Step size during (0-based) ``epoch``; ``epoch`` may be an integer array."""
@@ -129,38 +134,79 @@ class TrainedNets(KeepsArraysReadOnly):
     def __len__(self):
         return len(self.params)
 
+    def _index(self, i):
+        i = as_count(i, "i")
+        if i >= len(self):
+            raise InvalidValueError(f"i must be below the number of nets, {len(self)}, got {i}")
+        return i
+
     def net(self, i, *, dtype=torch.float64):
         """Net ``i`` as a :class:`torch.nn.Sequential` (a fresh copy)."""
         net = mlp(self.widths[0], self.widths[-1], self.widths[1:-1], dtype=dtype)
-        return set_parameters(net, self.params[i])
+        return set_parameters(net, self.params[self._index(i)])
 
     def predict(self, i, x):
-        """Net ``i``'s output at states ``x`` (N, nx) as numpy (N, nu), without torch."""
-        h = np.asarray(x, dtype=float)
-        for l, (W, b) in enumerate(self.params[i]):
+        """Net ``i``'s output at states ``x`` as numpy, without torch.
+
+        Parameters
+        ----------
+        i : int
+            Which net.
+        x : array_like, shape (N, nx) or (nx,)
+            Finite states.
+
+        Returns
+        -------
+        ndarray, shape (N, nu) or (nu,)
+        """
+        params = self.params[self._index(i)]
+        h = as_points(x, self.widths[0], "x", copy=False)
+        for l, (W, b) in enumerate(params):
             h = h @ W.T + b
-            if l < len(self.params[i]) - 1:
+            if l < len(params) - 1:
                 h = np.maximum(h, 0.0)
-        return h
+        return h[0] if np.ndim(x) == 1 else h
+
+
+def _as_list(x, name):
+    try:
+        return list(x)
+    except TypeError as exc:
+        raise ArgumentError(f"{name} must be a sequence, got {type(x).__name__}") from exc
 
 
 def _check_inputs(datasets, gammas, seeds):
     if isinstance(datasets, Dataset):
         datasets = [datasets]
-    datasets = list(datasets)
-    if not datasets or not all(isinstance(d, Dataset) for d in datasets):
-        raise DimensionError("datasets must be a non-empty sequence of learn.Dataset")
+    datasets = _as_list(datasets, "datasets")
+    if not all(isinstance(d, Dataset) for d in datasets):
+        raise ArgumentError("datasets must be a sequence of learn.Dataset")
+    if not datasets:
+        raise DimensionError("datasets must hold at least one learn.Dataset")
     nx, nu = datasets[0].nx, datasets[0].nu
     if any((d.nx, d.nu) != (nx, nu) for d in datasets):
         raise DimensionError("all datasets must have the same state and input dimensions")
     E = len(datasets)
-    gammas = np.full(E, float(gammas)) if np.ndim(gammas) == 0 else np.asarray(gammas, dtype=float)
-    if gammas.shape != (E,) or not np.all(np.isfinite(gammas)) or np.any(gammas < 0):
-        raise DimensionError(f"gammas must be one non-negative number or one per dataset ({E}), got {gammas}")
-    seeds = [as_count(s, "seeds") for s in seeds]
+    if np.ndim(gammas) == 0:
+        gammas = np.full(E, as_positive(gammas, "gammas", strict=False))
+    else:
+        gammas = np.array(as_vector(gammas, "gammas", size=E))
+        if np.any(gammas < 0):
+            raise InvalidValueError(f"gammas must be non-negative, got {gammas}")
+    seeds = [as_count(s, "seeds") for s in _as_list(seeds, "seeds")]
     if len(seeds) != E:
         raise DimensionError(f"seeds must have one entry per dataset ({E}), got {len(seeds)}")
     return datasets, gammas, seeds
+
+
+def _diverged(nets, epoch, datasets, lr):
+    """The error for nets whose loss on their training set stopped being finite."""
+    i = int(nets[0])
+    top = max(float(np.abs(datasets[i].u).max()), float(np.abs(datasets[i].du).max()))
+    return DivergenceError(f"training diverged: the loss of net {i} on its training set is not finite after "
+                           f"epoch {epoch} (nets {[int(n) for n in nets]}); its targets reach {top:.3g} in "
+                           f"magnitude, whose squares overflow above about 1e154, and lr = {lr:g}: scale the "
+                           f"data or lower lr", indices=nets)
 
 
 #: Adam's moments of a parameter with zero gradient (a dead ReLU unit) decay geometrically
@@ -204,6 +250,9 @@ class _BatchSchedule:
         return out
 
 
+# Overflow is caught by the finiteness check of every epoch's loss, which raises DivergenceError;
+# numpy's warnings on the way there would only precede that error.
+@np.errstate(over="ignore", invalid="ignore")
 def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=None, chunk_steps=2000):
     """Train one ReLU net per dataset, all at once, with the paper's protocol.
 
@@ -231,6 +280,12 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
     -------
     TrainedNets
 
+    Raises
+    ------
+    DivergenceError
+        If the loss of some net on its training set stops being finite (at the end of an
+        epoch), e.g. because the targets are so large that their squares overflow.
+
     Notes
     -----
     The loss is the paper's eq. (7) summed over each mini-batch; the gradient is exact (see
@@ -238,7 +293,7 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
     """
     datasets, gammas, seeds = _check_inputs(datasets, gammas, seeds)
     if not isinstance(config, TrainConfig):
-        raise DimensionError(f"config must be a TrainConfig, got {type(config).__name__}")
+        raise ArgumentError(f"config must be a TrainConfig, got {type(config).__name__}")
     chunk_steps = as_count(chunk_steps, "chunk_steps", minimum=1)
     start = time.perf_counter()
     E, nx, nu = len(datasets), datasets[0].nx, datasets[0].nu
@@ -298,11 +353,14 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
             if not len(ends):
                 continue
             full = full_loss(th[ends], active[ends])
+            ep = t // nba[ends]
+            if not np.all(np.isfinite(full)):
+                bad = ~np.isfinite(full)
+                raise _diverged(active[ends[bad]], int(ep[bad][0]), datasets, float(config.lr_at(ep[bad][0] - 1)))
             if config.keep_best:
                 better = full < best_loss[active[ends]]
                 best_loss[active[ends[better]]] = full[better]
                 best_theta[active[ends[better]]] = th[ends[better]]
-            ep = t // nba[ends]
             done = (full <= config.stop_loss) | (ep >= config.max_epochs)
             if not done.any():
                 continue
@@ -343,8 +401,15 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
     -------
     TrainedNets
         With one net.
+
+    Raises
+    ------
+    DivergenceError
+        As :func:`train_ensemble`.
     """
     (dataset,), gammas, (seed,) = _check_inputs([dataset], gamma, [seed])
+    if not isinstance(config, TrainConfig):
+        raise ArgumentError(f"config must be a TrainConfig, got {type(config).__name__}")
     start = time.perf_counter()
     rng = np.random.default_rng(seed)
     net = set_parameters(mlp(dataset.nx, dataset.nu, config.hidden),
@@ -364,6 +429,8 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
             opt.step()
         with torch.no_grad():
             full = float(sobolev_loss(net, x, u, du, gamma))
+        if not np.isfinite(full):
+            raise _diverged([0], epoch, [dataset], float(config.lr_at(epoch - 1)))
         if full < best:
             best = full
             best_params = [(lin.weight.detach().numpy().copy(), lin.bias.detach().numpy().copy()) for lin in net[::2]]

@@ -141,3 +141,89 @@ def test_safety_projection_refuses_a_nan_proposal(di):
         proj(np.array([[0.5, 0.5]]), np.array([[np.nan]]))
     with pytest.raises(DimensionError, match="u_hat"):
         proj(np.array([[0.5, 0.5], [0.1, 0.1]]), np.array([[0.0]]))
+
+
+# --------------------------------------------------------------------------------------- learn
+torch = pytest.importorskip("torch")
+learn = pytest.importorskip("learn")
+
+
+@pytest.fixture(scope="module")
+def tiny_data():
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, (20, 2))
+    return learn.Dataset(x, x[:, :1].copy(), np.tile([[[1.0, 0.0]]], (20, 1, 1)))
+
+
+TINY = dict(hidden=(4,), max_epochs=3)
+
+
+@pytest.mark.parametrize("gammas, exc", [("a", ArgumentError), ([0.1, "a"], ArgumentError),
+                                         (-1.0, InvalidValueError), ([np.nan], InvalidValueError),
+                                         ([0.1, 0.2], DimensionError)])
+def test_train_ensemble_types_its_gammas(tiny_data, gammas, exc):
+    with pytest.raises(exc, match="gammas"):
+        learn.train_ensemble([tiny_data], gammas, [0], learn.TrainConfig(**TINY))
+
+
+@pytest.mark.parametrize("args, exc, msg", [((2.7, 1), ArgumentError, "nx"), ((2, 1, (16.5,)), ArgumentError, "hidden"),
+                                            ((2, 1, 16), ArgumentError, "hidden"), ((0, 1), InvalidValueError, "nx")])
+def test_mlp_refuses_widths_that_are_not_positive_integers(args, exc, msg):
+    with pytest.raises(exc, match=msg):  # int(2.7) would silently build a 2-input net
+        learn.mlp(*args)
+
+
+def test_train_config_refuses_a_bare_width_and_bad_betas():
+    with pytest.raises(ArgumentError, match="hidden"):
+        learn.TrainConfig(hidden=16)
+    with pytest.raises(ArgumentError, match="betas"):
+        learn.TrainConfig(betas=("a", "b"))
+    with pytest.raises(DimensionError, match="betas"):
+        learn.TrainConfig(betas=(0.9,))
+
+
+def test_predict_checks_the_net_index_and_the_input_width(tiny_data):
+    trained = learn.train_ensemble([tiny_data], 0.1, [0], learn.TrainConfig(**TINY))
+    with pytest.raises(DimensionError, match=r"x must have shape \(N, 2\)"):
+        trained.predict(0, np.zeros((3, 5)))
+    with pytest.raises(InvalidValueError, match="i must be below"):
+        trained.predict(1, np.zeros((3, 2)))
+    np.testing.assert_array_equal(trained.predict(0, np.zeros(2)), trained.predict(0, np.zeros((1, 2)))[0])
+
+
+def test_compare_with_partition_refuses_what_is_not_net_regions(di):
+    _, part, _ = di
+    with pytest.raises(ArgumentError, match="net_regions"):
+        learn.compare_with_partition([], part)
+
+
+def test_linear_regions_refuses_a_net_with_nan_weights():
+    net = learn.mlp(2, 1, (4,))
+    with torch.no_grad():
+        net[2].bias[0] = float("nan")
+    with pytest.raises(InvalidValueError, match="bias of its Linear layer 1"):
+        learn.linear_regions(net, empc.Polytope.from_box([-1, -1], [1, 1]))
+
+
+def test_training_on_overflowing_targets_raises_divergence_error(tiny_data):
+    huge = learn.Dataset(tiny_data.x, np.full((20, 1), 1.5e308), tiny_data.du)
+    config = learn.TrainConfig(**TINY)
+    with pytest.raises(empc.DivergenceError, match="not finite after epoch 1") as info:
+        _strict(learn.train_ensemble, [tiny_data, huge], 0.1, [0, 1], config)  # no overflow warnings first
+    assert info.value.indices == (1,)
+    with pytest.raises(empc.DivergenceError, match="1.5e"):
+        learn.train_reference(huge, 0.1, 0, config)
+
+
+def test_a_nan_in_du_is_not_reported_as_a_shape_error(tiny_data):
+    du = np.array(tiny_data.du)
+    du[3, 0, 1] = np.nan
+    with pytest.raises(InvalidValueError, match=r"du contains NaN or inf \(first at index \(3, 0, 1\)\)"):
+        learn.Dataset(tiny_data.x, tiny_data.u, du)
+    with pytest.raises(DimensionError, match=r"du must have shape \(20, 1, 2\), got \(20, 2, 1\)"):
+        learn.Dataset(tiny_data.x, tiny_data.u, np.zeros((20, 2, 1)))
+
+
+def test_nmse_refuses_complex_inputs():
+    with pytest.raises(ArgumentError, match="u_hat"):
+        _strict(learn.nmse, np.ones((3, 1)) + 1j, np.ones((3, 1)))

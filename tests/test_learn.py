@@ -177,23 +177,23 @@ def test_gradient_data_beats_values_alone_on_small_sets(di_partition):
 def test_bad_arguments(small_problem):
     with pytest.raises(empc.InvalidValueError, match="lr"):
         TrainConfig(lr=0)
-    with pytest.raises(empc.DimensionError, match="betas"):
+    with pytest.raises(empc.InvalidValueError, match="betas"):
         TrainConfig(betas=(0.9, 1.0))
-    with pytest.raises(empc.DimensionError, match="keep_best"):
+    with pytest.raises(empc.ArgumentError, match="keep_best"):
         TrainConfig(keep_best="yes")
-    with pytest.raises(empc.DimensionError, match="gammas"):
+    with pytest.raises(empc.InvalidValueError, match="gammas"):
         train_ensemble(small_problem, [-1.0, 0, 0], [1, 2, 3])
     with pytest.raises(empc.DimensionError, match="seeds"):
         train_ensemble(small_problem, 0.0, [1, 2])
     with pytest.raises(empc.DimensionError, match="datasets"):
         train_ensemble([], 0.0, [])
-    with pytest.raises(empc.DimensionError, match="gamma"):
+    with pytest.raises(empc.InvalidValueError, match="gamma"):
         sobolev_loss(random_net(0), torch.zeros(2, 2, dtype=torch.float64), torch.zeros(2, 1, dtype=torch.float64),
                      torch.zeros(2, 1, 2, dtype=torch.float64), -1.0)
-    with pytest.raises(empc.DimensionError, match="alternate"):
+    with pytest.raises(empc.ArgumentError, match="alternate"):
         input_jacobian(torch.nn.Sequential(torch.nn.Linear(2, 3), torch.nn.Tanh(), torch.nn.Linear(3, 1)),
                        torch.zeros(1, 2))
-    with pytest.raises(empc.DimensionError, match="NMSE"):
+    with pytest.raises(empc.InvalidValueError, match="NMSE"):
         nmse(np.zeros((3, 1)), np.zeros((3, 1)))
     with pytest.raises(empc.DimensionError, match="shape"):
         nmse(np.zeros((3, 1)), np.ones((2, 1)))

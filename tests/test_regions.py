@@ -153,5 +153,5 @@ def test_bad_arguments(c_inf):
         linear_regions(net, empc.Polytope.from_box([0, 0, 0], [1, 1, 1]))
     with pytest.raises(empc.DimensionError, match="planar"):
         linear_regions(random_net(0, (4,), nx=3), empc.Polytope.from_box([0, 0, 0], [1, 1, 1]), engine="planar")
-    with pytest.raises(empc.DimensionError, match="alternate"):
+    with pytest.raises(empc.ArgumentError, match="alternate"):
         linear_regions(torch.nn.Sequential(torch.nn.Linear(2, 2), torch.nn.ReLU()), c_inf)
