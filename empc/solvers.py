@@ -177,10 +177,17 @@ def solve_qp(P, q, G, h, *, tol=1e-10, max_iter=200, polish=True):
     Raises
     ------
     SolverError
-        If Clarabel stops without a usable answer (numerical error, iteration limit).
+        If Clarabel stops without a usable answer (numerical error, iteration limit), or its
+        bindings raise (a Rust panic included).
 
     Notes
     -----
+    The objective is divided by the power of two nearest its largest coefficient, which
+    changes neither the minimizer nor (after scaling back) the multipliers, and is exact in
+    floating point.  Clarabel's tolerances are absolute, so without it a cost scaled by
+    ``1e8`` or ``1e-8`` gave inputs off by 1e-2, and one scaled by ``1e20`` was called
+    infeasible.
+
     An interior-point solution stays a little inside the constraints (slacks of order
     ``√tol``), which would blur a 1e-6 comparison near active bounds.  Polishing, as in OSQP
     (Stellato et al., *Math. Prog. Comp.* 12, 2020, §4.2), guesses the active set from the
@@ -192,32 +199,58 @@ def solve_qp(P, q, G, h, *, tol=1e-10, max_iter=200, polish=True):
     objectives", 2024.
     """
     import clarabel
-    from scipy import sparse
 
     n = len(q)
     m = len(h)
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.tol_gap_abs = tol
-    settings.tol_gap_rel = tol
-    settings.tol_feas = tol
-    settings.tol_ktratio = tol
-    settings.max_iter = max_iter
-    P_upper = sparse.triu(sparse.csc_matrix(P), format="csc")
-    solver = clarabel.DefaultSolver(P_upper, np.asarray(q, float), sparse.csc_matrix(G),
-                                    np.asarray(h, float), [clarabel.NonnegativeConeT(m)], settings)
-    sol = solver.solve()
-    status = sol.status
+    P, q = np.asarray(P, float), np.asarray(q, float)
+    top = max(float(np.abs(P).max(initial=0.0)), float(np.abs(q).max(initial=0.0)))
+    alpha = 2.0 ** np.round(np.log2(top)) if top > 0 else 1.0
+    Ps, qs = P / alpha, q / alpha
+    status, z, lam = _run_clarabel(Ps, qs, G, h, tol, max_iter)
     if status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
-        z = np.array(sol.x, dtype=float)
-        lam = np.maximum(np.array(sol.z, dtype=float), 0.0)
+        lam = np.maximum(lam, 0.0)
         if polish:
-            z, lam = _polish(P, q, G, h, z, lam)
-        return QPResult(LPStatus.OPTIMAL, z, lam, float(0.5 * z @ P @ z + q @ z))
+            z, lam = _polish(Ps, qs, G, h, z, lam)
+        return QPResult(LPStatus.OPTIMAL, z, alpha * lam, float(0.5 * z @ P @ z + q @ z))
     if status in (clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible):
         nan = np.full(n, np.nan)
         return QPResult(LPStatus.INFEASIBLE, nan, np.full(m, np.nan), np.inf)
     raise SolverError(f"Clarabel stopped with status {status} on a QP with {n} variables and {m} constraints")
+
+
+#: Exceptions that are no failure of the solver and pass through :func:`_run_clarabel` as they are.
+_NOT_SOLVER_FAILURES = (KeyboardInterrupt, SystemExit, GeneratorExit)
+
+
+def _run_clarabel(P, q, G, h, tol, max_iter):
+    """Clarabel's ``(status, x, z)`` for ``min ½ zᵀPz + qᵀz  s.t.  Gz ≤ h``.
+
+    Every other exception from its bindings arrives as :class:`SolverError` ``from`` the
+    original, including pyo3's ``PanicException`` for a panic in the Rust code, which derives
+    from ``BaseException`` and so escapes ``except Exception`` (qpsolvers'
+    ``solvers/clarabel_.py`` does the same).
+    """
+    import clarabel
+    from scipy import sparse
+
+    try:
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = tol
+        settings.tol_gap_rel = tol
+        settings.tol_feas = tol
+        settings.tol_ktratio = tol
+        settings.max_iter = max_iter
+        P_upper = sparse.triu(sparse.csc_matrix(P), format="csc")
+        solver = clarabel.DefaultSolver(P_upper, q, sparse.csc_matrix(G), np.asarray(h, float),
+                                        [clarabel.NonnegativeConeT(len(h))], settings)
+        sol = solver.solve()
+        return sol.status, np.array(sol.x, dtype=float), np.array(sol.z, dtype=float)
+    except _NOT_SOLVER_FAILURES:
+        raise
+    except BaseException as exc:
+        raise SolverError(f"Clarabel failed on a QP with {len(q)} variables and {len(h)} constraints: "
+                          f"{type(exc).__name__}: {exc}") from exc
 
 
 def _polish(P, q, G, h, z, lam):

@@ -227,3 +227,70 @@ def test_a_nan_in_du_is_not_reported_as_a_shape_error(tiny_data):
 def test_nmse_refuses_complex_inputs():
     with pytest.raises(ArgumentError, match="u_hat"):
         _strict(learn.nmse, np.ones((3, 1)) + 1j, np.ones((3, 1)))
+
+
+# ------------------------------------------------------------------------- solvers: Clarabel
+class PanicException(BaseException):
+    """Stands in for pyo3's PanicException, which derives from BaseException, not Exception."""
+
+
+class _FailingSolver:
+    def __init__(self, error):
+        self.error = error
+
+    def __call__(self, *args, **kwargs):
+        return self
+
+    def solve(self):
+        raise self.error
+
+
+@pytest.mark.parametrize("error", [PanicException("called `Option::unwrap()` on a `None` value"),
+                                   Exception("Bad input data: A and q incompatible dimensions")])
+def test_any_failure_of_clarabel_arrives_as_solver_error(monkeypatch, error):
+    import clarabel
+
+    from empc.solvers import solve_qp
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", _FailingSolver(error))
+    with pytest.raises(empc.SolverError, match="Clarabel failed on a QP with 1 variables") as info:
+        solve_qp(np.eye(1), np.zeros(1), np.eye(1), np.ones(1))
+    assert info.value.__cause__ is error
+
+
+def test_an_interrupt_inside_clarabel_is_not_turned_into_a_solver_error(monkeypatch):
+    import clarabel
+
+    from empc.solvers import solve_qp
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", _FailingSolver(KeyboardInterrupt()))
+    with pytest.raises(KeyboardInterrupt):
+        solve_qp(np.eye(1), np.zeros(1), np.eye(1), np.ones(1))
+
+
+# ------------------------------------------------------------- weights of any scale (Q = 1e300·I)
+@pytest.mark.parametrize("scale", [1e-12, 1e-8, 1e8, 1e20, 1e300])
+def test_the_online_qp_does_not_depend_on_the_scale_of_the_cost(di, scale):
+    # Clarabel's tolerances are absolute: unscaled, 1e8 gave inputs off by 2e-2 and 1e20 "infeasible"
+    mpc, part, C = di
+    scaled = empc.LinearMPC(mpc.A, mpc.B, scale * mpc.Q, scale * mpc.R, mpc.N, mpc.X, mpc.U)
+    for x in empc.hit_and_run(C, 30, rng=np.random.default_rng(3)):
+        np.testing.assert_allclose(scaled.solve_online(x), part.evaluate(x)[0], atol=1e-9)
+
+
+def test_a_huge_state_weight_is_solved_online_as_a_negligible_input_weight(di):
+    mpc, _, C = di
+    huge_q = empc.LinearMPC(mpc.A, mpc.B, 1e300 * mpc.Q, mpc.R, mpc.N, mpc.X, mpc.U)
+    tiny_r = empc.LinearMPC(mpc.A, mpc.B, mpc.Q, 1e-11 * mpc.R, mpc.N, mpc.X, mpc.U)
+    for x in empc.hit_and_run(C, 30, rng=np.random.default_rng(4)):
+        np.testing.assert_allclose(huge_q.solve_online(x), tiny_r.solve_online(x), atol=1e-8)
+
+
+def test_the_geometric_enumerator_solves_a_cost_scaled_by_1e100(di):
+    # it walks with online QPs: before, it stopped with "could not find a full-dimensional region"
+    mpc, part, C = di
+    scaled = empc.LinearMPC(mpc.A, mpc.B, 1e100 * mpc.Q, 1e100 * mpc.R, mpc.N, mpc.X, mpc.U)
+    geo = empc.solve_explicit(scaled.mpqp, method="geometric")
+    assert len(geo.regions) == len(part.regions)
+    X = empc.hit_and_run(C, 500, rng=np.random.default_rng(5))
+    np.testing.assert_allclose(geo.evaluate(X), part.evaluate(X), atol=1e-9)
