@@ -18,7 +18,7 @@ from enum import Enum
 import numpy as np
 
 from . import _cdd
-from .exceptions import SolverError
+from .exceptions import InvalidValueError, SolverError
 
 __all__ = ["LPStatus", "LPResult", "QPResult", "solve_lp", "solve_qp"]
 
@@ -99,6 +99,8 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
     ------
     SolverError
         If the backend fails to decide the problem.
+    InvalidValueError
+        If ``method`` is not one of the two.
     """
     if method == "cdd":
         for criss_cross in (False, True):  # an inexact optimum: criss-cross often gets it right
@@ -108,7 +110,7 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
             if _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
                 return LPResult(LPStatus.OPTIMAL, res[0], res[1])
     elif method != "highs":
-        raise ValueError(f"method must be 'cdd' or 'highs', got {method!r}")
+        raise InvalidValueError(f"method must be 'cdd' or 'highs', got {method!r}")
     return _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq)
 
 
@@ -182,11 +184,11 @@ def solve_qp(P, q, G, h, *, tol=1e-10, max_iter=200, polish=True):
 
     Notes
     -----
-    The objective is divided by the power of two nearest its largest coefficient, which
-    changes neither the minimizer nor (after scaling back) the multipliers, and is exact in
-    floating point.  Clarabel's tolerances are absolute, so without it a cost scaled by
-    ``1e8`` or ``1e-8`` gave inputs off by 1e-2, and one scaled by ``1e20`` was called
-    infeasible.
+    An objective whose largest coefficient lies outside ``[1, 1024]`` is divided by a power
+    of two that brings it inside, which changes neither the minimizer nor (after scaling
+    back) the multipliers, and is exact in floating point.  Clarabel's tolerances are
+    absolute: the double integrator's cost scaled by ``1e8`` or ``1e-8`` gave inputs off by
+    1e-2, and scaled by ``1e20`` was called infeasible.
 
     An interior-point solution stays a little inside the constraints (slacks of order
     ``√tol``), which would blur a 1e-6 comparison near active bounds.  Polishing, as in OSQP
@@ -203,8 +205,7 @@ def solve_qp(P, q, G, h, *, tol=1e-10, max_iter=200, polish=True):
     n = len(q)
     m = len(h)
     P, q = np.asarray(P, float), np.asarray(q, float)
-    top = max(float(np.abs(P).max(initial=0.0)), float(np.abs(q).max(initial=0.0)))
-    alpha = 2.0 ** np.round(np.log2(top)) if top > 0 else 1.0
+    alpha = _objective_scale(P, q)
     Ps, qs = P / alpha, q / alpha
     status, z, lam = _run_clarabel(Ps, qs, G, h, tol, max_iter)
     if status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
@@ -216,6 +217,23 @@ def solve_qp(P, q, G, h, *, tol=1e-10, max_iter=200, polish=True):
         nan = np.full(n, np.nan)
         return QPResult(LPStatus.INFEASIBLE, nan, np.full(m, np.nan), np.inf)
     raise SolverError(f"Clarabel stopped with status {status} on a QP with {n} variables and {m} constraints")
+
+
+#: Clarabel's absolute tolerances suit objectives whose largest coefficient is of this order:
+#: on the double integrator (36 unscaled) inputs agreed to 1e-13 from 4e-3 to 4e4, and were off
+#: by 2e-10 at 4e7, 2e-2 at 4e9 and 4e-3 at 4e-7.  Inside the range a QP is left as it is.
+_OBJECTIVE_RANGE = (1.0, 1024.0)
+
+
+def _objective_scale(P, q):
+    """The power of two that brings ``max(|P|, |q|)`` into :data:`_OBJECTIVE_RANGE` (1 if inside)."""
+    top = max(float(np.abs(P).max(initial=0.0)), float(np.abs(q).max(initial=0.0)))
+    lo, hi = _OBJECTIVE_RANGE
+    if top > hi:
+        return 2.0 ** np.ceil(np.log2(top / hi))
+    if 0 < top < lo:
+        return 2.0 ** np.floor(np.log2(top / lo))
+    return 1.0
 
 
 #: Exceptions that are no failure of the solver and pass through :func:`_run_clarabel` as they are.
