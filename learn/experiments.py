@@ -15,7 +15,8 @@ from functools import partial
 import numpy as np
 
 import empc
-from empc.exceptions import DimensionError
+from empc._validation import as_count, as_positive
+from empc.exceptions import ArgumentError, DimensionError, InvalidValueError
 from empc.simulate import SafetyProjection, normalized_cost, simulate
 
 from .data import label_by_lookup
@@ -88,9 +89,19 @@ class ExperimentConfig:
 
     def __post_init__(self):
         if self.sampler not in SAMPLERS:
-            raise DimensionError(f"sampler must be one of {sorted(SAMPLERS)}, got {self.sampler!r}")
-        if not self.set_sizes or not self.gammas or self.nets_per_set < 1:
-            raise DimensionError("set_sizes and gammas must be non-empty and nets_per_set positive")
+            raise InvalidValueError(f"sampler must be one of {sorted(SAMPLERS)}, got {self.sampler!r}")
+        if not self.set_sizes or not self.gammas:
+            raise DimensionError("set_sizes and gammas must be non-empty")
+        for s in self.set_sizes:
+            as_count(s, "set_sizes", minimum=1)
+        for g in self.gammas:
+            as_positive(g, "gammas", strict=False)
+        for name in ("nets_per_set", "test_size", "n_trajectories", "sim_steps"):
+            as_count(getattr(self, name), name, minimum=1)
+        as_count(self.seed, "seed")
+        as_positive(self.grad_tol, "grad_tol", strict=False)
+        if not isinstance(self.train, TrainConfig):
+            raise ArgumentError(f"train must be a TrainConfig, got {type(self.train).__name__}")
 
     @classmethod
     def quick(cls, **overrides):

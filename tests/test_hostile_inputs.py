@@ -1,9 +1,13 @@
 """Hostile inputs (issue 16): each gets a typed error that says what is wrong, or a documented result."""
 
+import warnings
+
 import numpy as np
 import pytest
+import torch
 
 import empc
+import learn
 from empc.exceptions import ArgumentError, DimensionError, EmpcError, InvalidValueError, SamplingError
 
 
@@ -35,8 +39,6 @@ def di(di_partition):
 
 def _strict(fn, *args, **kwargs):
     """Call ``fn`` with warnings as errors: a refusal must not be a warning plus a cast."""
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         return fn(*args, **kwargs)
@@ -144,10 +146,6 @@ def test_safety_projection_refuses_a_nan_proposal(di):
 
 
 # --------------------------------------------------------------------------------------- learn
-torch = pytest.importorskip("torch")
-learn = pytest.importorskip("learn")
-
-
 @pytest.fixture(scope="module")
 def tiny_data():
     rng = np.random.default_rng(0)
@@ -294,3 +292,20 @@ def test_the_geometric_enumerator_solves_a_cost_scaled_by_1e100(di):
     assert len(geo.regions) == len(part.regions)
     X = empc.hit_and_run(C, 500, rng=np.random.default_rng(5))
     np.testing.assert_allclose(geo.evaluate(X), part.evaluate(X), atol=1e-9)
+
+
+def test_an_unknown_lp_method_is_an_invalid_value():
+    from empc.solvers import solve_lp
+
+    with pytest.raises(InvalidValueError, match="method"):
+        solve_lp(np.ones(1), np.eye(1), np.ones(1), method="simplex")
+
+
+@pytest.mark.parametrize("kwargs, exc", [(dict(sampler="mcmc"), InvalidValueError), (dict(test_size=0), InvalidValueError),
+                                         (dict(n_trajectories=2.5), ArgumentError), (dict(gammas=(-1.0,)), InvalidValueError),
+                                         (dict(train={"lr": 1e-3}), ArgumentError)])
+def test_experiment_config_checks_every_setting(kwargs, exc):
+    from learn.experiments import ExperimentConfig
+
+    with pytest.raises(exc, match=next(iter(kwargs))):
+        ExperimentConfig(**kwargs)
