@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .exceptions import DimensionError
+from .exceptions import InvalidValueError
 from .mpc import LinearMPC
 from .polytope import Polytope
 
@@ -67,11 +67,11 @@ def coupled_masses(N=5, n_inputs=1):
 
     Raises
     ------
-    DimensionError
+    InvalidValueError
         If ``n_inputs`` is not 1 or 2.
     """
     if isinstance(n_inputs, (bool, np.bool_)) or n_inputs not in (1, 2):
-        raise DimensionError(f"n_inputs must be 1 or 2, got {n_inputs!r}")
+        raise InvalidValueError(f"n_inputs must be 1 or 2, got {n_inputs!r}")
     dt, k = 0.2, 1.0
     Ac = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [-2 * k, k, 0, 0], [k, -2 * k, 0, 0]], dtype=float)
     A = np.eye(4) + dt * Ac

@@ -14,7 +14,7 @@ import numbers
 import numpy as np
 
 from ._validation import as_count, as_positive
-from .exceptions import ArgumentError, DimensionError
+from .exceptions import ArgumentError, InvalidValueError
 from .mpqp import MPQP
 
 __all__ = ["solve_explicit", "METHODS"]
@@ -29,7 +29,7 @@ def _as_time_limit(value):
         raise ArgumentError(f"time_limit must be a number of seconds, got {value!r}")
     value = float(value)
     if not value > 0:
-        raise DimensionError(f"time_limit must be positive, got {value!r}")
+        raise InvalidValueError(f"time_limit must be positive, got {value!r}")
     return value
 
 
@@ -83,8 +83,9 @@ def solve_explicit(mpqp, *, method="combinatorial", region_tol=1e-8, max_regions
     Raises
     ------
     ArgumentError
-        If ``mpqp`` is not an :class:`MPQP` or an option has the wrong type.
-    DimensionError
+        If ``mpqp`` is not an :class:`MPQP`, an option has the wrong type, or an option of
+        ``"combinatorial"`` is given with ``"geometric"``.
+    InvalidValueError
         If an option has a bad value.
     InfeasibleError
         If the feasible parameter set has an empty interior.
@@ -102,7 +103,7 @@ def solve_explicit(mpqp, *, method="combinatorial", region_tol=1e-8, max_regions
     if not isinstance(mpqp, MPQP):
         raise ArgumentError(f"mpqp must be an MPQP, got {type(mpqp).__name__}")
     if method not in METHODS:
-        raise DimensionError(f"method must be one of {METHODS}, got {method!r}")
+        raise InvalidValueError(f"method must be one of {METHODS}, got {method!r}")
     region_tol = as_positive(region_tol, "region_tol")
     max_regions = as_count(max_regions, "max_regions", minimum=1)
     time_limit = _as_time_limit(time_limit)
@@ -113,7 +114,7 @@ def solve_explicit(mpqp, *, method="combinatorial", region_tol=1e-8, max_regions
     active_tol = None if active_tol is None else as_positive(active_tol, "active_tol")
     if method == "geometric":
         if executor is not None or progress or exhaustive:
-            raise DimensionError("executor, progress and exhaustive apply to method='combinatorial' only")
+            raise ArgumentError("executor, progress and exhaustive apply to method='combinatorial' only")
         from ._geometric import solve_geometric
 
         return solve_geometric(mpqp, region_tol=region_tol, step=step, active_tol=active_tol,

@@ -3,7 +3,7 @@
 import numpy as np
 
 from ._validation import as_count, as_matrix, as_positive, as_system
-from .exceptions import ConvergenceError, DimensionError
+from .exceptions import ArgumentError, ConvergenceError
 from .polytope import Polytope, as_polytope
 from .solvers import solve_lp
 
@@ -177,7 +177,7 @@ def max_positive_invariant_set(A_cl, X, *, K=None, U=None, max_iter=100, tol=1e-
     A_cl = as_matrix(A_cl, "A_cl", rows=nx, cols=nx)
     X = as_polytope(X, "X", nx)
     if (K is None) != (U is None):
-        raise DimensionError("K and U must be given together")
+        raise ArgumentError("K and U must be given together")
     if K is not None:
         K = as_matrix(K, "K", cols=nx)
         X = X.intersect(as_polytope(U, "U", K.shape[0]).affine_preimage(K))
@@ -200,5 +200,5 @@ def n_step_feasible_set(mpc):
     """
     mpqp = getattr(mpc, "mpqp", mpc)
     if not hasattr(mpqp, "feasible_set"):
-        raise DimensionError(f"mpc must be a LinearMPC or an MPQP, got {type(mpc).__name__}")
+        raise ArgumentError(f"mpc must be a LinearMPC or an MPQP, got {type(mpc).__name__}")
     return mpqp.feasible_set()

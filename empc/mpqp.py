@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._validation import KeepsArraysReadOnly, as_count, as_matrix, as_points, as_vector, readonly
-from .exceptions import DimensionError, InfeasibleError
+from .exceptions import ArgumentError, DimensionError, InfeasibleError, InvalidValueError
 from .polytope import Polytope
 from .solvers import LPStatus, solve_qp
 
@@ -85,8 +85,12 @@ class MPQP(KeepsArraysReadOnly):
     Raises
     ------
     DimensionError
-        On inconsistent shapes, non-finite entries, a non-symmetric or non-positive-definite
-        ``H``, or ``nu`` outside ``[1, nz]``.
+        On inconsistent shapes.
+    InvalidValueError
+        On non-finite entries, a non-symmetric or non-positive-definite ``H``, or ``nu``
+        outside ``[1, nz]``.
+    ArgumentError
+        On a non-numeric array or a ``domain`` that is not a Polytope.
     """
 
     H: np.ndarray
@@ -105,9 +109,9 @@ class MPQP(KeepsArraysReadOnly):
         nz = H.shape[0]
         H = as_matrix(H, "H", rows=nz, cols=nz)
         if not np.allclose(H, H.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(H).max())):
-            raise DimensionError("H must be symmetric")
+            raise InvalidValueError("H must be symmetric")
         if np.linalg.eigvalsh(H).min() <= 1e-12 * max(1.0, np.abs(H).max()):
-            raise DimensionError("H must be positive definite (strictly convex QP)")
+            raise InvalidValueError("H must be positive definite (strictly convex QP)")
         F = as_matrix(self.F, "F", rows=nz)
         nx = F.shape[1]
         G = as_matrix(self.G, "G", cols=nz)
@@ -120,10 +124,10 @@ class MPQP(KeepsArraysReadOnly):
         Y = as_matrix(Y, "Y", rows=nx, cols=nx)
         nu = nz if self.nu is None else as_count(self.nu, "nu", minimum=1)
         if nu > nz:
-            raise DimensionError(f"nu must be at most nz={nz}, got {nu}")
+            raise InvalidValueError(f"nu must be at most nz={nz}, got {nu}")
         if self.domain is not None:
             if not isinstance(self.domain, Polytope):
-                raise DimensionError(f"domain must be a Polytope, got {type(self.domain).__name__}")
+                raise ArgumentError(f"domain must be a Polytope, got {type(self.domain).__name__}")
             if self.domain.dim != nx:
                 raise DimensionError(f"domain has dimension {self.domain.dim}, expected nx={nx}")
         labels = self.labels

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
-from .exceptions import DimensionError, InfeasibleError
+from .exceptions import InfeasibleError, InvalidValueError
 from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
 from .polytope import Polytope
 
@@ -239,7 +239,7 @@ class Partition(KeepsArraysReadOnly):
         if method == "auto":
             return "tree" if "tree" in self._locators else self._auto_method
         if method not in LOCATORS:
-            raise DimensionError(f"method must be 'auto' or one of {sorted(LOCATORS)}, got {method!r}")
+            raise InvalidValueError(f"method must be 'auto' or one of {sorted(LOCATORS)}, got {method!r}")
         return method
 
     @cached_property

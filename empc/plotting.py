@@ -6,7 +6,7 @@ axes when omitted) and returns the artists it drew, never calling ``plt.show()``
 
 import numpy as np
 
-from .exceptions import DimensionError
+from .exceptions import ArgumentError, DimensionError, InvalidValueError
 from .partition import Partition
 from .polytope import as_polytope
 
@@ -63,7 +63,7 @@ def _region_colors(partition, color_by):
         sets = [tuple(r.active_set) for r in partition.regions]
         keys = np.array([sorted(set(sets)).index(s) for s in sets])
     else:
-        raise DimensionError(f"color_by must be one of {COLOR_BY}, got {color_by!r}")
+        raise InvalidValueError(f"color_by must be one of {COLOR_BY}, got {color_by!r}")
     return keys
 
 
@@ -90,7 +90,7 @@ def plot_partition(partition, ax=None, *, color_by="region", labels=False, cmap=
     from matplotlib.patches import Polygon
 
     if not isinstance(partition, Partition):
-        raise DimensionError(f"partition must be a Partition, got {type(partition).__name__}")
+        raise ArgumentError(f"partition must be a Partition, got {type(partition).__name__}")
     _check_2d(partition.nx, "the partition's states")
     keys = _region_colors(partition, color_by)
     colors = matplotlib.colormaps[cmap](np.linspace(0, 1, max(int(keys.max()) + 1, 2)) if len(keys) else [])
@@ -129,7 +129,7 @@ def _surface_or_map(partition, fn, ax, kind, resolution, label):
         art = ax.pcolormesh(X1, X2, np.ma.masked_invalid(Z), shading="auto", cmap="viridis")
         ax.figure.colorbar(art, ax=ax, label=label)
     else:
-        raise DimensionError(f"kind must be 'surface' or 'heatmap', got {kind!r}")
+        raise InvalidValueError(f"kind must be 'surface' or 'heatmap', got {kind!r}")
     ax.set_xlabel("$x_1$")
     ax.set_ylabel("$x_2$")
     return [art]
@@ -154,7 +154,7 @@ def plot_law(partition, ax=None, *, input_index=0, kind="heatmap", resolution=20
         The mesh or surface artist.
     """
     if not 0 <= input_index < partition.nu:
-        raise DimensionError(f"input_index must be in [0, {partition.nu}), got {input_index}")
+        raise InvalidValueError(f"input_index must be in [0, {partition.nu}), got {input_index}")
     return _surface_or_map(partition, lambda X: partition.evaluate(X)[:, input_index], ax, kind, resolution,
                            f"$u^*_{input_index}$")
 

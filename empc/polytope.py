@@ -7,7 +7,7 @@ import numpy as np
 
 from . import _cdd
 from ._validation import KeepsArraysReadOnly, as_matrix, as_points, as_positive, as_vector, readonly
-from .exceptions import DimensionError, InfeasibleError, UnboundedError
+from .exceptions import ArgumentError, DimensionError, InfeasibleError, InvalidValueError, UnboundedError
 from .solvers import LPStatus, solve_lp
 
 __all__ = ["Polytope"]
@@ -59,12 +59,14 @@ class Polytope(KeepsArraysReadOnly):
         Raises
         ------
         DimensionError
-            On mismatched shapes, non-finite bounds or ``lb ≥ ub``.
+            On mismatched shapes.
+        InvalidValueError
+            On non-finite bounds or ``lb ≥ ub``.
         """
         lb = as_vector(lb, "lb")
         ub = as_vector(ub, "ub", size=len(lb))
         if np.any(lb >= ub):
-            raise DimensionError(f"lb must be strictly below ub componentwise, got lb={lb}, ub={ub}")
+            raise InvalidValueError(f"lb must be strictly below ub componentwise, got lb={lb}, ub={ub}")
         n = len(lb)
         return cls(np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([ub, -lb]))
 
@@ -74,7 +76,7 @@ class Polytope(KeepsArraysReadOnly):
 
         Raises
         ------
-        DimensionError
+        InvalidValueError
             If the hull is not full-dimensional (an H-representation with equalities is not
             representable by this class).
         """
@@ -88,7 +90,7 @@ class Polytope(KeepsArraysReadOnly):
             # Qhull rather than cddlib: float cddlib is unreliable on many near-duplicate points
             eq = ConvexHull(V).equations  # rows [a | -b] of a·x ≤ b, one per simplicial facet
         except QhullError as exc:
-            raise DimensionError("V spans a lower-dimensional set; its hull is not full-dimensional") from exc
+            raise InvalidValueError("V spans a lower-dimensional set; its hull is not full-dimensional") from exc
         keys = np.round(eq / 1e-10).astype(np.int64)
         _, first = np.unique(keys, axis=0, return_index=True)
         eq = eq[np.sort(first)]
@@ -280,7 +282,7 @@ class Polytope(KeepsArraysReadOnly):
     def intersect(self, other):
         """The intersection with another polytope of the same dimension (rows stacked)."""
         if not isinstance(other, Polytope):
-            raise DimensionError(f"other must be a Polytope, got {type(other).__name__}")
+            raise ArgumentError(f"other must be a Polytope, got {type(other).__name__}")
         if other.dim != self.dim:
             raise DimensionError(f"other has dimension {other.dim}, expected {self.dim}")
         return Polytope(np.vstack([self.A, other.A]), np.concatenate([self.b, other.b]))
@@ -307,7 +309,7 @@ class Polytope(KeepsArraysReadOnly):
         """
         dims = [int(d) for d in dims]
         if len(set(dims)) != len(dims) or not dims or min(dims) < 0 or max(dims) >= self.dim:
-            raise DimensionError(f"dims must be distinct indices in [0, {self.dim}), got {dims}")
+            raise InvalidValueError(f"dims must be distinct indices in [0, {self.dim}), got {dims}")
         drop = [j for j in range(self.dim) if j not in dims]
         if not drop:
             return Polytope(self.A[:, dims], self.b)
@@ -345,13 +347,15 @@ def as_polytope(P, name, dim=None, allow_none=False):
 
     Raises
     ------
+    ArgumentError
+        If ``P`` is not a Polytope, naming the argument ``name``.
     DimensionError
-        Naming the argument ``name``.
+        If it has another dimension, naming the argument ``name``.
     """
     if P is None and allow_none:
         return None
     if not isinstance(P, Polytope):
-        raise DimensionError(f"{name} must be a Polytope, got {type(P).__name__}")
+        raise ArgumentError(f"{name} must be a Polytope, got {type(P).__name__}")
     if dim is not None and P.dim != dim:
         raise DimensionError(f"{name} has dimension {P.dim}, expected {dim}")
     return P

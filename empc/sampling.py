@@ -6,7 +6,7 @@ Every stochastic function takes an injected ``rng`` (:class:`numpy.random.Genera
 import numpy as np
 
 from ._validation import as_count, as_points, as_positive
-from .exceptions import DimensionError, SamplingError, UnboundedError
+from .exceptions import ArgumentError, InvalidValueError, SamplingError, UnboundedError
 from .polytope import as_polytope
 
 __all__ = ["hit_and_run", "paper_hit_and_run", "uniform_rejection", "grid", "SamplingError"]
@@ -15,11 +15,11 @@ __all__ = ["hit_and_run", "paper_hit_and_run", "uniform_rejection", "grid", "Sam
 def _check(P, rng):
     as_polytope(P, "P")
     if not isinstance(rng, np.random.Generator):
-        raise DimensionError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        raise ArgumentError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     if not P.is_bounded:
         raise UnboundedError("P must be bounded to be sampled")
     if not P.is_full_dimensional():
-        raise DimensionError("P must be full-dimensional to be sampled")
+        raise InvalidValueError("P must be full-dimensional to be sampled")
 
 
 def _start(P, x0, tol):
@@ -28,7 +28,7 @@ def _start(P, x0, tol):
         return np.array(P.chebyshev_ball()[0])
     x0 = as_points(x0, P.dim, "x0")[0]
     if not P.contains(x0, tol):
-        raise DimensionError(f"x0 = {x0} lies outside P")
+        raise InvalidValueError(f"x0 = {x0} lies outside P")
     return x0.copy()
 
 
@@ -102,7 +102,7 @@ def hit_and_run(P, n, *, rng, x0=None, burn_in=100, thin=1, tol=1e-9):
 
     Raises
     ------
-    UnboundedError, DimensionError
+    UnboundedError, InvalidValueError
         If ``P`` is unbounded or not full-dimensional, or ``x0`` lies outside it.
 
     Notes

@@ -195,9 +195,10 @@ def verify(part, n=10_000, rng=None, *, margin=0.1, atol=1e-6, tol=1e-9, overlap
     Raises
     ------
     ArgumentError
-        If ``part`` is not a :class:`Partition` or ``rng`` is not a ``numpy.random.Generator``.
-    DimensionError
-        If ``n`` is not a positive integer or a tolerance is negative or not finite.
+        If ``part`` is not a :class:`Partition`, ``rng`` is not a ``numpy.random.Generator``,
+        ``n`` is not an integer or a tolerance not a real number.
+    InvalidValueError
+        If ``n`` is below 1 or a tolerance is negative or not finite.
     SolverError
         If the online QP solver fails at a state.
 

@@ -22,7 +22,7 @@ import numpy as np
 
 import empc
 from empc._validation import KeepsArraysReadOnly, read_only_view
-from empc.exceptions import ArgumentError, DimensionError
+from empc.exceptions import ArgumentError, DimensionError, InvalidValueError
 from empc.polytope import as_polytope, chebyshev_ball, minimal_rows
 from empc.solvers import solve_lp
 
@@ -407,11 +407,11 @@ def linear_regions(net, domain, *, engine="auto", tol=1e-9, max_regions=1_000_00
     nx = layers[0][0].shape[1]
     as_polytope(domain, "domain", nx)
     if not domain.is_bounded or not domain.is_full_dimensional():
-        raise DimensionError("domain must be bounded and full-dimensional")
+        raise InvalidValueError("domain must be bounded and full-dimensional")
     if engine == "auto":
         engine = "planar" if nx == 2 else "traversal"
     if engine not in ENGINES:
-        raise DimensionError(f"engine must be 'auto' or one of {ENGINES}, got {engine!r}")
+        raise InvalidValueError(f"engine must be 'auto' or one of {ENGINES}, got {engine!r}")
     domain = domain.minimal()
     if engine == "planar":
         if nx != 2:
@@ -479,7 +479,7 @@ def compare_with_partition(net_regions, partition, *, grad_tol=1e-6, tol=1e-9):
         raise ArgumentError(f"net_regions must be learn.NetRegions (from linear_regions), got "
                             f"{type(net_regions).__name__}")
     if not isinstance(partition, empc.Partition):
-        raise DimensionError(f"partition must be an empc.Partition, got {type(partition).__name__}")
+        raise ArgumentError(f"partition must be an empc.Partition, got {type(partition).__name__}")
     if partition.nx != net_regions.domain.dim:
         raise DimensionError("the partition and the net have different state dimensions")
     planar = partition.nx == 2

@@ -8,7 +8,6 @@ import empc
 from empc.examples import random_mpc
 from empc import (
     MPQP,
-    DimensionError,
     EnumerationStatus,
     InfeasibleError,
     Polytope,
@@ -252,15 +251,15 @@ def test_unbounded_and_infeasible_problems():
 
 
 @pytest.mark.parametrize("kwargs", [dict(region_tol=0), dict(step=-1), dict(max_regions=0), dict(time_limit=0),
-                                    dict(time_limit=-1.0), dict(method="simplex"),
-                                    dict(method="geometric", exhaustive=True)])
+                                    dict(time_limit=-1.0), dict(method="simplex")])
 def test_bad_option_values(kwargs):
-    with pytest.raises(ValueError):
+    with pytest.raises(empc.InvalidValueError):
         empc.solve_explicit(_di_rows(), **kwargs)
 
 
 @pytest.mark.parametrize("kwargs", [dict(time_limit="soon"), dict(time_limit=True), dict(progress=1),
-                                    dict(exhaustive="yes"), dict(executor=4), dict(max_regions=2.5)])
+                                    dict(exhaustive="yes"), dict(executor=4), dict(max_regions=2.5),
+                                    dict(method="geometric", exhaustive=True)])
 def test_bad_option_types(kwargs):
     # time_limit=True is a bool, not one second
     with pytest.raises(empc.ArgumentError):

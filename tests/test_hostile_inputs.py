@@ -309,3 +309,19 @@ def test_experiment_config_checks_every_setting(kwargs, exc):
 
     with pytest.raises(exc, match=next(iter(kwargs))):
         ExperimentConfig(**kwargs)
+
+
+# ------------------------------------------ DimensionError is for shapes only (issue 16's audit)
+@pytest.mark.parametrize("call, exc", [
+    (lambda: empc.examples.coupled_masses(n_inputs=3), InvalidValueError),
+    (lambda: empc.hit_and_run(empc.Polytope.from_box([0, 0], [1, 1]), 3, rng=0), ArgumentError),
+    (lambda: empc.max_positive_invariant_set(np.eye(2), empc.Polytope.from_box([0, 0], [1, 1]), K=np.ones((1, 2))),
+     ArgumentError),
+    (lambda: empc.Polytope.from_box([0, 0], [1, 1]).project([0, 0]), InvalidValueError),
+    (lambda: empc.MPQP(np.array([[1.0, 0.0], [0.0, -1.0]]), np.ones((2, 2)), np.eye(2), np.ones(2), np.zeros((2, 2))),
+     InvalidValueError),
+])
+def test_errors_that_are_not_about_shapes_are_not_dimension_errors(call, exc):
+    with pytest.raises(exc) as info:
+        call()
+    assert not isinstance(info.value, DimensionError)

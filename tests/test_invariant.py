@@ -114,7 +114,7 @@ def test_bad_arguments():
         empc.max_control_invariant_set(A_DI, np.ones((3, 1)), X_DI, U_DI)
     with pytest.raises(empc.InvalidValueError, match="max_iter"):
         empc.max_control_invariant_set(A_DI, B_DI, X_DI, U_DI, max_iter=0)
-    with pytest.raises(empc.DimensionError, match="together"):
+    with pytest.raises(empc.ArgumentError, match="together"):
         max_positive_invariant_set(A_DI, X_DI, K=np.ones((1, 2)))
-    with pytest.raises(empc.DimensionError, match="mpc"):
+    with pytest.raises(empc.ArgumentError, match="mpc"):
         n_step_feasible_set(X_DI)

@@ -114,7 +114,7 @@ def test_bad_lookup_arguments():
     part = empc.solve_explicit(empc.examples.double_integrator().to_mpqp())
     with pytest.raises(DimensionError):
         part.locate(np.zeros((3, 3)))
-    with pytest.raises(DimensionError):
+    with pytest.raises(InvalidValueError):
         part.locate(np.zeros((3, 2)), method="bsp")
     with pytest.raises(InvalidValueError):
         part.locate(np.zeros((3, 2)), tol=-1.0)

@@ -69,7 +69,7 @@ X2, U1 = Polytope.from_box([-1, -1], [1, 1]), Polytope.from_box([-1], [1])
         (dict(N=0), InvalidValueError),
         (dict(N=2.5), ArgumentError),
         (dict(X=Polytope.from_box([-1], [1])), DimensionError),
-        (dict(U="box"), DimensionError),
+        (dict(U="box"), ArgumentError),
         (dict(QN=np.eye(3)), DimensionError),
         (dict(A=np.array([[np.nan, 0], [0, 1]])), InvalidValueError),
         (dict(terminal_set=Polytope.from_box([-1, -1, -1], [1, 1, 1])), DimensionError),
@@ -83,23 +83,24 @@ def test_linear_mpc_bad_input(kwargs, error):
 
 
 @pytest.mark.parametrize(
-    "kwargs",
+    "kwargs, error",
     [
-        dict(H=np.array([[1.0, 0.0], [0.0, -1.0]])),
-        dict(H=np.array([[1.0, 1.0], [0.0, 1.0]])),
-        dict(F=np.ones((3, 2))),
-        dict(S=np.ones((2, 3))),
-        dict(w=np.ones(3)),
-        dict(c=np.ones(3)),
-        dict(nu=3),
-        dict(domain=Polytope.from_box([0], [1])),
-        dict(labels=[("row", -1, 0)]),
+        (dict(H=np.array([[1.0, 0.0], [0.0, -1.0]])), InvalidValueError),
+        (dict(H=np.array([[1.0, 1.0], [0.0, 1.0]])), InvalidValueError),
+        (dict(F=np.ones((3, 2))), DimensionError),
+        (dict(S=np.ones((2, 3))), DimensionError),
+        (dict(w=np.ones(3)), DimensionError),
+        (dict(c=np.ones(3)), DimensionError),
+        (dict(nu=3), InvalidValueError),
+        (dict(domain=Polytope.from_box([0], [1])), DimensionError),
+        (dict(domain="box"), ArgumentError),
+        (dict(labels=[("row", -1, 0)]), DimensionError),
     ],
 )
-def test_mpqp_bad_input(kwargs):
+def test_mpqp_bad_input(kwargs, error):
     args = dict(H=np.eye(2), F=np.ones((2, 2)), G=np.eye(2), w=np.ones(2), S=np.zeros((2, 2)))
     args.update(kwargs)
-    with pytest.raises(DimensionError):
+    with pytest.raises(error):
         MPQP(**args)
 
 

@@ -74,9 +74,9 @@ def test_experiment_figures():
 
 def test_bad_input(di_partition):
     _, part = di_partition
-    with pytest.raises(empc.DimensionError, match="color_by"):
+    with pytest.raises(empc.InvalidValueError, match="color_by"):
         plotting.plot_partition(part, color_by="nothing")
     with pytest.raises(empc.DimensionError, match="2-D"):
         plotting.plot_polytope(empc.Polytope.from_box([0, 0, 0], [1, 1, 1]))
-    with pytest.raises(empc.DimensionError, match="kind"):
+    with pytest.raises(empc.InvalidValueError, match="kind"):
         plotting.plot_law(part, kind="contour")

@@ -79,13 +79,14 @@ def test_intersection_emptiness_boundedness():
         (lambda: Polytope([[1.0, 0.0]], [1.0, 2.0]), DimensionError),
         (lambda: Polytope([1.0, 0.0], [1.0]), DimensionError),
         (lambda: Polytope("abc", [1.0]), ArgumentError),
-        (lambda: Polytope.from_box([1, 0], [0, 1]), DimensionError),
+        (lambda: Polytope.from_box([1, 0], [0, 1]), InvalidValueError),
         (lambda: Polytope.from_box([0, 0], [1, 1, 1]), DimensionError),
-        (lambda: Polytope.from_vertices([[0, 0], [1, 1], [2, 2]]), DimensionError),
+        (lambda: Polytope.from_vertices([[0, 0], [1, 1], [2, 2]]), InvalidValueError),
         (lambda: Polytope.from_box([0, 0], [1, 1]).contains(np.zeros((3, 3))), DimensionError),
         (lambda: Polytope.from_box([0, 0], [1, 1]).contains([[np.nan, 0.0]]), InvalidValueError),
         (lambda: Polytope.from_box([0, 0], [1, 1]).intersect(Polytope.from_box([0], [1])), DimensionError),
-        (lambda: Polytope.from_box([0, 0], [1, 1]).project([0, 0]), DimensionError),
+        (lambda: Polytope.from_box([0, 0], [1, 1]).project([0, 0]), InvalidValueError),
+        (lambda: Polytope.from_box([0, 0], [1, 1]).intersect("box"), ArgumentError),
     ],
 )
 def test_bad_input_raises_a_typed_error(make, error):

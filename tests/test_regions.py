@@ -147,7 +147,7 @@ def test_an_affine_net_against_the_partition(di_partition, c_inf):
 
 def test_bad_arguments(c_inf):
     net = random_net(0, (4,))
-    with pytest.raises(empc.DimensionError, match="engine"):
+    with pytest.raises(empc.InvalidValueError, match="engine"):
         linear_regions(net, c_inf, engine="grid")
     with pytest.raises(empc.DimensionError, match="domain"):
         linear_regions(net, empc.Polytope.from_box([0, 0, 0], [1, 1, 1]))

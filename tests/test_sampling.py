@@ -92,7 +92,7 @@ def test_samplers_are_reproducible_and_start_where_told():
     x0 = np.array([4.9, -4.9])
     first = empc.hit_and_run(P, 1, rng=np.random.default_rng(3), x0=x0, burn_in=0)[0]
     assert np.linalg.norm(first - x0) <= np.ptp(P.vertices(), axis=0).max() * 2
-    with pytest.raises(empc.DimensionError, match="x0"):
+    with pytest.raises(empc.InvalidValueError, match="x0"):
         empc.hit_and_run(P, 5, rng=np.random.default_rng(0), x0=[6.0, 0.0])
 
 
@@ -118,7 +118,7 @@ def test_grid_counts_points():
 def test_bad_arguments():
     P = box_2d()
     rng = np.random.default_rng(0)
-    with pytest.raises(empc.DimensionError, match="rng"):
+    with pytest.raises(empc.ArgumentError, match="rng"):
         empc.hit_and_run(P, 5, rng=0)
     with pytest.raises(empc.InvalidValueError, match="n"):
         empc.hit_and_run(P, 0, rng=rng)
@@ -126,7 +126,7 @@ def test_bad_arguments():
         empc.hit_and_run(P, 5, rng=rng, thin=0)
     with pytest.raises(empc.UnboundedError):
         empc.hit_and_run(empc.Polytope(np.array([[1.0, 0.0]]), np.array([1.0])), 5, rng=rng)
-    with pytest.raises(empc.DimensionError, match="full-dimensional"):
+    with pytest.raises(empc.InvalidValueError, match="full-dimensional"):
         empc.paper_hit_and_run(empc.Polytope(np.vstack([np.eye(2), -np.eye(2)]), np.r_[1, 0, 0, 0.0]), 5, rng=rng)
     with pytest.raises(empc.InvalidValueError, match="points_per_dim"):
         empc.grid(P, 1)
