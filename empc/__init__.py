@@ -8,9 +8,12 @@ from .exceptions import (
                          ArgumentError,
                          ConvergenceError,
                          DimensionError,
+                         DivergenceError,
                          EmpcError,
                          FileFormatError,
                          InfeasibleError,
+                         InvalidValueError,
+                         SamplingError,
                          SolverError,
                          UnboundedError,
 )
@@ -26,7 +29,6 @@ from .mpqp import MPQP, ConstraintLabel, LabelKind, QPSolution
 from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, Region
 from .polytope import Polytope
 from .sampling import (
-                         SamplingError,
                          grid,
                          hit_and_run,
                          paper_hit_and_run,
@@ -48,12 +50,14 @@ __all__ = [
     "ConstraintLabel",
     "ConvergenceError",
     "DimensionError",
+    "DivergenceError",
     "EmpcError",
     "EnumerationStatus",
     "FacetKind",
     "FacetSource",
     "FileFormatError",
     "InfeasibleError",
+    "InvalidValueError",
     "LabelKind",
     "LinearMPC",
     "MPQP",

@@ -251,7 +251,7 @@ def test_mpqp_labels_take_kinds_or_their_values_and_refuse_others():
     m = len(q.w)
     given = empc.MPQP(*args, labels=[("state", 1, i) for i in range(m)])
     assert all(lab.kind is empc.LabelKind.STATE for lab in given.labels)
-    with pytest.raises(empc.DimensionError, match="kind must be one of"):
+    with pytest.raises(empc.InvalidValueError, match="kind must be one of"):
         empc.MPQP(*args, labels=[("stat", 1, i) for i in range(m)])
     with pytest.raises(empc.DimensionError, match=r"\(kind, step, row\)"):
         empc.MPQP(*args, labels=[("state", 1)] * m)
