@@ -24,7 +24,7 @@ from .invariant import (
                          n_step_feasible_set,
                          pre_set,
 )
-from .mpc import LinearMPC
+from .mpc import LQR, LinearMPC
 from .mpqp import MPQP, ConstraintLabel, LabelKind, QPSolution
 from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, Region
 from .polytope import Polytope
@@ -60,6 +60,7 @@ __all__ = [
     "InvalidValueError",
     "LabelKind",
     "LinearMPC",
+    "LQR",
     "MPQP",
     "Partition",
     "Polytope",

@@ -67,7 +67,8 @@ class MPLDP:
     HinvGT : ndarray, shape (nz, m)
         ``H⁻¹ G̃ᵀ`` for the scaled rows ``G̃``; ``z(x) = -H⁻¹(F x + c) - H⁻¹ G̃_Aᵀ λ̃_A(x)``.
     row_norm : ndarray, shape (m,)
-        The factor each mpQP row was divided by: mpQP multipliers are ``λ̃ / row_norm``.
+        mpQP multipliers are ``λ̃ / row_norm`` (the factor each row was divided by, over the
+        factor the objective was divided by).
     """
 
     M: np.ndarray
@@ -121,8 +122,13 @@ def _z_rows(mpqp):
 
 
 def _merge_parallel(M, D):
-    """Indices of the rows to keep: among rows with equal ``[M_i, D_i[:-1]]``, the tightest."""
-    key = np.round(np.hstack([M, D[:, :-1]]) / DUPLICATE_TOL).astype(np.int64)
+    """Indices of the rows to keep: among rows with equal ``[M_i, D_i[:-1]]``, the tightest.
+
+    ``D`` is compared relative to its largest entry, so that the integer keys cannot overflow
+    whatever the units of the parameter.
+    """
+    d_scale = max(float(np.max(np.abs(D[:, :-1]), initial=0.0)), 1.0)
+    key = np.round(np.hstack([M, D[:, :-1] / d_scale]) / DUPLICATE_TOL).astype(np.int64)
     order = np.lexsort((D[:, -1], *key.T[::-1]))  # stable: ties keep the lowest row
     first = np.ones(len(order), dtype=bool)
     first[1:] = np.any(key[order][1:] != key[order][:-1], axis=1)
@@ -160,7 +166,13 @@ def to_mpldp(mpqp):
     """
     zr, pr = _z_rows(mpqp)
     G, w, S = mpqp.G[zr], mpqp.w[zr], mpqp.S[zr]
-    L = np.linalg.cholesky(mpqp.H)
+    # A cost scaled by α scales the unit rows' right-hand sides by √α (Q = 1e300·I overflowed
+    # the duplicate keys and gave a partition of the wrong area): the presolve works with the
+    # objective divided by the power of two nearest max |H|, which is exact in floating point,
+    # and only the multipliers change, by that factor (folded into ``row_norm``).
+    alpha = 2.0 ** np.round(np.log2(np.max(np.abs(mpqp.H))))
+    H, F, c = mpqp.H / alpha, mpqp.F / alpha, mpqp.c / alpha
+    L = np.linalg.cholesky(H)
     # G L⁻ᵀ = G R⁻¹, by numpy's solve: scipy's solve_triangular took 8-12 ms here, against
     # 14 µs, on a loaded 2-core machine (scipy 1.x, OpenBLAS)
     M = np.linalg.solve(L, G.T).T
@@ -169,8 +181,8 @@ def to_mpldp(mpqp):
     Hinv = 0.5 * (Hinv + Hinv.T)
     Gs = G / norm[:, None]
     HinvGT = Hinv @ Gs.T
-    Rx = S / norm[:, None] + HinvGT.T @ mpqp.F
-    Rc = w / norm + HinvGT.T @ mpqp.c
+    Rx = S / norm[:, None] + HinvGT.T @ F
+    Rc = w / norm + HinvGT.T @ c
 
     PA, pb, src = [], [], []
     if mpqp.domain is not None:
@@ -201,5 +213,5 @@ def to_mpldp(mpqp):
     tA, tb = tA[nonzero] / tn[nonzero, None], tb[nonzero] / tn[nonzero]
     src = tuple(s_ for s_, nz_ in zip(src, nonzero) if nz_)
     return MPLDP(M=Mk, K=K, D=D[keep], origin=zr[keep], theta_A=tA, theta_b=tb, theta_source=src, lo=-half, hi=half,
-                 centre=centre, s=s, Rx=Rx[keep], Rc=Rc[keep], HinvGT=HinvGT[:, keep], HinvF=Hinv @ mpqp.F,
-                 Hinvc=Hinv @ mpqp.c, row_norm=norm[keep], nz=mpqp.nz)
+                 centre=centre, s=s, Rx=Rx[keep], Rc=Rc[keep], HinvGT=HinvGT[:, keep], HinvF=Hinv @ F,
+                 Hinvc=Hinv @ c, row_norm=norm[keep] / alpha, nz=mpqp.nz)

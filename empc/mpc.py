@@ -2,15 +2,17 @@
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
+import scipy.linalg
 
 from ._validation import KeepsArraysReadOnly, as_count, as_matrix, read_only_view
 from .exceptions import InvalidValueError
 from .mpqp import MPQP, ConstraintLabel, LabelKind
 from .polytope import Polytope, as_polytope
 
-__all__ = ["LinearMPC"]
+__all__ = ["LinearMPC", "LQR"]
 
 
 def _check_psd(M, name, strict):
@@ -21,6 +23,34 @@ def _check_psd(M, name, strict):
     if (strict and lo <= thresh) or (not strict and lo < -thresh):
         raise InvalidValueError(f"{name} must be positive {'definite' if strict else 'semidefinite'}, "
                              f"smallest eigenvalue {lo:.3g}")
+
+
+class LQR(NamedTuple):
+    """The infinite-horizon LQR: ``u = K x`` with ``K`` (nu, nx), cost-to-go ``xᵀPx``, ``P`` (nx, nx)."""
+
+    K: np.ndarray
+    P: np.ndarray
+
+
+def _is_lqr(option, name):
+    if isinstance(option, str):
+        if option != "lqr":
+            raise InvalidValueError(f"{name} must be an array, a Polytope or 'lqr', got {option!r}")
+        return True
+    return False
+
+
+def _lqr(A, B, Q, R):
+    """The LQR of ``(A, B, Q, R)`` from the stabilizing solution of the discrete Riccati equation."""
+    try:
+        P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise InvalidValueError(f"the Riccati equation of (A, B, Q, R) has no stabilizing solution: {exc}") from exc
+    P = 0.5 * (P + P.T)
+    K = -np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    if not np.all(np.isfinite(P)) or np.max(np.abs(np.linalg.eigvals(A + B @ K))) >= 1.0:
+        raise InvalidValueError("the Riccati equation of (A, B, Q, R) has no stabilizing solution")
+    return LQR(read_only_view(K), read_only_view(P))
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,10 +77,17 @@ class LinearMPC(KeepsArraysReadOnly):
         State constraint set, imposed on ``x_1 … x_N``.
     U : Polytope
         Input constraint set, imposed on ``u_0 … u_{N-1}``.
-    QN : array_like, shape (nx, nx), optional
-        Terminal weight, defaults to ``Q``.
-    terminal_set : Polytope, optional
-        Extra constraint ``x_N ∈ X_f``.
+    QN : array_like, shape (nx, nx), or ``"lqr"``, optional
+        Terminal weight, defaults to ``Q``.  ``"lqr"``: the solution ``P`` of the discrete
+        algebraic Riccati equation of ``(A, B, Q, R)`` (:attr:`lqr`), the cost-to-go of the
+        unconstrained infinite-horizon problem.
+    terminal_set : Polytope or ``"lqr"``, optional
+        Extra constraint ``x_N ∈ X_f``.  ``"lqr"``: the maximal positive invariant set
+        :math:`\mathcal O_\infty` of the LQR closed loop ``x⁺ = (A + B K) x`` in
+        ``X ∩ {x : K x ∈ U}`` (:func:`~empc.max_positive_invariant_set`).  With both options
+        the MPC law is the LQR law ``u = K x`` on a region around the origin that contains
+        :math:`\mathcal O_\infty` (Chmielewski & Manousiouthakis 1996; Borrelli, Bemporad &
+        Morari 2017, §12.3).
     domain : Polytope, optional
         The states of interest ``x_0``; defaults to ``X`` (a state must be admissible to be
         controlled).  It becomes the mpQP's parameter domain.
@@ -60,7 +97,12 @@ class LinearMPC(KeepsArraysReadOnly):
     DimensionError
         On mismatched dimensions or a set of the wrong dimension.
     InvalidValueError
-        On non-finite entries, ``Q``/``QN`` not PSD, ``R`` not PD or ``N < 1``.
+        On non-finite entries, ``Q``/``QN`` not PSD, ``R`` not PD, ``N < 1``, an option
+        string other than ``"lqr"``, or ``"lqr"`` for a system whose Riccati equation has no
+        stabilizing solution.
+    ConvergenceError
+        If ``terminal_set="lqr"`` and the invariant set does not converge (see
+        :func:`~empc.max_positive_invariant_set`).
     ArgumentError
         On a non-numeric matrix, a non-integer ``N`` or a set that is not a Polytope.
     """
@@ -84,17 +126,38 @@ class LinearMPC(KeepsArraysReadOnly):
         nu = B.shape[1]
         Q = as_matrix(self.Q, "Q", rows=nx, cols=nx)
         R = as_matrix(self.R, "R", rows=nu, cols=nu)
-        QN = Q if self.QN is None else as_matrix(self.QN, "QN", rows=nx, cols=nx)
         _check_psd(Q, "Q", strict=False)
-        _check_psd(QN, "QN", strict=False)
         _check_psd(R, "R", strict=True)
         N = as_count(self.N, "N", minimum=1)
         X = as_polytope(self.X, "X", nx)
         U = as_polytope(self.U, "U", nu)
-        Xf = as_polytope(self.terminal_set, "terminal_set", nx, allow_none=True)
+        lqr = _lqr(A, B, Q, R) if _is_lqr(self.QN, "QN") or _is_lqr(self.terminal_set, "terminal_set") else None
+        if lqr is not None:
+            object.__setattr__(self, "lqr", lqr)  # the cached property, computed once
+        QN = Q if self.QN is None else lqr.P if _is_lqr(self.QN, "QN") else as_matrix(self.QN, "QN", rows=nx, cols=nx)
+        _check_psd(QN, "QN", strict=False)
+        if _is_lqr(self.terminal_set, "terminal_set"):
+            from .invariant import max_positive_invariant_set
+
+            Xf = max_positive_invariant_set(A + B @ lqr.K, X, K=lqr.K, U=U)
+        else:
+            Xf = as_polytope(self.terminal_set, "terminal_set", nx, allow_none=True)
         dom = X if self.domain is None else as_polytope(self.domain, "domain", nx)
         for name, val in dict(A=A, B=B, Q=Q, R=R, QN=QN, N=N, X=X, U=U, terminal_set=Xf, domain=dom).items():
             object.__setattr__(self, name, val)
+
+    @cached_property
+    def lqr(self):
+        """The infinite-horizon LQR of ``(A, B, Q, R)``: gain ``K`` (nu, nx) of ``u = K x`` and
+        Riccati solution ``P`` (nx, nx), the cost ``xᵀPx`` of ``Σ xᵀQx + uᵀRu``.
+
+        Raises
+        ------
+        InvalidValueError
+            If the Riccati equation has no stabilizing solution (``(A, B)`` not stabilizable,
+            or ``(A, Q)`` with an unobservable mode on the unit circle).
+        """
+        return _lqr(self.A, self.B, self.Q, self.R)
 
     @property
     def nx(self):

@@ -43,10 +43,12 @@ class VerificationReport(KeepsArraysReadOnly):
     located_infeasible : int
         States located in a region where the QP is infeasible.
     max_error_u : float
-        ``max |u_explicit − u_online|`` over the located QP-feasible states (0 if none).
+        ``max |u_explicit − u_online|`` over the located QP-feasible states (0 if none),
+        relative to ``max(1, max |u_online|)``.
     max_error_lambda : float
         The same for the multipliers of every row of ``G z ≤ w + S x``, over the states in
-        non-degenerate regions.
+        non-degenerate regions, relative to ``max(1, max |λ_online|)`` (multipliers grow with
+        the scale of the cost: with ``Q = 1e8·I`` they are about 1e8).
     atol : float
         The tolerance :attr:`ok` applies to both errors.
     hole_points, overlap_points, located_infeasible_points : ndarray, shape (k, nx)
@@ -80,7 +82,7 @@ class VerificationReport(KeepsArraysReadOnly):
             f"{self.n_boundary} at the feasibility boundary (not counted below)",
             f"  holes {self.holes}, overlaps {self.overlaps}, located but infeasible {self.located_infeasible}",
             f"  max |u - u_qp| = {self.max_error_u:.3g}, max |lambda - lambda_qp| = {self.max_error_lambda:.3g}"
-            f" (atol {self.atol:.3g})",
+            f" (relative to max(1, |u_qp|), max(1, |lambda_qp|); atol {self.atol:.3g})",
             f"  {'OK' if self.ok else 'FAILED'}",
         ])
 
@@ -137,7 +139,11 @@ def _law_errors(part, X, idx, Z_qp, lam_qp, compare):
         lam = np.zeros((len(sel), lam_qp.shape[1]))
         lam[:, list(r.active_set)] = X[sel] @ r.L.T + r.l
         err_lam = max(err_lam, float(np.abs(lam - lam_qp[sel]).max()))
-    return err_u, err_lam
+    if not np.any(compare):
+        return err_u, err_lam
+    scale_u = max(1.0, float(np.abs(Z_qp[compare, :part.nu]).max()))
+    scale_lam = max(1.0, float(np.abs(lam_qp[compare]).max()))
+    return err_u / scale_u, err_lam / scale_lam
 
 
 def verify(part, n=10_000, rng=None, *, margin=0.1, atol=1e-6, tol=1e-9, overlap_margin=1e-7,
@@ -178,7 +184,8 @@ def verify(part, n=10_000, rng=None, *, margin=0.1, atol=1e-6, tol=1e-9, overlap
     margin : float
         Widening of the sampling box, relative to each side of the domain's bounding box.
     atol : float
-        Largest error :attr:`VerificationReport.ok` accepts, for ``u`` and the multipliers.
+        Largest (relative) error :attr:`VerificationReport.ok` accepts, for ``u`` and the
+        multipliers.
     tol : float
         Distance tolerance of the lookup, as in :meth:`Partition.locate`.
     overlap_margin : float

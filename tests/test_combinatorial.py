@@ -245,3 +245,20 @@ def test_thin_region_keeps_daqps_rows_when_highs_gives_up(monkeypatch):
     assert calls and part.status is EnumerationStatus.COMPLETE and len(part.regions) == 329
     rep = part.verify(n=500, rng=np.random.default_rng(2))
     assert rep.holes == rep.overlaps == rep.located_infeasible == 0 and rep.max_error_u < 1e-6, rep.summary()
+
+
+@pytest.mark.parametrize("cost_scale, input_scale", [(1e-12, 1e-12), (1e8, 1e8), (1e300, 1e300), (1e16, 1.0),
+                                                     (1e300, 1.0)])
+def test_a_cost_of_any_scale_gives_the_same_partition(cost_scale, input_scale):
+    # Q = 1e300·I scaled the presolve's unit rows by 1e150: their duplicate keys overflowed
+    # int64 and merged distinct rows, and the partition covered an area of 67 instead of 65
+    mpc = empc.examples.double_integrator(N=3)
+    base = empc.solve_explicit(mpc.to_mpqp())
+    scaled = empc.LinearMPC(mpc.A, mpc.B, cost_scale * mpc.Q, input_scale * mpc.R, mpc.N, mpc.X, mpc.U)
+    part = empc.solve_explicit(scaled.to_mpqp())
+    assert part.status is empc.EnumerationStatus.COMPLETE
+    assert sum(r.polytope.volume() for r in part.regions) == pytest.approx(65.0, rel=1e-9)
+    if input_scale == cost_scale:  # the same problem: the same active sets and inputs
+        assert sorted(r.active_set for r in part.regions) == sorted(r.active_set for r in base.regions)
+    report = part.verify(n=500, rng=np.random.default_rng(3))
+    assert report.ok, report.summary()

@@ -110,3 +110,51 @@ def test_bad_state_for_online_solve():
         q.solve_at([1.0, 2.0, 3.0])
     with pytest.raises(InvalidValueError):
         q.solve_at([np.nan, 0.0])
+
+
+# ------------------------------------------------------------------ LQR terminal cost and set
+def _mpt3_double_integrator(**options):
+    """MPT3's double integrator: A = [1 1; 0 1], B = [1; 0.5], |x| ≤ 5, |u| ≤ 1, Q = I, R = 1."""
+    A, B = np.array([[1.0, 1.0], [0.0, 1.0]]), np.array([[1.0], [0.5]])
+    return empc.LinearMPC(A, B, np.eye(2), np.eye(1), 8, empc.Polytope.from_box([-5, -5], [5, 5]),
+                          empc.Polytope.from_box([-1], [1]), **options)
+
+
+def test_lqr_solves_the_riccati_equation_and_stabilizes():
+    mpc = _mpt3_double_integrator()
+    K, P = mpc.lqr
+    A, B, Q, R = mpc.A, mpc.B, mpc.Q, mpc.R
+    # the value iteration of the Riccati recursion, run to its fixed point, is an independent oracle
+    Pk = Q.copy()
+    for _ in range(2000):
+        Pk = Q + A.T @ Pk @ A - A.T @ Pk @ B @ np.linalg.solve(R + B.T @ Pk @ B, B.T @ Pk @ A)
+    np.testing.assert_allclose(P, Pk, rtol=1e-10)
+    np.testing.assert_allclose(K, -np.linalg.solve(R + B.T @ Pk @ B, B.T @ Pk @ A), rtol=1e-10)
+    assert np.max(np.abs(np.linalg.eigvals(A + B @ K))) < 1
+
+
+def test_the_origins_region_has_the_lqr_gain_and_contains_o_infinity():
+    # a known answer from control theory: with the LQR cost-to-go as terminal cost and O∞ as
+    # terminal set, constrained MPC equals LQR on a region around the origin containing O∞
+    mpc = _mpt3_double_integrator(QN="lqr", terminal_set="lqr")
+    np.testing.assert_allclose(mpc.QN, mpc.lqr.P)
+    o_inf = empc.max_positive_invariant_set(mpc.A + mpc.B @ mpc.lqr.K, mpc.X, K=mpc.lqr.K, U=mpc.U)
+    assert mpc.terminal_set.contains(o_inf.vertices(), tol=1e-9).all()
+    part = empc.solve_explicit(mpc.to_mpqp())
+    assert len(part.regions) == 31  # MPT3 reports 31 regions for this problem
+    origin = part.regions[int(part.locate(np.zeros(2))[0])]
+    np.testing.assert_allclose(origin.K, mpc.lqr.K, atol=1e-12)
+    np.testing.assert_allclose(origin.k, 0.0, atol=1e-12)
+    assert origin.polytope.contains(o_inf.vertices(), tol=1e-9).all()
+
+
+def test_lqr_options_are_checked():
+    with pytest.raises(empc.InvalidValueError, match="QN must be an array, a Polytope or 'lqr'"):
+        _mpt3_double_integrator(QN="dare")
+    with pytest.raises(empc.InvalidValueError, match="terminal_set must be"):
+        _mpt3_double_integrator(terminal_set="LQR")
+    # an unstable mode that no input reaches: no stabilizing Riccati solution
+    A, B = np.diag([2.0, 0.5]), np.array([[0.0], [1.0]])
+    box = empc.Polytope.from_box([-1, -1], [1, 1])
+    with pytest.raises(empc.InvalidValueError, match="no stabilizing solution"):
+        empc.LinearMPC(A, B, np.eye(2), np.eye(1), 3, box, empc.Polytope.from_box([-1], [1]), QN="lqr")
