@@ -43,14 +43,16 @@ class VerificationReport(KeepsArraysReadOnly):
     located_infeasible : int
         States located in a region where the QP is infeasible.
     max_error_u : float
-        ``max |u_explicit − u_online|`` over the located QP-feasible states (0 if none),
-        relative to ``max(1, max |u_online|)``.
+        ``max |u_explicit − u_online|`` over the located QP-feasible states (0 if none).
     max_error_lambda : float
         The same for the multipliers of every row of ``G z ≤ w + S x``, over the states in
-        non-degenerate regions, relative to ``max(1, max |λ_online|)`` (multipliers grow with
-        the scale of the cost: with ``Q = 1e8·I`` they are about 1e8).
+        non-degenerate regions.
+    scale_u, scale_lambda : float
+        ``max(1, max |u_online|)`` and ``max(1, max |λ_online|)`` over the same states: the
+        errors are judged relative to them (multipliers grow with the scale of the cost: with
+        ``Q = 1e8·I`` they are about 1e8).
     atol : float
-        The tolerance :attr:`ok` applies to both errors.
+        The tolerance :attr:`ok` applies to both errors, times ``scale_u`` and ``scale_lambda``.
     hole_points, overlap_points, located_infeasible_points : ndarray, shape (k, nx)
         The first ``k ≤ 10`` states of each kind, read-only.
     """
@@ -64,6 +66,8 @@ class VerificationReport(KeepsArraysReadOnly):
     located_infeasible: int
     max_error_u: float
     max_error_lambda: float
+    scale_u: float
+    scale_lambda: float
     atol: float
     hole_points: np.ndarray
     overlap_points: np.ndarray
@@ -71,9 +75,11 @@ class VerificationReport(KeepsArraysReadOnly):
 
     @property
     def ok(self):
-        """True iff no holes, overlaps or located infeasible states, and both errors ≤ ``atol``."""
+        """True iff no holes, overlaps or located infeasible states, and both errors ≤ ``atol``
+        times their scale."""
         return (self.holes == self.overlaps == self.located_infeasible == 0
-                and self.max_error_u <= self.atol and self.max_error_lambda <= self.atol)
+                and self.max_error_u <= self.atol * self.scale_u
+                and self.max_error_lambda <= self.atol * self.scale_lambda)
 
     def summary(self):
         """A few lines for a person: the counts, the errors, and the verdict."""
@@ -82,7 +88,7 @@ class VerificationReport(KeepsArraysReadOnly):
             f"{self.n_boundary} at the feasibility boundary (not counted below)",
             f"  holes {self.holes}, overlaps {self.overlaps}, located but infeasible {self.located_infeasible}",
             f"  max |u - u_qp| = {self.max_error_u:.3g}, max |lambda - lambda_qp| = {self.max_error_lambda:.3g}"
-            f" (relative to max(1, |u_qp|), max(1, |lambda_qp|); atol {self.atol:.3g})",
+            f" (atol {self.atol:.3g} times {self.scale_u:.3g} and {self.scale_lambda:.3g})",
             f"  {'OK' if self.ok else 'FAILED'}",
         ])
 
@@ -140,10 +146,10 @@ def _law_errors(part, X, idx, Z_qp, lam_qp, compare):
         lam[:, list(r.active_set)] = X[sel] @ r.L.T + r.l
         err_lam = max(err_lam, float(np.abs(lam - lam_qp[sel]).max()))
     if not np.any(compare):
-        return err_u, err_lam
+        return err_u, err_lam, 1.0, 1.0
     scale_u = max(1.0, float(np.abs(Z_qp[compare, :part.nu]).max()))
     scale_lam = max(1.0, float(np.abs(lam_qp[compare]).max()))
-    return err_u / scale_u, err_lam / scale_lam
+    return err_u, err_lam, scale_u, scale_lam
 
 
 def verify(part, n=10_000, rng=None, *, margin=0.1, atol=1e-6, tol=1e-9, overlap_margin=1e-7,
@@ -249,7 +255,7 @@ def verify(part, n=10_000, rng=None, *, margin=0.1, atol=1e-6, tol=1e-9, overlap
     is_hole = feasible & ~located & ~boundary
     is_located_infeasible = located & ~solved & ~boundary
     is_overlap = _strict_counts(X, part.regions, overlap_margin * scale) >= 2
-    err_u, err_lam = _law_errors(part, X, idx, Z_qp, lam_qp, located & feasible)
+    err_u, err_lam, scale_u, scale_lam = _law_errors(part, X, idx, Z_qp, lam_qp, located & feasible)
 
     def examples(mask):
         return readonly(X[mask][:MAX_EXAMPLES])
@@ -258,5 +264,6 @@ def verify(part, n=10_000, rng=None, *, margin=0.1, atol=1e-6, tol=1e-9, overlap
         n_samples=len(X), n_feasible=int(feasible.sum()), n_located=int(located.sum()),
         n_boundary=int(boundary.sum()), holes=int(is_hole.sum()), overlaps=int(is_overlap.sum()),
         located_infeasible=int(is_located_infeasible.sum()), max_error_u=err_u, max_error_lambda=err_lam,
+        scale_u=scale_u, scale_lambda=scale_lam,
         atol=atol, hole_points=examples(is_hole), overlap_points=examples(is_overlap),
         located_infeasible_points=examples(is_located_infeasible))
