@@ -6,6 +6,7 @@ The data flow is ``LinearMPC → MPQP → solve_explicit → Partition → looku
 from . import examples, plotting, simulate
 from .exceptions import (
                          ArgumentError,
+                         CodegenError,
                          ConvergenceError,
                          DimensionError,
                          EmpcError,
@@ -14,6 +15,7 @@ from .exceptions import (
                          SolverError,
                          UnboundedError,
 )
+from .codegen import CCodeReport
 from .explicit import solve_explicit
 from .invariant import (
                          max_control_invariant_set,
@@ -45,6 +47,8 @@ __all__ = [
     "max_positive_invariant_set",
     "max_control_invariant_set",
     "ArgumentError",
+    "CCodeReport",
+    "CodegenError",
     "ConstraintLabel",
     "ConvergenceError",
     "DimensionError",

@@ -13,6 +13,7 @@ __all__ = [
     "SolverError",
     "FileFormatError",
     "ConvergenceError",
+    "CodegenError",
 ]
 
 
@@ -42,6 +43,10 @@ class SolverError(EmpcError, RuntimeError):
 
 class FileFormatError(EmpcError, ValueError):
     """A saved file is corrupted, truncated, of a foreign format or of an unknown version."""
+
+
+class CodegenError(EmpcError, ValueError):
+    """A controller cannot be exported to C as asked (no region, no box bounds to clip to, ...)."""
 
 
 class ConvergenceError(EmpcError, RuntimeError):

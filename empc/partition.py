@@ -413,5 +413,32 @@ class Partition(KeepsArraysReadOnly):
 
         return load_partition(path, tol=tol)
 
+    def to_c(self, directory, name="empc_law", dtype="double", clip=True, *, tol=None):
+        """Write the law as a self-contained C99 header and source, ``<name>.h`` and ``<name>.c``.
+
+        ``int <name>_evaluate(const T x[nx], T u[nu])`` returns the law's index
+        (:attr:`law_ids`) or -1 outside the feasible set (``u`` untouched); see
+        :mod:`empc.codegen` for the search tree, the tables and the tie-breaking.
+
+        Parameters
+        ----------
+        directory : str or os.PathLike
+        name : str
+            C identifier prefixing every symbol.
+        dtype : {"double", "float"}
+        clip : bool
+            Clamp ``u`` to the box bounds of the input set ``U``.
+        tol : float, optional
+            See :func:`empc.codegen.partition_to_c`.
+
+        Returns
+        -------
+        CCodeReport
+            The paths, table bytes, tree depth and worst-case multiply-adds.
+        """
+        from .codegen import partition_to_c
+
+        return partition_to_c(self, directory, name=name, dtype=dtype, clip=clip, tol=tol)
+
     def __repr__(self):
         return f"Partition(n_regions={len(self.regions)}, n_laws={self.n_laws}, status={self.status.value})"

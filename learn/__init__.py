@@ -3,6 +3,7 @@
 Imports :mod:`empc` (never the other way round) and torch.
 """
 
+from .codegen import to_c
 from .data import Dataset, label_by_lookup, label_by_online_qp
 from .experiments import ExperimentConfig, run_experiment
 from .losses import sobolev_loss
@@ -35,6 +36,7 @@ __all__ = [
     "nmse",
     "run_experiment",
     "sobolev_loss",
+    "to_c",
     "to_db",
     "train_ensemble",
     "train_reference",
