@@ -295,3 +295,15 @@ def test_net_argument_errors(tmp_path):
         learn.to_c(net, tmp_path, domain=empc.Polytope.from_box([-1, -1, -1], [1, 1, 1]))
     with pytest.raises(empc.DimensionError, match="Linear"):
         learn.to_c(torch.nn.Sequential(torch.nn.Linear(2, 3), torch.nn.ReLU()), tmp_path)
+
+
+@needs_cc
+def test_readme_section_runs(tmp_path, monkeypatch):
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    code = re.search(r"## Deploying to C\n\n```python\n(.*?)```", text, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    scope = {}
+    exec(compile(code, "README C section", "exec"), scope)
+    assert (scope["report"].table_bytes, scope["report"].depth, scope["report"].multiply_adds) == (404, 4, 30)
+    np.testing.assert_array_equal(scope["law"], [4, -1])
+    assert (tmp_path / "build" / "di_net.c").exists()
