@@ -64,7 +64,8 @@ class CompiledLaw:
         Parameters
         ----------
         points : array_like, shape (N, nx)
-            Non-finite entries are allowed (the C code returns -1 for them).
+            Converted to the code's dtype (rounded, for float); non-finite entries are
+            allowed (the C code returns -1 for them).
 
         Returns
         -------
@@ -96,7 +97,8 @@ def compile_c(report, *, cc=None, flags=STRICT_FLAGS, directory=None):
     cc : str, optional
         The compiler (see :func:`find_compiler`).
     flags : sequence of str
-        Compiler flags; by default the strict C99 set :data:`STRICT_FLAGS`.
+        Compiler flags; by default the strict C99 set :data:`STRICT_FLAGS`.  Any message of
+        the compiler, even a warning, fails the build.
     directory : str or os.PathLike, optional
         Where the batch loop and the library go; by default beside the source.
 

@@ -130,7 +130,7 @@ def test_incomplete_partition_tests_regions(tmp_path):
     report = part.to_c(tmp_path)
     assert "_region(" in report.source.read_text()
     for dtype in ("double", "float"):
-        X = states(part.mpqp.domain or empc.examples.triple_integrator().X, seed=1)
+        X = states(empc.examples.triple_integrator().X, seed=1)
         u_c, idx = compile_c(part.to_c(tmp_path / dtype, dtype=dtype))(X)
         u = part.evaluate(X)
         outside = np.isnan(u[:, 0])
