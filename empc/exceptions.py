@@ -23,6 +23,7 @@ __all__ = [
     "ConvergenceError",
     "DivergenceError",
     "SamplingError",
+    "CodegenError",
 ]
 
 
@@ -64,6 +65,10 @@ class SolverError(EmpcError, RuntimeError):
 
 class FileFormatError(EmpcError, ValueError):
     """A saved file is corrupted, truncated, of a foreign format or of an unknown version."""
+
+
+class CodegenError(EmpcError, ValueError):
+    """A controller cannot be exported to C as asked (no region, no box bounds to clip to, ...)."""
 
 
 class ConvergenceError(EmpcError, RuntimeError):
