@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import ArgumentError, CodegenError, DimensionError
+from .exceptions import ArgumentError, CodegenError, InvalidValueError
 from .mpqp import LabelKind
 from .partition import EnumerationStatus
 
@@ -104,14 +104,14 @@ def check_name(name):
     if not isinstance(name, str):
         raise ArgumentError(f"name must be a str, got {type(name).__name__}")
     if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name) or name in _C_KEYWORDS:
-        raise DimensionError(f"name must be a C identifier starting with a letter (not a C keyword), got {name!r}")
+        raise InvalidValueError(f"name must be a C identifier starting with a letter (not a C keyword), got {name!r}")
     return name
 
 
 def check_dtype(dtype):
     """``dtype`` if it is ``"double"`` or ``"float"``, else raise."""
     if not isinstance(dtype, str) or dtype not in DTYPES:
-        raise DimensionError(f"dtype must be one of {sorted(DTYPES)}, got {dtype!r}")
+        raise InvalidValueError(f"dtype must be one of {sorted(DTYPES)}, got {dtype!r}")
     return dtype
 
 
@@ -127,9 +127,9 @@ def default_tol(tol, dtype, nx, scale):
     try:
         val = float(tol)
     except (TypeError, ValueError) as exc:
-        raise DimensionError(f"tol must be a real number, got {tol!r}") from exc
+        raise ArgumentError(f"tol must be a real number, got {tol!r}") from exc
     if not np.isfinite(val) or val < 0:
-        raise DimensionError(f"tol must be a finite non-negative number, got {tol!r}")
+        raise InvalidValueError(f"tol must be a finite non-negative number, got {tol!r}")
     return val
 
 
@@ -435,8 +435,8 @@ def partition_to_c(partition, directory, *, name="empc_law", dtype="double", cli
         If the partition has no region, or ``clip=True`` and the problem has no box bounds on
         the input.
     ArgumentError
-        If ``clip`` is not a bool or ``directory`` not a path.
-    DimensionError
+        If ``clip`` is not a bool, ``directory`` not a path or ``tol`` not a number.
+    InvalidValueError
         If ``name`` is not a C identifier, ``dtype`` is not ``"double"`` or ``"float"`` or
         ``tol`` is negative.
     OSError

@@ -16,7 +16,7 @@ from empc.codegen import (
     unit_rows,
     write_files,
 )
-from empc.exceptions import DimensionError
+from empc.exceptions import DimensionError, InvalidValueError
 from empc.polytope import as_polytope
 
 from .models import relu_layers
@@ -33,7 +33,7 @@ def _check_bounds(bounds, nu):
     if lower.shape != (nu,) or upper.shape != (nu,):
         raise DimensionError(f"bounds must be two arrays of shape ({nu},), got {lower.shape} and {upper.shape}")
     if np.isnan(lower).any() or np.isnan(upper).any() or np.any(lower > upper):
-        raise DimensionError(f"bounds must be NaN-free with lower <= upper, got {lower} and {upper}")
+        raise InvalidValueError(f"bounds must be NaN-free with lower <= upper, got {lower} and {upper}")
     return lower, upper
 
 
@@ -79,9 +79,13 @@ def to_c(net, directory, *, name="empc_net", dtype="double", domain=None, bounds
 
     Raises
     ------
+    ArgumentError
+        If the net is not a ReLU alternation of Linear layers.
     DimensionError
-        If the net is not a ReLU alternation, ``name``, ``dtype``, ``domain`` or ``bounds`` is
-        malformed.
+        If ``domain`` or ``bounds`` has the wrong dimension.
+    InvalidValueError
+        If ``name`` or ``dtype`` is not allowed, or ``bounds`` has NaN or a lower bound above
+        its upper bound.
     """
     name, dtype = check_name(name), check_dtype(dtype)
     linears = relu_layers(net)

@@ -220,9 +220,9 @@ def test_input_bounds_of_a_box_and_refusal_of_a_polytope():
 
 
 @pytest.mark.parametrize("kwargs, error", [
-    (dict(name="1law"), empc.DimensionError), (dict(name="int"), empc.DimensionError),
-    (dict(name=3), empc.ArgumentError), (dict(dtype="single"), empc.DimensionError),
-    (dict(clip="yes"), empc.ArgumentError), (dict(tol=-1.0), empc.DimensionError),
+    (dict(name="1law"), empc.InvalidValueError), (dict(name="int"), empc.InvalidValueError),
+    (dict(name=3), empc.ArgumentError), (dict(dtype="single"), empc.InvalidValueError),
+    (dict(clip="yes"), empc.ArgumentError), (dict(tol=-1.0), empc.InvalidValueError),
 ])
 def test_argument_errors(partitions, tmp_path, kwargs, error):
     with pytest.raises(error):
@@ -289,11 +289,11 @@ def test_net_without_domain(tmp_path):
 
 def test_net_argument_errors(tmp_path):
     net = random_net(2, 1, (4,), seed=0)
-    with pytest.raises(empc.DimensionError, match="bounds"):
+    with pytest.raises(empc.InvalidValueError, match="bounds"):
         learn.to_c(net, tmp_path, bounds=([1.0], [0.0]))
     with pytest.raises(empc.DimensionError, match="domain"):
         learn.to_c(net, tmp_path, domain=empc.Polytope.from_box([-1, -1, -1], [1, 1, 1]))
-    with pytest.raises(empc.DimensionError, match="Linear"):
+    with pytest.raises(empc.ArgumentError, match="Linear"):
         learn.to_c(torch.nn.Sequential(torch.nn.Linear(2, 3), torch.nn.ReLU()), tmp_path)
 
 
