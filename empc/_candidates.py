@@ -31,8 +31,8 @@ from ._candidate import (
     evaluate_batch,
 )
 from ._critical_region import MERGE_TOL, RANK_TOL, build_region, is_independent, reaches
+from ._hrep import chebyshev_ball, minimal_rows
 from .exceptions import SolverError
-from .polytope import chebyshev_ball, minimal_rows
 
 #: A candidate whose Chebyshev LP is at least this far from feasible (in θ) is a dead end.
 #: Generous on purpose: a lower-dimensional set must be searched through, and rounding can make

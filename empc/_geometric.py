@@ -13,7 +13,7 @@ reading its active set), until no full-dimensional piece remains.  Degenerate ac
 Where the time goes, and what keeps it small (measured in ``benchmarks/RESULTS.md``):
 
 * one region costs one LP (its Chebyshev ball) and one Qhull call, which gives its facets,
-  vertices and facet-vertex incidence at once (:func:`empc.polytope.minimal_rows`);
+  vertices and facet-vertex incidence at once (:func:`empc._hrep.minimal_rows`);
 * a facet is crossed at the centroid of its vertices (no LP), and a guessed neighbour is
   first screened by one KKT solve at the point across, so a wrong guess costs no LP;
 * a facet on the feasible set's boundary costs one LP at its centre (its infeasibility
@@ -37,11 +37,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from . import _cdd
+from ._hrep import chebyshev_ball, eliminate, facet_ball, minimal_rows, quantize, quantized_unique
 from ._validation import readonly
 from .exceptions import InfeasibleError, SolverError, UnboundedError
+from .lookup import RegionStack
 from .partition import EnumerationStatus, FacetSource, Partition, Region
-from .polytope import Polytope, chebyshev_ball, minimal_rows
+from .polytope import Polytope
 from .solvers import LPStatus, solve_lp, solve_qp
 
 __all__ = ["solve_geometric"]
@@ -86,11 +87,12 @@ def _prepare(mpqp, tol):
     Gn, wn, Sn = G / scale[:, None], w / scale, S / scale[:, None]
     x_only = ~zero & (np.linalg.norm(Gn, axis=1) <= tol)
     z_rows = np.flatnonzero(~zero & ~x_only)
-    # Among rows with the same direction [G_i S_i], only the tightest (smallest w) can bind.
-    key = np.round(np.hstack([Gn[z_rows], Sn[z_rows]]) / tol).astype(np.int64)
-    order = np.lexsort((wn[z_rows], *key.T[::-1]))
+    # Among rows with the same direction [G_i S_i] (unit norm, equal to ``tol``), only the
+    # tightest (smallest w) can bind.  A split bin keeps a redundant row, which costs time only.
+    _, group = quantized_unique(np.hstack([Gn[z_rows], Sn[z_rows]]), tol)
+    order = np.lexsort((wn[z_rows], group))
     first = np.ones(len(order), dtype=bool)
-    first[1:] = np.any(key[order][1:] != key[order][:-1], axis=1)
+    first[1:] = group[order][1:] != group[order][:-1]
     z_rows = np.sort(z_rows[order[first]])
 
     Px, px, psrc = [], [], []
@@ -187,9 +189,7 @@ class _Enumerator:
         self.primal_source = [FacetSource("primal", int(i)) for i in prep.origin]
         self.dual_source = [FacetSource("dual", int(i)) for i in prep.origin]
         self.margin_lp = None  # (c, A) of the infeasibility-margin LP, built on first use
-        self.rows_A = np.zeros((0, self.nx))
-        self.rows_b = np.zeros(0)
-        self.row_starts = np.zeros(0, dtype=np.int64)  # first row of each region in rows_A
+        self.found = RegionStack(self.nx)  # the regions' rows, for locating points among them
         self.stats = dict(regions_tried=0, guesses_rejected=0, qp_fallbacks=0, degenerate_regions=0, facets=0,
                           facets_certified=0, pieces=0, unresolved_pieces=0)
 
@@ -354,9 +354,7 @@ class _Enumerator:
         self.vertices.append((V, incidence))
         self.by_key[A] = index
         self.stats["degenerate_regions"] += degenerate
-        self.rows_A = np.vstack([self.rows_A, region.polytope.A])
-        self.rows_b = np.concatenate([self.rows_b, region.polytope.b])
-        self.row_starts = np.append(self.row_starts, len(self.rows_b) - len(keep))
+        self.found.append(region.polytope.A, region.polytope.b)
         return index
 
     def _dual_cone(self, A, Z, z0):
@@ -370,17 +368,14 @@ class _Enumerator:
         Ay = np.vstack([np.hstack([np.zeros((k, self.nx)), -np.eye(k)]),
                         np.hstack([-E, GT]), np.hstack([E, -GT])])
         by = np.concatenate([np.zeros(k), e, -e])
-        DA, Db = _cdd.eliminate(Ay, by, range(self.nx, self.nx + k))
+        DA, Db = eliminate(Ay, by, range(self.nx, self.nx + k))
         return DA, Db
 
     # ------------------------------------------------------------------ locating a point
     def _known_region_at(self, x, tol):
-        if not len(self.rows_b):
-            return None
-        viol = self.rows_A @ x - self.rows_b
-        worst = np.maximum.reduceat(viol, self.row_starts)  # each region's rows are contiguous
-        j = int(np.argmin(worst))
-        return j if worst[j] <= tol else None
+        """The found region ``x`` is most inside, if within ``tol``; else None."""
+        j = int(self.found.locate(x[None, :], tol)[0])
+        return j if j >= 0 else None
 
     def _contains(self, index, x, tol=None):
         P = self.regions[index].polytope
@@ -509,23 +504,6 @@ class _Enumerator:
             step /= 10
         return OUTSIDE_DOMAIN if outside == 5 else -1
 
-    def _piece_center(self, A, b, a, beta, origin):
-        """Chebyshev center and radius of ``{A x ≤ b, aᵀx = β}`` measured in the hyperplane.
-
-        Solved in coordinates of the hyperplane, ``x = x₀ + N y`` with ``x₀`` the projection
-        of ``origin`` (a point near the facet) and ``N`` an orthonormal basis of the tangent
-        space: an LP with inequalities only, which cddlib solves reliably where an equality
-        row made it miss the certificate.
-        """
-        x0 = origin - (a @ origin - beta) * a
-        if self.nx == 1:  # the facet is the point x0
-            return (x0, np.inf) if np.all(A @ x0 <= b + 1e-9 * self.scale) else (None, -np.inf)
-        N = scipy.linalg.null_space(a[None, :])
-        y, r = chebyshev_ball(A @ N, b - A @ x0)
-        if y is None:
-            return None, -np.inf
-        return x0 + N @ y, r
-
     def _certified(self, region, f, neighbour, plain):
         """Facet-to-facet holds across a nondegenerate single-source facet (Tøndel et al. 2003).
 
@@ -594,9 +572,14 @@ class _Enumerator:
         return X, clearance.min(axis=1)
 
     def _plane_keys(self, A, b):
-        """A hashable key of each hyperplane ``aᵢᵀx = bᵢ`` (unit ``aᵢ``), rounded to 1e-9."""
-        K = np.hstack([np.round(A * 1e9), np.round(b / self.scale * 1e9)[:, None]]).astype(np.int64)
-        return [row.tobytes() for row in K]
+        """A hashable key of each hyperplane ``aᵢᵀx = bᵢ`` (unit ``aᵢ``), quantized to 1e-9.
+
+        ``β`` is taken relative to the feasible set's size.  Keys are looked up as regions
+        come, so they are bins (:func:`empc._hrep.quantize`), not groups: a hyperplane whose
+        rows fall on both sides of a bin boundary is not recognized as a known boundary, which
+        costs one LP (:meth:`_interior_depth`) and never a wrong answer.
+        """
+        return [row.tobytes() for row in quantize(np.column_stack([A, b / self.scale]), 1e-9)]
 
     def _add_boundary(self, key, a, beta):
         """Record that the hyperplane ``aᵀx = β`` (with key ``key``) supports the feasible set.
@@ -652,7 +635,7 @@ class _Enumerator:
                 QA, Qb, cut_from = pieces.pop()
                 center, r = (facet_centers[f], clearances[f]) if first else (None, 0.0)
                 if r <= 100 * self.region_tol:  # a thin facet or piece: its exact Chebyshev ball
-                    center, r = self._piece_center(QA, Qb, a, beta, facet_centers[f])
+                    center, r = facet_ball(QA, Qb, a, beta, facet_centers[f], tol=1e-9 * self.scale)
                 if center is None or r <= self.region_tol:
                     continue
                 self.stats["pieces"] += 1

@@ -9,35 +9,63 @@ is that region's ``K``.
 
 Work is done in chunks of points so memory stays bounded for any batch size, and every step
 is a vectorized numpy operation (no Python loop over points).
+
+The stacked layout (each region's rows padded to a common count) and the rule that picks the
+region a point is most inside are shared by :class:`StackedHalfspaces` (a partition's scan),
+:class:`BinarySearchTree` (the exact test in its leaves), :class:`RegionStack` (the regions a
+walk has found so far) and :meth:`learn.regions.NetRegions.locate`.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._hrep import quantized_unique, row_norms, vertices
 from ._validation import KeepsArraysReadOnly
-from .polytope import vertices
 
-__all__ = ["StackedHalfspaces", "BinarySearchTree", "LOCATORS"]
+__all__ = ["StackedHalfspaces", "BinarySearchTree", "RegionStack", "LOCATORS"]
 
 #: Points processed at once (bounds the temporaries to a few tens of MB).
 CHUNK = 16_384
+#: Row violations formed at once by :class:`RegionStack` (32 MiB).
+CHUNK_ENTRIES = 2**22
 
 #: Trees with at most this many inner nodes are descended through one product per chunk.
 SMALL_TREE = 64
 
 
-def _padded(regions):
-    """Regions' rows padded to a common count: A (R, m, nx), b (R, m); pad rows are 0·x ≤ 1."""
-    m = max(r.polytope.n_constraints for r in regions)
-    nx = regions[0].polytope.dim
-    A = np.zeros((len(regions), m, nx))
-    b = np.ones((len(regions), m))
-    for i, r in enumerate(regions):
-        k = r.polytope.n_constraints
-        A[i, :k] = r.polytope.A
-        b[i, :k] = r.polytope.b
-    return A, b
+def _padded(rows):
+    """Rows ``[(A, b), …]`` of R sets padded to a common count: A (R, m, nx), b (R, m).
+
+    A set's pad rows repeat its last row, so that the largest violation over the padded rows
+    is exactly the set's own (a pad row ``0·x ≤ 1`` would cap it at -1).
+    """
+    m = max(len(b) for _, b in rows)
+    nx = rows[0][0].shape[1]
+    A_pad = np.zeros((len(rows), m, nx))
+    b_pad = np.ones((len(rows), m))
+    for i, (A, b) in enumerate(rows):
+        k = len(b)
+        A_pad[i, :k], b_pad[i, :k] = A, b
+        if 0 < k < m:
+            A_pad[i, k:], b_pad[i, k:] = A[-1], b[-1]
+    return A_pad, b_pad
+
+
+def _region_rows(regions):
+    return [(r.polytope.A, r.polytope.b) for r in regions]
+
+
+def _most_inside(worst, cand, tol):
+    """Per point, the candidate with the smallest worst violation, if it is at most ``tol``.
+
+    ``worst`` (N, c) are the candidates' largest row violations, ``cand`` (N, c) or (c,) their
+    region indices; ties go to the first candidate.  Returns (N,) region indices, -1 for none.
+    """
+    best = np.argmin(worst, axis=1)
+    rows = np.arange(len(worst))
+    chosen = cand[rows, best] if cand.ndim == 2 else cand[best]
+    return np.where(worst[rows, best] <= tol, chosen, -1)
 
 
 def _best_candidate(X, cand, A_pad, b_pad, tol):
@@ -65,9 +93,7 @@ def _best_of(X, cand, A_pad, b_pad, tol):
     viol = np.einsum("ncmk,nk->ncm", A_pad[safe], X) - b_pad[safe]
     worst = viol.max(axis=2)
     worst[cand < 0] = np.inf
-    best = np.argmin(worst, axis=1)
-    rows = np.arange(len(X))
-    return np.where(worst[rows, best] <= tol, cand[rows, best], -1)
+    return _most_inside(worst, cand, tol)
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,16 +119,68 @@ class StackedHalfspaces(KeepsArraysReadOnly):
 
     @classmethod
     def build(cls, regions, region_vertices):
+        """The scan of a partition's ``regions`` (unit-normal rows) with their vertices.
+
+        Parameters
+        ----------
+        regions : sequence of Region
+        region_vertices : sequence of ndarray, shapes (nv_r, nx)
+            The vertices of each region, for its bounding box.
+
+        Returns
+        -------
+        StackedHalfspaces
+        """
         lb = np.array([V.min(axis=0) for V in region_vertices])
         ub = np.array([V.max(axis=0) for V in region_vertices])
-        A_pad, b_pad = _padded(regions)
+        A_pad, b_pad = _padded(_region_rows(regions))
         return cls(lb, ub, A_pad, b_pad)
+
+    @classmethod
+    def from_polytopes(cls, polytopes, boxes=None):
+        """The scan of any polytopes of one dimension, their rows scaled to unit normals.
+
+        Parameters
+        ----------
+        polytopes : sequence of Polytope
+            At least one.
+        boxes : (ndarray (R, nx), ndarray (R, nx)), optional
+            Lower and upper corners of boxes around the polytopes; without them every polytope
+            is a candidate for every point.
+
+        Returns
+        -------
+        StackedHalfspaces
+        """
+        rows = []
+        for P in polytopes:
+            norms = row_norms(P.A)
+            safe = np.where(norms > 0, norms, 1.0)
+            rows.append((P.A / safe[:, None], P.b / safe))
+        if boxes is None:
+            n = polytopes[0].dim
+            boxes = np.full((len(rows), n), -np.inf), np.full((len(rows), n), np.inf)
+        return cls(np.asarray(boxes[0], dtype=float), np.asarray(boxes[1], dtype=float), *_padded(rows))
 
     @property
     def nbytes(self):
+        """Bytes held by the arrays."""
         return self.lb.nbytes + self.ub.nbytes + self.A_pad.nbytes + self.b_pad.nbytes
 
     def locate(self, X, tol):
+        """The region each point is most inside, among those whose box it is in (to ``tol``).
+
+        Parameters
+        ----------
+        X : ndarray, shape (N, nx)
+        tol : float
+            Distance a point may lie outside a region's rows (and box) and still count as in it.
+
+        Returns
+        -------
+        ndarray of int, shape (N,)
+            Region indices, -1 where no region contains the point.
+        """
         out = np.empty(len(X), dtype=np.int64)
         for s in range(0, len(X), CHUNK):
             x = X[s:s + CHUNK]
@@ -159,14 +237,16 @@ class BinarySearchTree(KeepsArraysReadOnly):
     def build(cls, regions, region_vertices, law_ids, tol=1e-9, max_nodes=None):
         """The tree of ``regions`` (with their vertices and law ids), or None when it would
         need more than ``max_nodes`` inner nodes (the build stops there)."""
-        A_pad, b_pad = _padded(regions)
-        # distinct hyperplanes, sign-normalized so that h and -h are one
+        A_pad, b_pad = _padded(_region_rows(regions))
+        # distinct hyperplanes, sign-normalized so that h and -h are one; quantum 1e-9 (rows
+        # are unit normals, β in the units of x): a hyperplane split over two bins is kept
+        # twice, which costs the greedy split one redundant candidate, never a wrong answer
         H = np.vstack([r.polytope.A for r in regions])
         B = np.concatenate([r.polytope.b for r in regions])
         lead = np.argmax(np.abs(H) > 1e-12, axis=1)
         sign = np.sign(H[np.arange(len(H)), lead])
         H, B = H * sign[:, None], B * sign
-        _, first = np.unique(np.round(np.hstack([H, B[:, None]]) / 1e-9), axis=0, return_index=True)
+        first, _ = quantized_unique(np.hstack([H, B[:, None]]), 1e-9)
         H, B = H[first], B[first]
         # side[k, r]: -1 region r entirely in hᵀx ≤ β, +1 entirely ≥, 0 cut
         side = np.zeros((len(B), len(regions)), dtype=np.int8)
@@ -314,6 +394,76 @@ class BinarySearchTree(KeepsArraysReadOnly):
                 region = _best_candidate(x[exact], self.leaf_candidates[leaf[exact]], self.A_pad, self.b_pad, tol)
                 law[exact] = np.where(region >= 0, law_ids[np.maximum(region, 0)], -1)
             out[s:s + CHUNK] = law
+        return out
+
+
+class RegionStack:
+    """The stacked rows of a growing list of regions, for a walk that locates points among the
+    regions it has found so far (a mutable builder; :class:`StackedHalfspaces` is the frozen scan).
+
+    Every region is a candidate for every point (no box prefilter), so the answer is the region
+    the point is most inside over all regions, exactly.  Appending costs amortized ``O(m nx)``:
+    the arrays double when full.
+
+    Parameters
+    ----------
+    dim : int
+        The dimension of the regions.
+    """
+
+    def __init__(self, dim):
+        self.count = 0
+        self._n_rows = np.zeros(8, dtype=np.int64)
+        self._A = np.zeros((8, 1, dim))
+        self._b = np.ones((8, 1))
+
+    def append(self, A, b):
+        """Add the region ``{A x ≤ b}``; its index is the count before.
+
+        Parameters
+        ----------
+        A : ndarray, shape (m, dim)
+            At least one row.
+        b : ndarray, shape (m,)
+        """
+        k = len(b)
+        cap, width, dim = self._A.shape
+        if self.count == cap or k > width:
+            cap, width = 2 * cap if self.count == cap else cap, max(width, k)
+            grown = _padded([(self._A[i, :n], self._b[i, :n]) for i, n in enumerate(self._n_rows[:self.count])]
+                            + [(np.zeros((width, dim)), np.ones(width))])
+            self._A, self._b = np.zeros((cap, width, dim)), np.ones((cap, width))
+            self._A[:self.count + 1], self._b[:self.count + 1] = grown
+            self._n_rows = np.concatenate([self._n_rows, np.zeros(cap - len(self._n_rows), dtype=np.int64)])
+        i = self.count
+        self._A[i, :k], self._b[i, :k] = A, b
+        self._A[i, k:], self._b[i, k:] = A[-1], b[-1]
+        self._n_rows[i] = k
+        self.count += 1
+
+    def locate(self, X, tol):
+        """The region each point is most inside (ties to the lowest index), if within ``tol``.
+
+        Parameters
+        ----------
+        X : ndarray, shape (N, dim)
+        tol : float
+            Largest row violation that still counts as inside.
+
+        Returns
+        -------
+        ndarray of int, shape (N,)
+            Region indices, -1 where none contains the point.
+        """
+        out = np.full(len(X), -1, dtype=np.int64)
+        if not self.count:
+            return out
+        A, b = self._A[:self.count], self._b[:self.count]
+        regions = np.arange(self.count)
+        chunk = max(1, CHUNK_ENTRIES // b.size)
+        for s in range(0, len(X), chunk):
+            worst = (np.einsum("rmk,nk->nrm", A, X[s:s + chunk]) - b).max(axis=2)
+            out[s:s + chunk] = _most_inside(worst, regions, tol)
         return out
 
 

@@ -5,8 +5,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from empc import InfeasibleError, Partition
-from empc._validation import KeepsArraysReadOnly, as_matrix, as_points, readonly
 from empc.exceptions import DimensionError
+from empc.validation import KeepsArraysReadOnly, as_matrix, as_points, readonly
 
 __all__ = ["Dataset", "label_by_lookup", "label_by_online_qp"]
 

@@ -21,10 +21,10 @@ from functools import cached_property
 import numpy as np
 
 import empc
-from empc._validation import KeepsArraysReadOnly, read_only_view
-from empc.exceptions import DimensionError
-from empc.polytope import as_polytope, chebyshev_ball, minimal_rows
-from empc.solvers import solve_lp
+from empc.exceptions import DimensionError, InfeasibleError
+from empc.geometry import as_polytope, chebyshev_ball, facet_ball, minimal_rows
+from empc.lookup import StackedHalfspaces
+from empc.validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
 
 from .models import relu_layers
 
@@ -220,32 +220,51 @@ class NetRegions(KeepsArraysReadOnly):
         """Volume of each region, shape (n_regions,)."""
         return np.array([r.volume for r in self.regions])
 
+    @cached_property
+    def _locator(self):
+        """All regions' unit rows stacked, with their boxes (:class:`empc.lookup.StackedHalfspaces`)."""
+        boxes = (np.array([r.bounds[0] for r in self.regions]), np.array([r.bounds[1] for r in self.regions]))
+        return StackedHalfspaces.from_polytopes([r.polytope for r in self.regions], boxes)
+
     def locate(self, x, tol=1e-9):
-        """Index of a region containing each point of ``x`` (N, nx); -1 outside the domain."""
-        x = np.asarray(x, dtype=float)
-        out = np.full(len(x), -1)
-        for i, r in enumerate(self.regions):
-            hit = (out < 0) & r.polytope.contains(x, tol)
-            out[hit] = i
-        return out
+        """Index of the region each point lies in; -1 outside the domain.
+
+        A point on a boundary shared by several regions gets the region it is most inside
+        (smallest worst row violation, ties to the lowest index), as in
+        :meth:`empc.Partition.locate`.
+
+        Parameters
+        ----------
+        x : array_like, shape (N, nx)
+        tol : float
+            Distance a point may lie outside a region and still count as inside.
+
+        Returns
+        -------
+        ndarray of int, shape (N,)
+        """
+        x = as_points(x, self.domain.dim, "x", copy=False)
+        tol = as_positive(tol, "tol", strict=False)
+        if not self.regions:
+            return np.full(len(x), -1, dtype=np.int64)
+        return self._locator.locate(x, tol)
 
 
 # ---------------------------------------------------------------------------- traversal engine
-def _facet_probe(H, h, row, step):
-    """A point just beyond the centre of facet ``row`` of ``{H x ≤ h}``, or None if degenerate."""
-    n = H.shape[1]
+def _facet_probe(H, h, row, step, tol):
+    """A point just beyond the centre of facet ``row`` of ``{H x ≤ h}``, or None if degenerate.
+
+    The centre is the facet's Chebyshev centre within its hyperplane; the step stays inside
+    the ball around it.  ``tol`` decides a facet of a 1-D region (a point).
+    """
     others = np.delete(np.arange(len(h)), row)
-    a = H[row]
-    # Chebyshev centre within the facet's hyperplane: max r s.t. H_i x + r‖P H_i‖ ≤ h_i, a x = h_row
-    unit = a / np.linalg.norm(a)
-    proj = H[others] - np.outer(H[others] @ unit, unit)
-    A_ub = np.hstack([H[others], np.linalg.norm(proj, axis=1)[:, None]])
-    A_ub = np.vstack([A_ub, np.r_[np.zeros(n), 1.0]])
-    b_ub = np.concatenate([h[others], [1e9]])
-    res = solve_lp(np.r_[np.zeros(n), -1.0], A_ub, b_ub, np.r_[a, 0.0][None, :], np.array([h[row]]))
-    if not res.optimal or -res.fun <= 0:
+    try:
+        centre, radius = facet_ball(H[others], h[others], H[row], h[row], tol=tol)
+    except InfeasibleError:
         return None
-    return res.x[:n] + min(step, 0.01 * -res.fun) * unit
+    if radius <= 0:
+        return None
+    return centre + min(step, 0.01 * radius) * (H[row] / np.linalg.norm(H[row]))
 
 
 def _traverse(layers, domain, tol, max_regions):
@@ -262,11 +281,14 @@ def _traverse(layers, domain, tol, max_regions):
         H, h, neuron = _region_halfspaces(layers, pat, domain)
         keep = minimal_rows(H, h, tol)
         H, h, neuron = H[keep], h[keep], neuron[keep]
-        centre, radius = chebyshev_ball(H, h)
+        try:
+            centre = chebyshev_ball(H, h)[0]
+        except InfeasibleError:  # empty but for rounding: the point that led here stands in
+            centre = point
         _, _, W, c = _maps(layers, pat)
-        regions.append((me, ActivationRegion(pat, empc.Polytope(H, h), W, c, centre if centre is not None else point)))
+        regions.append((me, ActivationRegion(pat, empc.Polytope(H, h), W, c, centre)))
         for row in np.flatnonzero(neuron >= 0):
-            probe = _facet_probe(H, h, row, step)
+            probe = _facet_probe(H, h, row, step, tol)
             if probe is None or not domain.contains(probe, 0.0):
                 continue
             nb = tuple(_pattern_at(layers, probe[None])[0])
@@ -495,8 +517,11 @@ def compare_with_partition(net_regions, partition, *, grad_tol=1e-6, tol=1e-9):
                     continue
             else:
                 cell = R.polytope.intersect(P)
-                centre, radius = chebyshev_ball(cell.A, cell.b)
-                if centre is None or radius <= tol:
+                try:
+                    radius = chebyshev_ball(cell.A, cell.b)[1]
+                except InfeasibleError:
+                    continue
+                if radius <= tol:
                     continue
                 V, vol = cell.vertices(), cell.volume()
             err = np.linalg.norm(V @ (R.W - K).T + (R.c - k), axis=1)

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from empc._validation import KeepsArraysReadOnly, as_count, as_positive, readonly
 from empc.exceptions import DimensionError
+from empc.validation import KeepsArraysReadOnly, as_count, as_positive, readonly
 
 from .data import Dataset
 from .ensemble import (

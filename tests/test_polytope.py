@@ -3,7 +3,7 @@ import pytest
 
 import empc
 from empc import DimensionError, InfeasibleError, Polytope, UnboundedError
-from empc.polytope import minimal_rows
+from empc._hrep import minimal_rows
 from empc.solvers import solve_lp
 
 
@@ -148,7 +148,7 @@ def test_dual_hull_test_in_chunks_gives_the_same_rows(monkeypatch):
     A = np.vstack([A, A[:5]])  # exact duplicates too
     b = np.concatenate([b, b[:5] + 0.1])
     whole = minimal_rows(A, b, with_vertices=True)
-    monkeypatch.setattr(empc.polytope, "_DISTANCE_CHUNK", 1)
+    monkeypatch.setattr(empc._hrep, "_DISTANCE_CHUNK", 1)
     chunked = minimal_rows(A, b, with_vertices=True)
     for w, c in zip(whole, chunked):
         np.testing.assert_array_equal(w, c)

@@ -1,0 +1,547 @@
+"""Array-level kernels on H-representations ``{x : A x ≤ b}``: the geometry under :class:`~empc.Polytope`.
+
+Every function here takes and returns plain arrays, so that the enumerators, the point locators
+and :mod:`learn` share one copy of each primitive with :class:`~empc.Polytope`: row norms that
+neither overflow nor underflow, the Chebyshev ball of a set and of a facet piece, redundancy
+removal, Fourier–Motzkin elimination, vertex enumeration and the grouping of rows equal to a
+quantum.  Qhull is reached through :mod:`empc._qhull` and cddlib through :mod:`empc._cdd`.
+"""
+
+import numpy as np
+import scipy.linalg
+
+from . import _cdd, _qhull
+from .exceptions import InfeasibleError, SolverError
+from .solvers import LPStatus, solve_lp
+
+__all__ = ["DEFAULT_TOL", "row_norms", "balanced", "quantize", "quantized_unique", "chebyshev_ball", "facet_ball",
+           "minimal_rows", "fourier_motzkin", "eliminate", "vertices", "hull_rows"]
+
+#: Default tolerance, in units of distance (rows are normalized before it is applied).
+DEFAULT_TOL = 1e-9
+#: Entries of the point-facet distance matrix formed at once in the dual-hull test (32 MiB).
+_DISTANCE_CHUNK = 2**22
+#: Rows with an entry above this are rescaled (exactly, by a power of two) before an LP or
+#: Qhull sees them: the squares of entries above about 1.3e154 overflow, and LP solvers refuse
+#: coefficients far smaller than that.
+HUGE_ENTRY = 2.0**500
+#: A row norm below this was formed from squares that underflow: it is recomputed scaled.
+TINY_NORM = 1e-150
+#: Largest Chebyshev radius the LP looks for; a larger one is reported as ``inf``.
+_BIG_RADIUS = 1e9
+
+
+def row_norms(A):
+    """Euclidean norm of each row of ``A``, shape ``(m,)``, without overflow or underflow.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+        Finite.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+
+    Notes
+    -----
+    The plain norm, except where squaring the entries overflows (entries above about 1.3e154)
+    or underflows (below about 1e-154): there each row is divided by its largest entry first,
+    the scaled norm of LAPACK's ``dnrm2``.  A zero row has norm 0.
+    """
+    with np.errstate(over="ignore", under="ignore"):
+        norms = np.linalg.norm(A, axis=1)
+    bad = ~np.isfinite(norms) | (norms < TINY_NORM)
+    if bad.any():
+        big = np.abs(A[bad]).max(axis=1, initial=0.0)
+        safe = np.where(big > 0, big, 1.0)
+        norms[bad] = big * np.linalg.norm(A[bad] / safe[:, None], axis=1)
+    return norms
+
+
+def balanced(A, b):
+    """``(A, b)`` with each row that has an entry above ``HUGE_ENTRY`` divided by a power of two.
+
+    The division is exact, so the set ``{A x ≤ b}`` is unchanged bit for bit; it brings the
+    row's largest entry into ``[0.5, 1)``, where LPs and Qhull can take it.  Inputs without such
+    rows are returned as they are (the same arrays).
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+
+    Returns
+    -------
+    A, b : ndarray, shapes (m, n) and (m,)
+    """
+    big = np.abs(A).max(axis=1, initial=0.0)
+    huge = big > HUGE_ENTRY
+    if not huge.any():
+        return A, b
+    _, exponent = np.frexp(big[huge])
+    A, b = np.array(A, dtype=float), np.array(b, dtype=float)
+    A[huge] = np.ldexp(A[huge], -exponent[:, None])
+    b[huge] = np.ldexp(b[huge], -exponent)
+    return A, b
+
+
+def quantize(rows, quantum):
+    """Each entry of ``rows`` rounded to the nearest multiple of ``quantum``, in units of ``quantum``.
+
+    Parameters
+    ----------
+    rows : ndarray, shape (m, d)
+    quantum : float
+
+    Returns
+    -------
+    ndarray of float, shape (m, d)
+        Integer-valued keys.  They stay floats, so no entry overflows an integer type, and
+        ``-0`` is the same key as ``+0`` (also in :meth:`numpy.ndarray.tobytes`).
+    """
+    return np.round(np.asarray(rows, dtype=float) / quantum) + 0.0  # + 0.0 turns -0.0 into 0.0
+
+
+def quantized_unique(rows, quantum):
+    """Group the rows of ``rows`` that round to the same multiples of ``quantum``.
+
+    Parameters
+    ----------
+    rows : ndarray, shape (m, d)
+        Finite.
+    quantum : float
+        The bin width, in the units of ``rows``: each entry is rounded to the nearest multiple.
+
+    Returns
+    -------
+    first : ndarray of int, shape (k,)
+        The lowest index of each group, groups in the lexicographic order of their rounded rows
+        (that of :func:`numpy.unique`).
+    inverse : ndarray of int, shape (m,)
+        The group of each row.
+
+    Notes
+    -----
+    Rows in one bin differ by less than ``quantum`` in every entry.  The converse fails: two
+    rows closer than that, on either side of a bin boundary, fall into different groups.  Each
+    caller documents its quantum and what such a split costs it.  The keys are those of
+    :func:`quantize`.
+    """
+    _, first, inverse = np.unique(quantize(rows, quantum), axis=0, return_index=True, return_inverse=True)
+    return first, inverse.ravel()
+
+
+def chebyshev_ball(A, b):
+    """Chebyshev centre and radius of ``{A x ≤ b}``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+
+    Returns
+    -------
+    center : ndarray, shape (n,), or None
+        ``None`` when the set is empty, or when the LP reports it unbounded.
+    radius : float
+        ``-inf`` when the set is empty; ``inf`` when the inscribed radius exceeds 1e9.
+
+    Notes
+    -----
+    One LP: ``max r  s.t.  aᵢᵀc + r‖aᵢ‖ ≤ bᵢ`` (Boyd & Vandenberghe, *Convex Optimization*,
+    §8.5.1).  Rows with huge entries are first rescaled exactly (:func:`balanced`).
+    """
+    A, b = balanced(A, b)
+    m, n = A.shape
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    # r ≥ -1 keeps the LP bounded below for empty-interior sets so the sign of r decides
+    # emptiness; r ≤ big keeps it bounded for unbounded sets.
+    A_lp = np.zeros((m + 2, n + 1))
+    A_lp[:m, :n] = A
+    A_lp[:m, n] = row_norms(A)
+    A_lp[m, n], A_lp[m + 1, n] = -1.0, 1.0
+    b_lp = np.empty(m + 2)
+    b_lp[:m] = b
+    b_lp[m:] = 1.0, _BIG_RADIUS
+    res = solve_lp(c, A_lp, b_lp)
+    if res.status is LPStatus.INFEASIBLE:
+        return None, -np.inf
+    if res.status is LPStatus.UNBOUNDED:
+        return None, np.inf
+    r = -res.fun
+    if r < 0:
+        return None, -np.inf
+    if r >= _BIG_RADIUS * (1 - 1e-9):
+        return res.x[:n], np.inf
+    return res.x[:n], r
+
+
+def facet_ball(A, b, a, beta, origin=None, tol=0.0):
+    """Chebyshev centre and radius of the facet piece ``{A x ≤ b, aᵀx = β}``, within its hyperplane.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+        The rows that bound the piece (not the facet's own row).
+    a : ndarray, shape (n,)
+        Normal of the hyperplane, nonzero (any length).
+    beta : float
+    origin : ndarray, shape (n,), optional
+        A point near the piece: its projection onto the hyperplane is the origin of the
+        hyperplane's coordinates, which keeps the LP's numbers small.  By default, the point of
+        the hyperplane nearest to ``0``.
+    tol : float
+        Only for ``n = 1``, where the piece is a point: it is kept when every row holds to
+        within ``tol`` in distance.
+
+    Returns
+    -------
+    center : ndarray, shape (n,), or None
+        ``None`` when the piece is empty.
+    radius : float
+        The largest ball of the hyperplane around ``center`` inside the piece: ``-inf`` when
+        empty, ``inf`` when unbounded (and for ``n = 1``).
+
+    Notes
+    -----
+    Solved in coordinates of the hyperplane, ``x = x₀ + N y`` with ``N`` an orthonormal basis of
+    its tangent space: the Chebyshev LP of ``{A N y ≤ b - A x₀}``, with inequalities only.  The
+    row norms ``‖Nᵀaᵢ‖`` are those of the rows projected onto the hyperplane.  An equality row
+    ``aᵀx = β`` in the LP instead made cddlib miss the optimality certificate (so HiGHS, 15×
+    slower, decided), as seen in the geometric walk.
+    """
+    a = np.asarray(a, dtype=float)
+    norm = row_norms(a[None, :])[0]
+    a, beta = a / norm, beta / norm
+    x0 = beta * a if origin is None else origin - (a @ origin - beta) * a
+    if len(a) == 1:  # the piece is the point x0
+        inside = np.all(A @ x0 - b <= tol * row_norms(A))
+        return (x0, np.inf) if inside else (None, -np.inf)
+    N = scipy.linalg.null_space(a[None, :])
+    y, r = chebyshev_ball(A @ N, b - A @ x0)
+    if y is None:
+        return None, -np.inf
+    return x0 + N @ y, r
+
+
+def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
+    """Indices of the irredundant rows of ``{A x ≤ b}``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+    tol : float
+        Row ``i`` is redundant when ``max aᵢᵀx`` over the remaining rows is at most
+        ``bᵢ + tol‖aᵢ‖``.  Qhull (stage 2 below) decides rows to about machine precision,
+        and ray shooting certifies facets however little they cut, so both are used only
+        for ``tol`` up to the default; a larger ``tol`` tests every row with an LP.
+    ball : tuple (center, radius), optional
+        The Chebyshev ball, when the caller already has it.
+    with_vertices : bool
+        Also return the vertices and which kept row each lies on (the set must be bounded).
+
+    Returns
+    -------
+    keep : ndarray of int, shape (k,)
+        Sorted row indices; of duplicated rows only the first tightest is kept.
+    V : ndarray, shape (nv, n)
+        Only with ``with_vertices``: the vertices (a vertex where more than ``n`` facets meet
+        may be listed more than once).
+    incidence : ndarray of bool, shape (k, nv)
+        Only with ``with_vertices``: ``incidence[f, v]`` when vertex ``v`` lies on row ``keep[f]``.
+
+    Raises
+    ------
+    InfeasibleError
+        If the set is empty.
+    SolverError
+        If an LP of stage 3 cannot be decided.
+
+    Notes
+    -----
+    Stages, cheapest first: (1) zero rows and duplicates (after scaling to unit normals, equal
+    to ``1e-11``: :func:`quantized_unique`) are dropped; (2) for ``tol`` up to the default,
+    with an interior point, Qhull's convex hull of the dual points ``aᵢ / (bᵢ - aᵢᵀc)`` (Barber,
+    Dobkin & Huhdanpaa 1996) decides every row whose dual point is clearly a hull vertex (a
+    facet) or clearly inside (redundant); where Qhull is not used (n = 1, or it failed), rays
+    shot from the Chebyshev center along each row's normal certify the rows whose hyperplane
+    they hit first; (3) each row left undecided (e.g. a dual point within rounding of the
+    hull's boundary) is tested with one LP, removing redundant rows as they are found
+    (removing a redundant row does not change the set, so later tests may use the smaller
+    system).  See Fukuda, *Polyhedral computation*, §7 (redundancy removal).
+    """
+    m, n = A.shape
+    norms = row_norms(A)
+    nonzero = norms > 1e-14
+    if np.any(b[~nonzero] < -tol):
+        raise InfeasibleError("the polytope is empty (a zero row has negative right-hand side)")
+    idx = np.flatnonzero(nonzero)
+    if len(idx) == 0:
+        return (idx, np.zeros((0, n)), np.zeros((0, 0), dtype=bool)) if with_vertices else idx
+    An = A[idx] / norms[idx, None]
+    bn = b[idx] / norms[idx]
+    # (1) duplicates: same direction to 1e-11 (a split bin keeps both rows, one of them
+    # redundant, which stage 2 or 3 removes), keep the smallest b.  Sorting by the group and
+    # comparing groups agree, as both come from one set of quantized keys.
+    _, group = quantized_unique(An, 1e-11)
+    order = np.lexsort((bn, group))
+    An, bn, idx, group = An[order], bn[order], idx[order], group[order]
+    first = np.ones(len(idx), dtype=bool)
+    first[1:] = group[1:] != group[:-1]
+    An, bn, idx = An[first], bn[first], idx[first]
+
+    center, radius = chebyshev_ball(An, bn) if ball is None else ball
+    if center is None:
+        raise InfeasibleError("the polytope is empty")
+    # (2) rows decided without an LP: ``alive`` may still be a facet, ``facet`` surely is
+    exact = tol <= DEFAULT_TOL
+    hull = _dual_hull(An, bn, center) if exact and n >= 2 and tol < radius < np.inf else None
+    if hull is not None:
+        facet, undecided, V, incidence = hull
+        alive = facet | undecided
+    else:
+        alive = np.ones(len(idx), dtype=bool)
+        facet = _first_hits(An, bn, center) if exact and radius > tol and len(idx) > 1 else ~alive
+        undecided = ~facet
+    # (3) one LP per undecided row, on the rows still alive
+    for i in np.flatnonzero(undecided):
+        alive[i] = False
+        rows = np.flatnonzero(alive)
+        # relaxing row i (b + 1) keeps the LP bounded when row i is a facet of a bounded set
+        A_lp = np.vstack([An[rows], An[i]])
+        b_lp = np.concatenate([bn[rows], [bn[i] + 1.0]])
+        res = solve_lp(-An[i], A_lp, b_lp)
+        if not (res.optimal and -res.fun <= bn[i] + tol):
+            alive[i] = True
+    order = np.argsort(idx[alive])
+    keep = idx[alive][order]
+    if not with_vertices:
+        return keep
+    if hull is None or np.any(alive & ~facet):
+        # Qhull's incidence does not cover rows it found coplanar: recompute from the facets
+        V = vertices(An[alive], bn[alive], center)
+        scale = max(1.0, np.abs(V).max()) if len(V) else 1.0
+        incidence = np.abs(An[alive] @ V.T - bn[alive, None]) <= 1e-9 * scale
+    else:
+        incidence = incidence[alive]
+    return keep, V, incidence[order]
+
+
+def _dual_hull(An, bn, center):
+    """Facets of the bounded ``{An x ≤ bn}`` from Qhull's hull of its dual points.
+
+    Returns ``(facet, undecided, V, incidence)``: rows whose dual point is a hull vertex, rows
+    within ``1e-9`` (relative) of the hull's boundary without being one, the vertices, shape
+    ``(nv, n)``, and ``incidence[i, v]`` for facet rows ``i`` through vertex ``v``; ``None``
+    when Qhull fails or the set is unbounded (the origin is then not inside the dual hull).
+    """
+    if not np.all(bn - An @ center > 0):
+        return None  # the center must be strictly inside
+    try:
+        hs = _qhull.halfspace_intersection(An, bn, center)
+    except SolverError:
+        return None
+    EA, Eb, P, V = hs.dual_A, hs.dual_b, hs.dual_points, hs.vertices
+    if not (np.all(Eb > 0) and np.all(np.isfinite(V))):
+        return None
+    # each intersection is one dual facet; its points (hull vertices, never merely coplanar
+    # points) are the primal rows through the vertex
+    through = hs.dual_facets
+    incidence = np.zeros((len(bn), len(through)), dtype=bool)
+    incidence[np.concatenate(through), np.repeat(np.arange(len(through)), [len(r) for r in through])] = True
+    facet = incidence.any(axis=1)
+    # the largest signed distance of each other dual point to the hull's facets (≤ 0; = 0 on
+    # the boundary), in chunks: in higher dimensions the hull can have 10⁴ facets and more
+    others = np.flatnonzero(~facet)
+    distance = np.empty(len(others))
+    chunk = max(1, _DISTANCE_CHUNK // max(len(Eb), 1))
+    for s in range(0, len(others), chunk):
+        rows = others[s:s + chunk]
+        distance[s:s + chunk] = (P[rows] @ EA.T - Eb).max(axis=1)
+    undecided = np.zeros(len(bn), dtype=bool)
+    undecided[others] = distance > -1e-9 * np.abs(P).max()
+    return facet, undecided, V, incidence
+
+
+def _first_hits(An, bn, center):
+    """Rows certified as facets by rays from ``center`` along each row's normal (no LP)."""
+    slack = bn - An @ center
+    speed = An @ An.T  # speed[j, i] = aⱼ·aᵢ, the approach rate of hyperplane j along aᵢ
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(speed > 1e-12, slack[:, None] / speed, np.inf)
+    t_sorted = np.sort(t, axis=0)
+    first_hit = np.argmin(t, axis=0)
+    unique = (t_sorted[1] - t_sorted[0]) > 1e-9 * np.maximum(1.0, np.abs(t_sorted[0]))
+    facet = np.zeros(len(bn), dtype=bool)
+    facet[first_hit[unique]] = True
+    return facet
+
+
+def fourier_motzkin(A, b, j, tol=DEFAULT_TOL):
+    """Eliminate coordinate ``j`` from ``{A x ≤ b}``: the irredundant rows of the projection.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+    j : int
+        The coordinate to eliminate.
+    tol : float
+        Redundancy tolerance of :func:`minimal_rows`.
+
+    Returns
+    -------
+    A_p : ndarray, shape (k, n - 1)
+        Unit-normal rows.
+    b_p : ndarray, shape (k,)
+
+    Notes
+    -----
+    Every pair of a row with a positive and one with a negative coefficient of ``xⱼ`` is
+    combined to cancel it (Ziegler, *Lectures on Polytopes*, §1.2).
+    """
+    col = A[:, j]
+    pos, neg, zero = col > 1e-12, col < -1e-12, np.abs(col) <= 1e-12
+    rows = [np.delete(A[zero], j, axis=1)]
+    rhs = [b[zero]]
+    if pos.any() and neg.any():
+        # every pair (p, n): (aₚ/cₚ - aₙ/cₙ) x ≤ bₚ/cₚ - bₙ/cₙ  (cₙ < 0)
+        Ap, bp = A[pos] / col[pos, None], b[pos] / col[pos]
+        An, bn = A[neg] / -col[neg, None], b[neg] / -col[neg]
+        comb = (Ap[:, None, :] + An[None, :, :]).reshape(-1, A.shape[1])
+        rows.append(np.delete(comb, j, axis=1))
+        rhs.append((bp[:, None] + bn[None, :]).ravel())
+    A2, b2 = np.vstack(rows), np.concatenate(rhs)
+    if not len(b2):
+        return A2, b2
+    keep = minimal_rows(A2, b2, tol)
+    norms = row_norms(A2[keep])
+    return A2[keep] / norms[:, None], b2[keep] / norms
+
+
+def eliminate(A, b, columns):
+    """Project ``{A y ≤ b}`` onto the variables not in ``columns`` by block elimination.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+    columns : sequence of int
+        The variables to eliminate.
+
+    Returns
+    -------
+    A_p : ndarray, shape (k, n - len(columns))
+    b_p : ndarray, shape (k,)
+        A possibly redundant H-representation of the projection.
+
+    Raises
+    ------
+    SolverError
+        If cddlib fails.
+
+    Notes
+    -----
+    cddlib's block elimination (Fukuda & Prodon 1996), kept for the small multiplier cones of
+    LICQ-violating active sets: on larger sets float cddlib returned projections measurably
+    larger than the true one, so :meth:`Polytope.project` uses :func:`fourier_motzkin`.
+    """
+    return _cdd.eliminate(A, b, columns)
+
+
+def vertices(A, b, interior=None):
+    """Vertices of the bounded polytope ``{A x ≤ b}``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+    interior : ndarray, shape (n,), optional
+        A point strictly inside (the Chebyshev center is computed when omitted).
+
+    Returns
+    -------
+    ndarray, shape (nv, n)
+        Empty when the set is.
+
+    Raises
+    ------
+    SolverError
+        If cddlib, the fallback, fails too.
+
+    Notes
+    -----
+    Qhull's halfspace intersection (Barber, Dobkin & Huhdanpaa 1996, via scipy) on a
+    full-dimensional set, which stays reliable on thin regions where float cddlib was seen
+    to drop vertices; cddlib is used for sets with an empty interior, and where Qhull fails.
+    For n = 1 the interval's ends are read off the rows.  Intersections that agree to
+    ``1e-9`` of the set's size (:func:`quantized_unique`) are one vertex: Qhull lists a vertex
+    once per simplicial dual facet, with rounding differences far below that; a split bin
+    lists a vertex twice, which costs its users nothing but a repeated point.
+    """
+    A, b = balanced(A, b)
+    m, n = A.shape
+    if n == 1:
+        a = A[:, 0]
+        with np.errstate(divide="ignore"):
+            hi = np.min(np.where(a > 0, b / a, np.inf))
+            lo = np.max(np.where(a < 0, b / a, -np.inf))
+        return np.array([[lo], [hi]]) if lo <= hi else np.zeros((0, 1))
+    radius = None
+    if interior is None:
+        interior, radius = chebyshev_ball(A, b)
+        if interior is None:
+            return np.zeros((0, n))
+    if radius is not None and radius <= 1e-12 * max(1.0, np.abs(interior).max()):
+        return _cdd.vertices(A, b)[0]
+    try:
+        pts = _qhull.halfspace_intersection(A, b, interior).vertices
+    except SolverError:
+        return _cdd.vertices(A, b)[0]
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    scale = max(1.0, np.abs(pts).max()) if len(pts) else 1.0
+    first, _ = quantized_unique(pts, 1e-9 * scale)
+    return pts[np.sort(first)]
+
+
+def hull_rows(V, name="V"):
+    """Irredundant rows ``A x ≤ b`` of the convex hull of the points ``V``, shape ``(k, n)``.
+
+    Parameters
+    ----------
+    V : ndarray, shape (k, n)
+        Finite points.
+    name : str
+        The argument's name in error messages.
+
+    Returns
+    -------
+    A : ndarray, shape (f, n)
+        Unit normals, one row per facet.
+    b : ndarray, shape (f,)
+
+    Raises
+    ------
+    DimensionError
+        If the points span a lower-dimensional set.
+    SolverError
+        If Qhull fails otherwise.
+
+    Notes
+    -----
+    Qhull rather than cddlib: float cddlib is unreliable on many near-duplicate points.  Qhull
+    gives one row per simplicial facet, so the rows of a facet that is not a simplex agree to
+    rounding; rows equal to ``1e-10`` (:func:`quantized_unique`) are kept once, in the order
+    Qhull gave them.  A split bin keeps a facet twice, which is still the same set.
+    """
+    n = V.shape[1]
+    if n == 1:
+        return np.array([[1.0], [-1.0]]), np.array([V.max(), -V.min()])
+    hull = _qhull.convex_hull(V, name)
+    first, _ = quantized_unique(np.column_stack([hull.A, -hull.b]), 1e-10)
+    first = np.sort(first)
+    return hull.A[first], hull.b[first]
