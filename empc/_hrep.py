@@ -21,10 +21,8 @@ __all__ = ["DEFAULT_TOL", "row_norms", "balanced", "quantize", "quantized_unique
 DEFAULT_TOL = 1e-9
 #: Entries of the point-facet distance matrix formed at once in the dual-hull test (32 MiB).
 _DISTANCE_CHUNK = 2**22
-#: Rows with an entry above this are rescaled (exactly, by a power of two) before an LP or
-#: Qhull sees them: the squares of entries above about 1.3e154 overflow, and LP solvers refuse
-#: coefficients far smaller than that.
-HUGE_ENTRY = 2.0**500
+#: :func:`balanced` rescales the rows whose largest entry lies outside ``[1/BALANCE, BALANCE]``.
+BALANCE = 2.0**20
 #: A row norm below this was formed from squares that underflow: it is recomputed scaled.
 TINY_NORM = 1e-150
 #: Largest Chebyshev radius the LP looks for; a larger one is reported as ``inf``.
@@ -60,11 +58,18 @@ def row_norms(A):
 
 
 def balanced(A, b):
-    """``(A, b)`` with each row that has an entry above ``HUGE_ENTRY`` divided by a power of two.
+    """``(A, b)`` with each row whose largest entry lies outside ``[2⁻²⁰, 2²⁰]`` scaled into ``[0.5, 1)``.
 
-    The division is exact, so the set ``{A x ≤ b}`` is unchanged bit for bit; it brings the
-    row's largest entry into ``[0.5, 1)``, where LPs and Qhull can take it.  Inputs without such
-    rows are returned as they are (the same arrays).
+    The scale is a power of two, so the set ``{A x ≤ b}`` is unchanged bit for bit.  For the
+    LPs and Qhull calls on a user's polytope: the LP solvers work to absolute tolerances, and
+    without this cddlib took the rows of a box scaled by 1e-100 for no constraint, while a box
+    scaled by 1e10 passed the optimality certificate with its maximizer as minimizer.  A tiny
+    row whose right-hand side leaves the float range when scaled holds for every finite point
+    (it becomes ``0·x ≤ 1``) or for none (``0·x ≤ -1``).  Inputs without such rows are returned
+    as they are (the same arrays).
+
+    Not for the enumerators' rows: a row of rounding noise (``≈ 1e-16·x ≤ ≈ 0``) would become a
+    real cut.
 
     Parameters
     ----------
@@ -76,13 +81,17 @@ def balanced(A, b):
     A, b : ndarray, shapes (m, n) and (m,)
     """
     big = np.abs(A).max(axis=1, initial=0.0)
-    huge = big > HUGE_ENTRY
-    if not huge.any():
+    off = (big > BALANCE) | ((big > 0) & (big < 1 / BALANCE))
+    if not off.any():
         return A, b
-    _, exponent = np.frexp(big[huge])
+    _, exponent = np.frexp(big[off])
     A, b = np.array(A, dtype=float), np.array(b, dtype=float)
-    A[huge] = np.ldexp(A[huge], -exponent[:, None])
-    b[huge] = np.ldexp(b[huge], -exponent)
+    A[off] = np.ldexp(A[off], -exponent[:, None])
+    with np.errstate(over="ignore"):
+        b[off] = np.ldexp(b[off], -exponent)
+    beyond = np.isinf(b)
+    A[beyond] = 0.0
+    b[beyond] = np.sign(b[beyond])
     return A, b
 
 
@@ -150,9 +159,8 @@ def chebyshev_ball(A, b):
     Notes
     -----
     One LP: ``max r  s.t.  aᵢᵀc + r‖aᵢ‖ ≤ bᵢ`` (Boyd & Vandenberghe, *Convex Optimization*,
-    §8.5.1).  Rows with huge entries are first rescaled exactly (:func:`balanced`).
+    §8.5.1).
     """
-    A, b = balanced(A, b)
     m, n = A.shape
     c = np.zeros(n + 1)
     c[-1] = -1.0
@@ -483,7 +491,6 @@ def vertices(A, b, interior=None):
     once per simplicial dual facet, with rounding differences far below that; a split bin
     lists a vertex twice, which costs its users nothing but a repeated point.
     """
-    A, b = balanced(A, b)
     m, n = A.shape
     if n == 1:
         a = A[:, 0]

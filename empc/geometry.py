@@ -2,7 +2,8 @@
 
 A small public face over the kernels behind :class:`~empc.Polytope` (``empc._hrep``), for
 callers that hold rows rather than polytopes, such as :mod:`learn.regions`.  Every function
-checks its arguments (finite float arrays of matching shapes) and names the one that is wrong.
+checks its arguments (finite float arrays of matching shapes) and names the one that is wrong,
+and rescales rows of extreme magnitude exactly (by powers of two) before an LP sees them.
 
 Examples
 --------
@@ -32,7 +33,7 @@ def _rows(A, b):
     A = as_matrix(A, "A", allow_empty_rows=True)
     if A.shape[1] == 0:
         raise DimensionError("A must have at least one column (the dimension)")
-    return A, as_vector(b, "b", size=A.shape[0])
+    return _hrep.balanced(A, as_vector(b, "b", size=A.shape[0]))
 
 
 def chebyshev_ball(A, b):

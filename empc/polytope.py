@@ -336,6 +336,20 @@ class Polytope(KeepsArraysReadOnly):
 def as_polytope(P, name, dim=None, allow_none=False):
     """Check that ``P`` is a :class:`Polytope` (of dimension ``dim`` if given) and return it.
 
+    Parameters
+    ----------
+    P : Polytope
+    name : str
+        The argument's name, for the error message.
+    dim : int, optional
+        The dimension ``P`` must have.
+    allow_none : bool
+        Accept (and return) ``None``.
+
+    Returns
+    -------
+    Polytope or None
+
     Raises
     ------
     DimensionError
