@@ -1,10 +1,16 @@
 """Array-level kernels on H-representations ``{x : A x ≤ b}``: the geometry under :class:`~empc.Polytope`.
 
 Every function here takes and returns plain arrays, so that the enumerators, the point locators
-and :mod:`learn` share one copy of each primitive with :class:`~empc.Polytope`: row norms that
-neither overflow nor underflow, the Chebyshev ball of a set and of a facet piece, redundancy
-removal, Fourier–Motzkin elimination, vertex enumeration and the grouping of rows equal to a
-quantum.  Qhull is reached through :mod:`empc._qhull` and cddlib through :mod:`empc._cdd`.
+and :mod:`learn` share one copy of each primitive with :class:`~empc.Polytope`: the exact
+rescaling of rows of extreme magnitude, the Chebyshev ball of a set and of a facet piece,
+redundancy removal, Fourier–Motzkin elimination, vertex enumeration and the grouping of rows
+equal to a quantum.  Qhull is reached through :mod:`empc._qhull` and cddlib through
+:mod:`empc._cdd`.
+
+The kernels trust their rows to be of moderate magnitude, as the enumerators' are (unit
+normals); the public boundary (:class:`~empc.Polytope`, :mod:`empc.geometry`) passes its
+rows through :func:`balanced` first: the squares of entries above about 1.3e154 overflow a
+norm, those below about 1e-154 underflow, and LP solvers work to absolute tolerances.
 """
 
 import numpy as np
@@ -14,7 +20,7 @@ from . import _cdd, _qhull
 from .exceptions import InfeasibleError, SolverError
 from .solvers import LPStatus, solve_lp
 
-__all__ = ["DEFAULT_TOL", "row_norms", "balanced", "quantize", "quantized_unique", "chebyshev_ball", "facet_ball",
+__all__ = ["DEFAULT_TOL", "balanced", "unit_rows", "quantize", "quantized_unique", "chebyshev_ball", "facet_ball",
            "minimal_rows", "fourier_motzkin", "eliminate", "vertices", "hull_rows"]
 
 #: Default tolerance, in units of distance (rows are normalized before it is applied).
@@ -23,38 +29,8 @@ DEFAULT_TOL = 1e-9
 _DISTANCE_CHUNK = 2**22
 #: :func:`balanced` rescales the rows whose largest entry lies outside ``[1/BALANCE, BALANCE]``.
 BALANCE = 2.0**20
-#: A row norm below this was formed from squares that underflow: it is recomputed scaled.
-TINY_NORM = 1e-150
 #: Largest Chebyshev radius the LP looks for; a larger one is reported as ``inf``.
 _BIG_RADIUS = 1e9
-
-
-def row_norms(A):
-    """Euclidean norm of each row of ``A``, shape ``(m,)``, without overflow or underflow.
-
-    Parameters
-    ----------
-    A : ndarray, shape (m, n)
-        Finite.
-
-    Returns
-    -------
-    ndarray, shape (m,)
-
-    Notes
-    -----
-    The plain norm, except where squaring the entries overflows (entries above about 1.3e154)
-    or underflows (below about 1e-154): there each row is divided by its largest entry first,
-    the scaled norm of LAPACK's ``dnrm2``.  A zero row has norm 0.
-    """
-    with np.errstate(over="ignore", under="ignore"):
-        norms = np.linalg.norm(A, axis=1)
-    bad = ~np.isfinite(norms) | (norms < TINY_NORM)
-    if bad.any():
-        big = np.abs(A[bad]).max(axis=1, initial=0.0)
-        safe = np.where(big > 0, big, 1.0)
-        norms[bad] = big * np.linalg.norm(A[bad] / safe[:, None], axis=1)
-    return norms
 
 
 def balanced(A, b):
@@ -93,6 +69,28 @@ def balanced(A, b):
     A[beyond] = 0.0
     b[beyond] = np.sign(b[beyond])
     return A, b
+
+
+def unit_rows(A, b):
+    """The rows of ``{A x ≤ b}`` scaled to unit normals, zero rows kept as zero.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+    b : ndarray, shape (m,)
+        Finite, of any magnitude (rows are :func:`balanced` first, so no norm overflows).
+
+    Returns
+    -------
+    A_unit : ndarray, shape (m, n)
+    b_unit : ndarray, shape (m,)
+    nonzero : ndarray of bool, shape (m,)
+        Rows with a nonzero normal.
+    """
+    A, b = balanced(A, b)
+    norms = np.linalg.norm(A, axis=1)
+    safe = np.where(norms > 0, norms, 1.0)
+    return A / safe[:, None], b / safe, norms > 0
 
 
 def quantize(rows, quantum):
@@ -137,8 +135,14 @@ def quantized_unique(rows, quantum):
     caller documents its quantum and what such a split costs it.  The keys are those of
     :func:`quantize`.
     """
-    _, first, inverse = np.unique(quantize(rows, quantum), axis=0, return_index=True, return_inverse=True)
-    return first, inverse.ravel()
+    keys = quantize(rows, quantum)
+    keys = keys.reshape(len(keys), -1)
+    order = np.lexsort(keys.T[::-1])  # lexicographic and stable: a group's first row comes first
+    starts = np.ones(len(order), dtype=bool)
+    starts[1:] = np.any(keys[order][1:] != keys[order][:-1], axis=1)
+    inverse = np.empty(len(order), dtype=np.int64)
+    inverse[order] = np.cumsum(starts) - 1
+    return order[starts], inverse
 
 
 def chebyshev_ball(A, b):
@@ -168,7 +172,7 @@ def chebyshev_ball(A, b):
     # emptiness; r ≤ big keeps it bounded for unbounded sets.
     A_lp = np.zeros((m + 2, n + 1))
     A_lp[:m, :n] = A
-    A_lp[:m, n] = row_norms(A)
+    A_lp[:m, n] = np.linalg.norm(A, axis=1)
     A_lp[m, n], A_lp[m + 1, n] = -1.0, 1.0
     b_lp = np.empty(m + 2)
     b_lp[:m] = b
@@ -222,11 +226,11 @@ def facet_ball(A, b, a, beta, origin=None, tol=0.0):
     slower, decided), as seen in the geometric walk.
     """
     a = np.asarray(a, dtype=float)
-    norm = row_norms(a[None, :])[0]
+    norm = np.linalg.norm(a)
     a, beta = a / norm, beta / norm
     x0 = beta * a if origin is None else origin - (a @ origin - beta) * a
     if len(a) == 1:  # the piece is the point x0
-        inside = np.all(A @ x0 - b <= tol * row_norms(A))
+        inside = np.all(A @ x0 - b <= tol * np.linalg.norm(A, axis=1))
         return (x0, np.inf) if inside else (None, -np.inf)
     N = scipy.linalg.null_space(a[None, :])
     y, r = chebyshev_ball(A @ N, b - A @ x0)
@@ -283,7 +287,7 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
     system).  See Fukuda, *Polyhedral computation*, §7 (redundancy removal).
     """
     m, n = A.shape
-    norms = row_norms(A)
+    norms = np.linalg.norm(A, axis=1)
     nonzero = norms > 1e-14
     if np.any(b[~nonzero] < -tol):
         raise InfeasibleError("the polytope is empty (a zero row has negative right-hand side)")
@@ -427,7 +431,7 @@ def fourier_motzkin(A, b, j, tol=DEFAULT_TOL):
     if not len(b2):
         return A2, b2
     keep = minimal_rows(A2, b2, tol)
-    norms = row_norms(A2[keep])
+    norms = np.linalg.norm(A2[keep], axis=1)
     return A2[keep] / norms[:, None], b2[keep] / norms
 
 

@@ -55,7 +55,7 @@ class HalfspaceHull(NamedTuple):
     dual_A : ndarray, shape (nv, n)
     dual_b : ndarray, shape (nv,)
         The dual hull as ``dual_A p ≤ dual_b``.
-    dual_facets : list of ndarray of int
+    dual_facets : list of list of int
         For each vertex, the rows of ``A`` through it (the dual facet's points).
     """
 
@@ -125,12 +125,13 @@ def halfspace_intersection(A, b, interior):
     SolverError
         If Qhull fails (the point is not clearly inside, the set is too thin, ...).
     """
+    halfspaces = np.empty((len(b), A.shape[1] + 1))
+    halfspaces[:, :-1], halfspaces[:, -1] = A, -b
     try:
         # an unbounded set has vertices at infinity: the division by zero is expected
         with np.errstate(divide="ignore", invalid="ignore"):
-            hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), interior)
-            E = hs.dual_equations  # rows [a | c] of a·p + c ≤ 0
-            return HalfspaceHull(hs.intersections, hs.dual_points, E[:, :-1], -E[:, -1],
-                                 [np.asarray(f, dtype=np.int64) for f in hs.dual_facets])
+            hs = HalfspaceIntersection(halfspaces, interior)
     except (QhullError, ValueError) as exc:
         raise SolverError(f"Qhull failed on the intersection of {len(b)} halfspaces in {A.shape[1]}-D: {exc}") from exc
+    E = hs.dual_equations  # rows [a | c] of a·p + c ≤ 0
+    return HalfspaceHull(hs.intersections, hs.dual_points, E[:, :-1], -E[:, -1], hs.dual_facets)

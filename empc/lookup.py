@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._hrep import quantized_unique, row_norms, vertices
+from ._hrep import quantized_unique, unit_rows, vertices
 from ._validation import KeepsArraysReadOnly
 
 __all__ = ["StackedHalfspaces", "BinarySearchTree", "RegionStack", "LOCATORS"]
@@ -59,12 +59,13 @@ def _region_rows(regions):
 def _most_inside(worst, cand, tol):
     """Per point, the candidate with the smallest worst violation, if it is at most ``tol``.
 
-    ``worst`` (N, c) are the candidates' largest row violations, ``cand`` (N, c) or (c,) their
-    region indices; ties go to the first candidate.  Returns (N,) region indices, -1 for none.
+    ``worst`` (N, c) are the candidates' largest row violations, ``cand`` (N, c) their region
+    indices, or None when candidate ``j`` is region ``j``; ties go to the first candidate.
+    Returns (N,) region indices, -1 for none.
     """
     best = np.argmin(worst, axis=1)
     rows = np.arange(len(worst))
-    chosen = cand[rows, best] if cand.ndim == 2 else cand[best]
+    chosen = best if cand is None else cand[rows, best]
     return np.where(worst[rows, best] <= tol, chosen, -1)
 
 
@@ -152,11 +153,7 @@ class StackedHalfspaces(KeepsArraysReadOnly):
         -------
         StackedHalfspaces
         """
-        rows = []
-        for P in polytopes:
-            norms = row_norms(P.A)
-            safe = np.where(norms > 0, norms, 1.0)
-            rows.append((P.A / safe[:, None], P.b / safe))
+        rows = [unit_rows(P.A, P.b)[:2] for P in polytopes]
         if boxes is None:
             n = polytopes[0].dim
             boxes = np.full((len(rows), n), -np.inf), np.full((len(rows), n), np.inf)
@@ -402,8 +399,10 @@ class RegionStack:
     regions it has found so far (a mutable builder; :class:`StackedHalfspaces` is the frozen scan).
 
     Every region is a candidate for every point (no box prefilter), so the answer is the region
-    the point is most inside over all regions, exactly.  Appending costs amortized ``O(m nx)``:
-    the arrays double when full.
+    the point is most inside over all regions, exactly.  The rows are held row-slot major,
+    ``(m_max, capacity, dim)``, so that the largest violation per region is an elementwise
+    maximum over ``m_max`` long vectors; appending costs amortized ``O(m dim)``, as the arrays
+    double when full.
 
     Parameters
     ----------
@@ -413,9 +412,8 @@ class RegionStack:
 
     def __init__(self, dim):
         self.count = 0
-        self._n_rows = np.zeros(8, dtype=np.int64)
-        self._A = np.zeros((8, 1, dim))
-        self._b = np.ones((8, 1))
+        self._A = np.zeros((1, 8, dim))
+        self._b = np.ones((1, 8))
 
     def append(self, A, b):
         """Add the region ``{A x ≤ b}``; its index is the count before.
@@ -427,18 +425,16 @@ class RegionStack:
         b : ndarray, shape (m,)
         """
         k = len(b)
-        cap, width, dim = self._A.shape
+        width, cap, dim = self._A.shape
         if self.count == cap or k > width:
-            cap, width = 2 * cap if self.count == cap else cap, max(width, k)
-            grown = _padded([(self._A[i, :n], self._b[i, :n]) for i, n in enumerate(self._n_rows[:self.count])]
-                            + [(np.zeros((width, dim)), np.ones(width))])
-            self._A, self._b = np.zeros((cap, width, dim)), np.ones((cap, width))
-            self._A[:self.count + 1], self._b[:self.count + 1] = grown
-            self._n_rows = np.concatenate([self._n_rows, np.zeros(cap - len(self._n_rows), dtype=np.int64)])
+            new_cap, new_width = 2 * cap if self.count == cap else cap, max(width, k)
+            A_new, b_new = np.zeros((new_width, new_cap, dim)), np.ones((new_width, new_cap))
+            A_new[:width, :cap], b_new[:width, :cap] = self._A, self._b
+            A_new[width:, :cap], b_new[width:, :cap] = self._A[-1], self._b[-1]  # pads repeat a row
+            self._A, self._b = A_new, b_new
         i = self.count
-        self._A[i, :k], self._b[i, :k] = A, b
-        self._A[i, k:], self._b[i, k:] = A[-1], b[-1]
-        self._n_rows[i] = k
+        self._A[:k, i], self._b[:k, i] = A, b
+        self._A[k:, i], self._b[k:, i] = A[-1], b[-1]
         self.count += 1
 
     def locate(self, X, tol):
@@ -458,12 +454,15 @@ class RegionStack:
         out = np.full(len(X), -1, dtype=np.int64)
         if not self.count:
             return out
-        A, b = self._A[:self.count], self._b[:self.count]
-        regions = np.arange(self.count)
+        width, cap, dim = self._A.shape
+        flat = self._A.reshape(width * cap, dim)  # a view: one matrix-vector product per point
+        b = self._b.reshape(width * cap, 1)
         chunk = max(1, CHUNK_ENTRIES // b.size)
         for s in range(0, len(X), chunk):
-            worst = (np.einsum("rmk,nk->nrm", A, X[s:s + chunk]) - b).max(axis=2)
-            out[s:s + chunk] = _most_inside(worst, regions, tol)
+            x = X[s:s + chunk]
+            # the unused slots beyond ``count`` are computed too (at most as many) and dropped
+            worst = (flat @ x.T - b).reshape(width, cap, len(x)).max(axis=0)[:self.count].T
+            out[s:s + chunk] = _most_inside(worst, None, tol)
         return out
 
 

@@ -10,7 +10,7 @@ from functools import cached_property
 import numpy as np
 
 from . import _qhull
-from ._hrep import DEFAULT_TOL, balanced, chebyshev_ball, fourier_motzkin, hull_rows, minimal_rows, row_norms, vertices
+from ._hrep import DEFAULT_TOL, balanced, chebyshev_ball, fourier_motzkin, hull_rows, minimal_rows, unit_rows, vertices
 from ._validation import KeepsArraysReadOnly, as_matrix, as_points, as_positive, as_vector, readonly
 from .exceptions import DimensionError, InfeasibleError, UnboundedError
 from .solvers import LPStatus, solve_lp
@@ -96,9 +96,7 @@ class Polytope(KeepsArraysReadOnly):
     @cached_property
     def _unit(self):
         """Rows scaled to unit normal: ``(A / ‖aᵢ‖, b / ‖aᵢ‖)``; zero rows kept as zero."""
-        norms = row_norms(self.A)
-        safe = np.where(norms > 0, norms, 1.0)
-        return self.A / safe[:, None], self.b / safe, norms > 0
+        return unit_rows(self.A, self.b)
 
     @cached_property
     def _rows(self):
@@ -161,7 +159,7 @@ class Polytope(KeepsArraysReadOnly):
     def is_empty(self, tol=DEFAULT_TOL):
         """True when no point satisfies every row to within ``tol``."""
         A, b = self._rows
-        norms = row_norms(A)
+        norms = np.linalg.norm(A, axis=1)
         res = solve_lp(np.zeros(self.dim), A, b + tol * np.maximum(norms, 1.0))
         return res.status is LPStatus.INFEASIBLE
 

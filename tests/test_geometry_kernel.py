@@ -42,13 +42,17 @@ def test_one_huge_row_among_plain_ones():
     assert P.volume() == pytest.approx(3.5, rel=1e-12)
 
 
-def test_row_norms_neither_overflow_nor_underflow():
+def test_unit_rows_neither_overflow_nor_underflow():
     A = np.array([[3e200, 4e200], [3e-200, 4e-200], [3.0, 4.0], [0.0, 0.0]])
+    b = np.array([5e200, 5e-200, 10.0, 1.0])
     with np.errstate(all="raise"):
-        norms = hrep.row_norms(A)
-    np.testing.assert_allclose(norms, [5e200, 5e-200, 5.0, 0.0], rtol=1e-15)
+        An, bn, nonzero = hrep.unit_rows(A, b)
+    np.testing.assert_allclose(An, [[0.6, 0.8], [0.6, 0.8], [0.6, 0.8], [0.0, 0.0]], rtol=1e-15)
+    np.testing.assert_allclose(bn, [1.0, 1.0, 2.0, 1.0], rtol=1e-15)
+    assert nonzero.tolist() == [True, True, True, False]
     plain = np.random.default_rng(0).standard_normal((50, 4))
-    np.testing.assert_array_equal(hrep.row_norms(plain), np.linalg.norm(plain, axis=1))  # bit for bit
+    norms = np.linalg.norm(plain, axis=1)
+    np.testing.assert_array_equal(hrep.unit_rows(plain, np.ones(50))[0], plain / norms[:, None])  # bit for bit
 
 
 def test_balanced_rows_are_the_same_set():
@@ -222,7 +226,7 @@ def test_region_stack_and_scan_agree_with_brute_force_on_overlapping_polytopes()
     want = brute_most_inside(polys, X, 1e-9)
     stack = RegionStack(2)
     for P in polys:
-        norms = hrep.row_norms(P.A)
+        norms = np.linalg.norm(P.A, axis=1)
         stack.append(P.A / norms[:, None], P.b / norms)
     np.testing.assert_array_equal(stack.locate(X, 1e-9), want)
     boxes = (np.array([P.vertices().min(axis=0) for P in polys]), np.array([P.vertices().max(axis=0) for P in polys]))
