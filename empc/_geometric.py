@@ -89,11 +89,8 @@ def _prepare(mpqp, tol):
     z_rows = np.flatnonzero(~zero & ~x_only)
     # Among rows with the same direction [G_i S_i] (unit norm, equal to ``tol``), only the
     # tightest (smallest w) can bind.  A split bin keeps a redundant row, which costs time only.
-    _, group = quantized_unique(np.hstack([Gn[z_rows], Sn[z_rows]]), tol)
-    order = np.lexsort((wn[z_rows], group))
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = group[order][1:] != group[order][:-1]
-    z_rows = np.sort(z_rows[order[first]])
+    first, _ = quantized_unique(np.hstack([Gn[z_rows], Sn[z_rows]]), tol, prefer=wn[z_rows])
+    z_rows = np.sort(z_rows[first])
 
     Px, px, psrc = [], [], []
     if mpqp.domain is not None:

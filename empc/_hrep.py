@@ -110,21 +110,24 @@ def quantize(rows, quantum):
     return np.round(np.asarray(rows, dtype=float) / quantum) + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
-def quantized_unique(rows, quantum):
+def quantized_unique(rows, quantum, prefer=None):
     """Group the rows of ``rows`` that round to the same multiples of ``quantum``.
 
     Parameters
     ----------
     rows : ndarray, shape (m, d)
-        Finite.
+        Finite, with ``|rows| / quantum`` within the float range.
     quantum : float
         The bin width, in the units of ``rows``: each entry is rounded to the nearest multiple.
+    prefer : ndarray, shape (m,), optional
+        The representative of a group is its row with the smallest ``prefer`` (ties to the
+        lowest index), e.g. the tightest right-hand side; by default its lowest index.
 
     Returns
     -------
     first : ndarray of int, shape (k,)
-        The lowest index of each group, groups in the lexicographic order of their rounded rows
-        (that of :func:`numpy.unique`).
+        The representative of each group, groups in the lexicographic order of their rounded
+        rows (that of :func:`numpy.unique`, whose ``return_index`` this is without ``prefer``).
     inverse : ndarray of int, shape (m,)
         The group of each row.
 
@@ -137,9 +140,11 @@ def quantized_unique(rows, quantum):
     """
     keys = quantize(rows, quantum)
     keys = keys.reshape(len(keys), -1)
-    order = np.lexsort(keys.T[::-1])  # lexicographic and stable: a group's first row comes first
+    # lexicographic and stable: in each group the preferred row, else the lowest index, is first
+    order = np.lexsort(keys.T[::-1] if prefer is None else (prefer, *keys.T[::-1]))
+    sorted_keys = keys[order]
     starts = np.ones(len(order), dtype=bool)
-    starts[1:] = np.any(keys[order][1:] != keys[order][:-1], axis=1)
+    starts[1:] = np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)
     inverse = np.empty(len(order), dtype=np.int64)
     inverse[order] = np.cumsum(starts) - 1
     return order[starts], inverse
@@ -297,13 +302,8 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
     An = A[idx] / norms[idx, None]
     bn = b[idx] / norms[idx]
     # (1) duplicates: same direction to 1e-11 (a split bin keeps both rows, one of them
-    # redundant, which stage 2 or 3 removes), keep the smallest b.  Sorting by the group and
-    # comparing groups agree, as both come from one set of quantized keys.
-    _, group = quantized_unique(An, 1e-11)
-    order = np.lexsort((bn, group))
-    An, bn, idx, group = An[order], bn[order], idx[order], group[order]
-    first = np.ones(len(idx), dtype=bool)
-    first[1:] = group[1:] != group[:-1]
+    # redundant, which stage 2 or 3 removes), keep the smallest b
+    first, _ = quantized_unique(An, 1e-11, prefer=bn)
     An, bn, idx = An[first], bn[first], idx[first]
 
     center, radius = chebyshev_ball(An, bn) if ball is None else ball
