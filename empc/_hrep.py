@@ -20,8 +20,8 @@ from . import _cdd, _qhull
 from .exceptions import InfeasibleError, SolverError
 from .solvers import LPStatus, solve_lp
 
-__all__ = ["DEFAULT_TOL", "balanced", "unit_rows", "quantize", "quantized_unique", "chebyshev_ball", "facet_ball",
-           "minimal_rows", "fourier_motzkin", "eliminate", "vertices", "hull_rows"]
+__all__ = ["DEFAULT_TOL", "balanced", "chebyshev_ball", "eliminate", "facet_ball", "fourier_motzkin", "hull_rows",
+           "minimal_rows", "quantize", "quantized_unique", "unit_rows", "vertices"]
 
 #: Default tolerance, in units of distance (rows are normalized before it is applied).
 DEFAULT_TOL = 1e-9
@@ -291,7 +291,7 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
     (removing a redundant row does not change the set, so later tests may use the smaller
     system).  See Fukuda, *Polyhedral computation*, §7 (redundancy removal).
     """
-    m, n = A.shape
+    n = A.shape[1]
     norms = np.linalg.norm(A, axis=1)
     nonzero = norms > 1e-14
     if np.any(b[~nonzero] < -tol):
@@ -495,7 +495,7 @@ def vertices(A, b, interior=None):
     once per simplicial dual facet, with rounding differences far below that; a split bin
     lists a vertex twice, which costs its users nothing but a repeated point.
     """
-    m, n = A.shape
+    n = A.shape[1]
     if n == 1:
         a = A[:, 0]
         with np.errstate(divide="ignore"):

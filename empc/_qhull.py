@@ -19,7 +19,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .exceptions import DimensionError, SolverError
 
-__all__ = ["Hull", "HalfspaceHull", "convex_hull", "halfspace_intersection"]
+__all__ = ["HalfspaceHull", "Hull", "convex_hull", "halfspace_intersection"]
 
 #: Points whose centred singular values fall below this (relative to the largest) span a
 #: lower-dimensional set when Qhull fails on them: the failure is then the caller's input.

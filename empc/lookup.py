@@ -108,9 +108,10 @@ class StackedHalfspaces(KeepsArraysReadOnly):
     Attributes
     ----------
     lb, ub : ndarray, shape (R, nx)
-        Bounding boxes of the regions (from their vertices).
+        Bounding boxes of the regions (from their vertices; ``∓inf`` for no prefilter).
     A_pad : ndarray, shape (R, m_max, nx)
     b_pad : ndarray, shape (R, m_max)
+        Each region's rows, padded by repeating its last row.
     """
 
     lb: np.ndarray

@@ -9,8 +9,8 @@ also through pickling.
 from . import _validation
 from ._validation import KeepsArraysReadOnly
 
-__all__ = ["KeepsArraysReadOnly", "as_matrix", "as_vector", "as_points", "as_positive", "as_count", "readonly",
-           "read_only_view"]
+__all__ = ["KeepsArraysReadOnly", "as_count", "as_matrix", "as_points", "as_positive", "as_vector", "read_only_view",
+           "readonly"]
 
 
 def as_matrix(x, name, rows=None, cols=None, allow_empty_rows=False):

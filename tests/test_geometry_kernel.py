@@ -7,11 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import empc._hrep as hrep
-import empc._qhull as qhull
-import empc.geometry as geometry
-import empc.validation as validation
-from empc import DimensionError, InfeasibleError, Polytope, SolverError
+from empc import DimensionError, InfeasibleError, Polytope, SolverError, geometry, validation
+from empc import _hrep as hrep
+from empc import _qhull as qhull
 from empc.lookup import RegionStack, StackedHalfspaces
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
