@@ -44,7 +44,10 @@ from .exceptions import ArgumentError, CodegenError, InvalidValueError
 from .mpqp import LabelKind
 from .partition import EnumerationStatus
 
-__all__ = ["CCodeReport", "partition_to_c", "input_bounds"]
+__all__ = ["CCodeReport", "partition_to_c", "input_bounds",
+           # the building blocks of a C emitter, shared with learn.to_c
+           "Tables", "check_dtype", "check_name", "clip_code", "default_tol", "domain_check", "finite_check",
+           "header_text", "side_function", "unit_rows", "write_files"]
 
 #: The scalar types the generated code can use, with their numpy dtype.
 DTYPES = {"double": np.float64, "float": np.float32}

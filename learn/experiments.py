@@ -15,7 +15,7 @@ from functools import partial
 import numpy as np
 
 import empc
-from empc._validation import as_count, as_positive
+from empc.validation import as_count, as_positive
 from empc.exceptions import ArgumentError, DimensionError, InvalidValueError
 from empc.simulate import SafetyProjection, normalized_cost, simulate
 

@@ -1,6 +1,6 @@
 """The gradient-regularized (Sobolev) training loss of the paper."""
 
-from empc._validation import as_positive
+from empc.validation import as_positive
 from empc.exceptions import DimensionError
 
 from .models import input_jacobian

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from empc._validation import as_real_array
+from empc.validation import as_real_array
 from empc.exceptions import DimensionError, InvalidValueError
 
 __all__ = ["nmse", "to_db"]

@@ -4,7 +4,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from empc._validation import as_count
+from empc.validation import as_count
 from empc.exceptions import ArgumentError, DimensionError, InvalidValueError
 
 __all__ = ["DEFAULT_HIDDEN", "mlp", "relu_layers", "check_finite", "input_jacobian", "init_parameters",

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from empc._validation import KeepsArraysReadOnly, as_count, as_points, as_positive, as_vector, readonly
 from empc.exceptions import ArgumentError, DimensionError, DivergenceError, InvalidValueError
+from empc.validation import KeepsArraysReadOnly, as_count, as_points, as_positive, as_vector, readonly
 
 from .data import Dataset
 from .ensemble import (
