@@ -45,8 +45,12 @@ START_MULTIPLIER_TOL = 1e-9
 #: Seconds between two progress lines.
 PROGRESS_EVERY = 0.5
 #: A facet hyperplane supports the feasible set when an LP over the set reaches past it by no
-#: more than this (relative to the box): above DAQP's primal tolerance, 1e-6.
+#: more than this (relative to the box).  DAQP's answer (primal tolerance 1e-6) decides only
+#: outside ``BOUNDARY_TOL`` of the facet; within it cddlib's certified LP decides against
+#: ``SUPPORT_TOL``: a facet of a region beside a slab thinner than ``region_tol`` has no mirror
+#: and cut the 6-state random_mpc(8, N=2) feasible set by 3.8e-5 when DAQP decided alone.
 BOUNDARY_TOL = 1e-5
+SUPPORT_TOL = 1e-9
 #: Quantum of the hyperplane keys that pair a facet with its mirror in a neighbour.
 PLANE_QUANTUM = 1e-9
 
@@ -117,10 +121,11 @@ def _feasible_set(mpqp, regions, scale):
     for f in np.flatnonzero(~given & ~mirrored):
         c = np.concatenate([np.zeros(nz), -A[f]])
         reach = _daqp.lp_min(c, A_lp, b_lp)
-        if reach is None:  # DAQP gave no answer: cddlib's certified LP
-            res = solve_lp(c, A_lp, b_lp)
-            reach = res.fun if res.optimal else -np.inf
-        boundary[f] = -reach <= b[f] + BOUNDARY_TOL * scale
+        if reach is None or abs(-reach - b[f]) <= BOUNDARY_TOL * scale:
+            res = solve_lp(c, A_lp, b_lp)  # near the facet, or no answer from DAQP: certified
+            boundary[f] = res.optimal and -res.fun <= b[f] + SUPPORT_TOL * scale
+        else:
+            boundary[f] = -reach <= b[f]
     return Polytope(A[boundary], b[boundary]).minimal()
 
 
