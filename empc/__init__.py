@@ -26,7 +26,7 @@ from .invariant import (
 )
 from .mpc import LQR, LinearMPC
 from .mpqp import MPQP, ConstraintLabel, LabelKind, QPSolution
-from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, Region
+from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, PartitionKind, Region
 from .polytope import Polytope
 from .sampling import (
                          grid,
@@ -63,6 +63,7 @@ __all__ = [
     "LQR",
     "MPQP",
     "Partition",
+    "PartitionKind",
     "Polytope",
     "QPSolution",
     "Region",

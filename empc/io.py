@@ -9,7 +9,10 @@ Loading trusts nothing: every ``.npy`` header is checked against the bytes store
 anything is allocated (:mod:`empc._npz`), then the marker, the version, the SHA-256 checksum
 of the arrays, every key, dtype and shape, every count and index range, and finally that each
 region's Chebyshev ball lies in its polytope and its laws are the KKT point of the mpQP at the
-ball's centre (what :class:`Region` promises).  Whatever fails is a
+ball's centre (what :class:`Region` promises).  A partition of merged or clipped regions
+(:class:`~empc.PartitionKind` ``INPUT_LAW``, ``CLIPPED``) holds the input law only: there the
+other laws must be NaN or empty, and the input law (clipped, for ``CLIPPED``) must equal the
+online QP's input at each centre.  Whatever fails is a
 :class:`~empc.FileFormatError`: a damaged or edited file is refused, never loaded as a
 different controller.
 """
@@ -22,16 +25,18 @@ import numpy as np
 
 from ._npz import CHECKSUM_KEY, checksum, read_npz, write_npz
 from ._validation import as_positive, read_only_view
-from .exceptions import DimensionError, FileFormatError
+from .exceptions import DimensionError, FileFormatError, InfeasibleError
 from .mpqp import MPQP, ConstraintLabel, LabelKind
-from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, Region
+from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, PartitionKind, Region
 from .polytope import Polytope
 
 __all__ = ["save_partition", "load_partition", "FORMAT", "VERSION", "REGION_LAYOUT"]
 
 FORMAT = "empc.Partition"
-#: 2 added the checksum and named the region columns after the fields of :class:`Region`.
-VERSION = 2
+#: 2 added the checksum and named the region columns after the fields of :class:`Region`; 3 the
+#: partition's kind and a clipped partition's input bounds (a version 2 file is read as an
+#: ``OPTIMIZER`` partition).
+VERSION = 3
 # The codes written for the kinds: positions in these tuples, part of the format (append only).
 _LABEL_KINDS = (LabelKind.ROW, LabelKind.INPUT, LabelKind.STATE, LabelKind.TERMINAL)
 _FACET_KINDS = (FacetKind.PRIMAL, FacetKind.DUAL, FacetKind.DOMAIN, FacetKind.PARAMETER, FacetKind.DEGENERATE)
@@ -114,6 +119,13 @@ _PROBLEM = {
     "has_feasible_set": Column(_BOOL, ()), "feasible_A": Column(_FLOAT, ("feas", "nx")),
     "feasible_b": Column(_FLOAT, ("feas",)),
 }
+#: New in version 3: the kind, and the input bounds ``(nu,)`` of a CLIPPED partition (else empty).
+_REDUCTION = {"kind": Column(_TEXT, ()), "input_lb": Column(_FLOAT, ("clip",)), "input_ub": Column(_FLOAT, ("clip",))}
+_VERSION_2_DEFAULTS = {"kind": np.array(PartitionKind.OPTIMIZER.value), "input_lb": np.zeros(0), "input_ub": np.zeros(0)}
+#: Float columns that are not stored (NaN) in a partition that holds the input law only, and
+#: ``(column, first entry)`` of those stored from ``nu`` on.
+_NOT_STORED = ("P", "q", "r")
+_STORED_TO_NU = ("Z", "z0")
 
 
 def _region_columns():
@@ -157,6 +169,9 @@ def save_partition(part, path):
         label_kind=np.array([_LABEL_KINDS.index(lab.kind) for lab in q.labels], dtype=np.int64),
         label_step=np.array([lab.step for lab in q.labels], dtype=np.int64),
         label_row=np.array([lab.row for lab in q.labels], dtype=np.int64),
+        kind=np.array(part.kind.value),
+        input_lb=part.input_bounds[0] if part.input_bounds is not None else np.zeros(0),
+        input_ub=part.input_bounds[1] if part.input_bounds is not None else np.zeros(0),
     )
     for key, col in _region_columns().items():
         data[key] = _stack([col.block(r) for r in part.regions], col, tuple(dims[d] for d in col.shape[1:]))
@@ -172,7 +187,9 @@ def load_partition(path, *, tol=1e-6):
     tol : float
         Relative tolerance of the consistency checks: each region's Chebyshev ball must lie in
         its polytope, and its laws (``z``, ``λ``, ``V``) satisfy the KKT conditions of the
-        mpQP at the ball's centre, to ``tol`` times the scale of the terms involved.
+        mpQP at the ball's centre, to ``tol`` times the scale of the terms involved.  In a
+        merged or clipped partition the input law at each centre must be the online QP's
+        input (one QP per region, about 1 ms each), to ``tol`` times ``1 + |u| + |K||x| + |k|``.
 
     Returns
     -------
@@ -196,25 +213,28 @@ def load_partition(path, *, tol=1e-6):
     version = d.get("version")
     if version is None or version.shape != () or version.dtype.kind not in "iu":
         raise FileFormatError(f"{path} has no integer format version (got {version!r})")
-    if int(version) != VERSION:
+    if int(version) not in (2, VERSION):
         raise FileFormatError(f"{path} has format version {int(version)}; this empc reads version {VERSION} only"
                               + (" (version 1 had no checksum: solve and save again)" if int(version) == 1 else ""))
     try:
-        _check_columns(d)
+        _check_columns(d, int(version))
         if str(d[CHECKSUM_KEY]) != checksum(d):
             raise ValueError("its checksum does not match its arrays: the file is damaged or was edited")
+        if int(version) == 2:
+            d = {**d, **_VERSION_2_DEFAULTS}
         dims = _dimensions(d)
         _check_ranges(d, dims)
-        _check_regions(d, tol)
-        part = _build(d)
+        q = _problem(d)
+        _check_regions(d, q, tol)
+        part = _build(d, q)
     except (DimensionError, ValueError, RecursionError) as exc:  # RecursionError: JSON nested too deep
         raise FileFormatError(f"{path} is inconsistent: {exc}") from exc
     return part
 
 
-def _check_columns(d):
+def _check_columns(d, version):
     """Every key present and no other, each of its dtype and number of dimensions."""
-    layout = {**_HEADER, **_PROBLEM, **_region_columns()}
+    layout = {**_HEADER, **_PROBLEM, **(_REDUCTION if version >= 3 else {}), **_region_columns()}
     if set(d) != set(layout):
         missing, extra = sorted(set(layout) - set(d)), sorted(set(d) - set(layout))
         raise ValueError(f"it lacks the entries {missing} and has the unknown entries {extra}")
@@ -229,7 +249,7 @@ def _check_columns(d):
 def _dimensions(d):
     """The sizes the shapes are named by, after checking the counts and every shape."""
     dims = dict(nz=d["H"].shape[0], nx=d["F"].shape[1], m=d["G"].shape[0], dom=d["domain_A"].shape[0],
-                feas=d["feasible_A"].shape[0], R=len(d["n_rows"]))
+                feas=d["feasible_A"].shape[0], R=len(d["n_rows"]), clip=len(d["input_lb"]))
     # At least one facet per region and one source per facet; each count at most its column's
     # length, so that their sums cannot overflow.
     for count, dim, column, least in (("n_rows", "rows", "polytope_b", 1), ("n_active", "active", "active_set", 0),
@@ -238,7 +258,7 @@ def _dimensions(d):
         if np.any(c < least) or np.any(c > len(d[column])):
             raise ValueError(f"{count} must hold counts in [{least}, {len(d[column])}]")
         dims[dim] = int(c.sum())
-    for key, col in {**_HEADER, **_PROBLEM, **_region_columns()}.items():
+    for key, col in {**_HEADER, **_PROBLEM, **_REDUCTION, **_region_columns()}.items():
         expected = tuple(dims[n] for n in col.shape)
         if d[key].shape != expected:
             raise ValueError(f"{key} has shape {d[key].shape}, expected {expected} from the counts")
@@ -248,11 +268,15 @@ def _dimensions(d):
 def _check_ranges(d, dims):
     """Every index in its range, every flag matching its data, every number finite."""
     m = dims["m"]
-    for key, col in {**_PROBLEM, **_region_columns()}.items():
-        if col.dtype == _FLOAT and not np.all(np.isfinite(d[key])):
-            raise ValueError(f"{key} contains NaN or inf")
     if not 1 <= int(d["nu"]) <= dims["nz"]:
         raise ValueError(f"nu={int(d['nu'])} is outside [1, nz={dims['nz']}]")
+    _check_kind(d, dims)
+    reduced = str(d["kind"]) != PartitionKind.OPTIMIZER.value
+    for key, col in {**_PROBLEM, **_region_columns()}.items():
+        if col.dtype != _FLOAT or (reduced and key in _NOT_STORED + _STORED_TO_NU):
+            continue
+        if not np.all(np.isfinite(d[key])):
+            raise ValueError(f"{key} contains NaN or inf")
     for flag, dim in (("has_domain", "dom"), ("has_feasible_set", "feas")):
         if not bool(d[flag]) and dims[dim]:
             raise ValueError(f"{flag} is False but the file holds {dims[dim]} rows of that set")
@@ -277,6 +301,32 @@ def _check_ranges(d, dims):
         raise ValueError("stats must be a JSON object")
 
 
+def _check_kind(d, dims):
+    """A known kind; for one holding the input law only, NaN where nothing is stored, no active
+    set, and input bounds exactly for CLIPPED."""
+    kinds = {k.value: k for k in PartitionKind}
+    if str(d["kind"]) not in kinds:
+        raise ValueError(f"kind {str(d['kind'])!r} is not a PartitionKind")
+    kind, nu = kinds[str(d["kind"])], int(d["nu"])
+    if dims["clip"] != (nu if kind is PartitionKind.CLIPPED else 0):
+        raise ValueError(f"a {kind.value} partition holds input bounds for "
+                         f"{nu if kind is PartitionKind.CLIPPED else 0} inputs, this file for {dims['clip']}")
+    lb, ub = d["input_lb"], d["input_ub"]
+    if np.isnan(lb).any() or np.isnan(ub).any() or np.any(lb > ub) or np.any(lb == np.inf) or np.any(ub == -np.inf):
+        raise ValueError("input_lb, input_ub must be bounds lb <= ub, not NaN, lb < inf, ub > -inf")
+    if kind is PartitionKind.OPTIMIZER:
+        return
+    for key in _NOT_STORED:
+        if not np.isnan(d[key]).all():
+            raise ValueError(f"{key} must be NaN in a {kind.value} partition (it holds the input law only)")
+    for key in _STORED_TO_NU:
+        if not (np.isfinite(d[key][:, :nu]).all() and np.isnan(d[key][:, nu:]).all()):
+            raise ValueError(f"{key} must be finite in its first nu rows and NaN after them in a {kind.value} "
+                             "partition")
+    if len(d["active_set"]) or d["degenerate"].any():
+        raise ValueError(f"the regions of a {kind.value} partition have no active set and are not degenerate")
+
+
 def _check_index(values, lo, hi, name):
     """``lo <= values < hi`` (no upper bound if ``hi`` is None)."""
     if np.any(values < lo) or (hi is not None and np.any(values >= hi)):
@@ -298,12 +348,15 @@ def _blocks(arr, col, d):
     return _split(arr, d[{"rows": "n_rows", "active": "n_active"}[first]])
 
 
-def _build(d):
+def _problem(d):
     domain = Polytope(d["domain_A"], d["domain_b"]) if bool(d["has_domain"]) else None
     labels = [ConstraintLabel(_LABEL_KINDS[k], int(s), int(r))
               for k, s, r in zip(d["label_kind"], d["label_step"], d["label_row"])]
-    q = MPQP(d["H"], d["F"], d["G"], d["w"], d["S"], c=d["c"], domain=domain, nu=int(d["nu"]), Y=d["Y"],
-             labels=labels)
+    return MPQP(d["H"], d["F"], d["G"], d["w"], d["S"], c=d["c"], domain=domain, nu=int(d["nu"]), Y=d["Y"],
+                labels=labels)
+
+
+def _build(d, q):
     blocks = {key: _blocks(d[key], col, d) for key, col in _region_columns().items()}
     regions = []
     for i in range(len(d["n_rows"])):
@@ -313,11 +366,15 @@ def _build(d):
             values[f.name] = rebuild({key: blocks[key][i] for key in columns}, q)
         regions.append(Region(**values))
     feasible = Polytope(d["feasible_A"], d["feasible_b"]) if bool(d["has_feasible_set"]) else None
-    return Partition(tuple(regions), q, EnumerationStatus(str(d["status"])), json.loads(str(d["stats"])), feasible)
+    kind = PartitionKind(str(d["kind"]))
+    bounds = (read_only_view(d["input_lb"]), read_only_view(d["input_ub"])) if kind is PartitionKind.CLIPPED else None
+    return Partition(tuple(regions), q, EnumerationStatus(str(d["status"])), json.loads(str(d["stats"])), feasible,
+                     kind=kind, input_bounds=bounds)
 
 
-def _check_regions(d, tol):
-    """Each region's ball inside its polytope, and its laws the KKT point at the ball's centre.
+def _check_regions(d, q, tol):
+    """Each region's ball inside its polytope, and its laws the KKT point at the ball's centre
+    (for a partition of the input law only: that law the online QP's input there).
 
     At the centre ``x`` the law's ``z`` must be feasible with its active rows tight, the
     multipliers ``λ`` make the Lagrangian stationary (and are non-negative unless the active
@@ -354,9 +411,30 @@ def _check_regions(d, tol):
     stored = 0.5 * np.einsum("ri,rij,rj->r", X, d["P"], X) + np.einsum("ri,ri->r", d["q"], X) + d["r"]
     if not inside.all():
         raise ValueError(f"region {row_region[~inside][0]}: its Chebyshev ball does not lie in its polytope")
+    if str(d["kind"]) != PartitionKind.OPTIMIZER.value:
+        _check_input_laws(d, q, tol)
+        return
     ok = ((slack <= tol * slack_scale).all(axis=1) & (np.abs(grad) <= tol * grad_scale).all(axis=1)
           & (np.abs(stored - value) <= tol * value_scale))
     ok &= np.bincount(act_region, weights=~(tight & signed), minlength=len(ok)) == 0
     if not ok.all():
         raise ValueError(f"region {np.flatnonzero(~ok)[0]}: its laws are not the solution of the problem "
                          "at its Chebyshev centre")
+
+
+def _check_input_laws(d, q, tol):
+    """The input law of each region (clipped to the stored bounds, if any) at its centre equals
+    the online QP's ``u`` there, to ``tol`` times ``1 + |u| + |K||x| + |k|``."""
+    X, nu = d["interior_point"], q.nu
+    K, k = d["Z"][:, :nu], d["z0"][:, :nu]
+    u = np.einsum("rij,rj->ri", K, X) + k
+    scale = 1.0 + np.einsum("rij,rj->ri", np.abs(K), np.abs(X)) + np.abs(k)
+    if len(d["input_lb"]):
+        u = np.clip(u, d["input_lb"], d["input_ub"])
+    for i, x in enumerate(X):
+        try:
+            u_qp = q.solve_at(x).u
+        except InfeasibleError:
+            raise ValueError(f"region {i}: the problem is infeasible at its Chebyshev centre") from None
+        if np.any(np.abs(u[i] - u_qp) > tol * (scale[i] + np.abs(u_qp))):
+            raise ValueError(f"region {i}: its input law is not the problem's solution at its Chebyshev centre")

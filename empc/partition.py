@@ -8,11 +8,11 @@ from typing import NamedTuple
 import numpy as np
 
 from ._validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
-from .exceptions import InfeasibleError, InvalidValueError
+from .exceptions import ArgumentError, InfeasibleError, InvalidValueError
 from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
 from .polytope import Polytope
 
-__all__ = ["Region", "Partition", "EnumerationStatus", "FacetKind", "FacetSource"]
+__all__ = ["Region", "Partition", "PartitionKind", "EnumerationStatus", "FacetKind", "FacetSource"]
 
 #: ``method="auto"`` gives up on the search tree when its build passes this many inner nodes
 #: per region (the largest benchmark tree, coupled_masses N=5, has 68) and uses the scan.
@@ -46,6 +46,18 @@ class FacetSource(NamedTuple):
 
     kind: FacetKind
     index: int
+
+
+class PartitionKind(str, Enum):
+    """What the regions of a :class:`Partition` hold (see :mod:`empc.merging`)."""
+
+    OPTIMIZER = "optimizer"  #: the explicit solution: ``z*``, ``λ`` and ``V`` on every region
+    #: the input law ``u = K x + k`` only (:meth:`Partition.merged`): on a merged region the rest
+    #: of ``z*``, ``λ`` and ``V`` are not unique, so ``Z``, ``z0`` past ``nu`` and ``P``, ``q``,
+    #: ``r`` are NaN, the active set is empty and ``L``, ``l`` have no rows
+    INPUT_LAW = "input_law"
+    #: as ``INPUT_LAW``, and the law is clipped to ``Partition.input_bounds`` (:meth:`Partition.clipped`)
+    CLIPPED = "clipped"
 
 
 class EnumerationStatus(Enum):
@@ -144,6 +156,12 @@ class Partition(KeepsArraysReadOnly):
         Counters and timings of the enumeration (read-only by convention).
     feasible_set : Polytope, optional
         The feasible parameter set, when the enumerator recorded it (see :attr:`domain`).
+    kind : PartitionKind
+        ``OPTIMIZER`` for the explicit solution; ``INPUT_LAW`` or ``CLIPPED`` for the fewer
+        regions of :meth:`merged` and :meth:`clipped`, which hold the input law only.
+    input_bounds : tuple of ndarray, optional
+        ``(lb, ub)``, each ``(nu,)``, for ``CLIPPED`` only: :meth:`evaluate` returns
+        ``clip(K x + k, lb, ub)`` (see :func:`empc.merging.input_bounds`).
     """
 
     regions: tuple
@@ -151,6 +169,13 @@ class Partition(KeepsArraysReadOnly):
     status: EnumerationStatus = EnumerationStatus.COMPLETE
     stats: dict = field(default_factory=dict)
     feasible_set: Polytope | None = None
+    kind: PartitionKind = PartitionKind.OPTIMIZER
+    input_bounds: tuple | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        if (self.kind is PartitionKind.CLIPPED) != (self.input_bounds is not None):
+            raise ArgumentError("input_bounds must be given for a CLIPPED partition, and only for one")
 
     @property
     def nx(self):
@@ -304,6 +329,9 @@ class Partition(KeepsArraysReadOnly):
     def evaluate_and_jacobian(self, points, *, method="auto", tol=1e-9, strict=False):
         """``u*(x)`` (N, nu) and ``∂u*/∂x`` (N, nu, nx) from one point location; NaN outside.
 
+        On a ``CLIPPED`` partition ``u`` is the region's law clipped to :attr:`input_bounds`,
+        and the rows of ``∂u*/∂x`` of the inputs clipped are zero.
+
         With the tree on a complete partition the location stops at the *law*: where all
         regions a leaf of the tree may contain share one law, no region test is needed, only
         the test against the feasible set (:meth:`BinarySearchTree.locate_law`); points near
@@ -332,6 +360,11 @@ class Partition(KeepsArraysReadOnly):
         safe = np.maximum(idx, 0)
         K = gains[safe]
         u = np.einsum("nij,nj->ni", K, X) + offsets[safe]
+        if self.input_bounds is not None:
+            # a clipped input is constant there: its row of the gradient is zero
+            lb, ub = self.input_bounds
+            K[(u < lb) | (u > ub)] = 0.0
+            u = np.clip(u, lb, ub)
         outside = idx < 0
         if outside.any():
             u[outside] = np.nan
@@ -354,7 +387,17 @@ class Partition(KeepsArraysReadOnly):
         return self.evaluate_and_jacobian(points, **kwargs)[1]
 
     def value(self, points, **kwargs):
-        """Value function ``V*(x)``, shape ``(N,)``; NaN outside."""
+        """Value function ``V*(x)``, shape ``(N,)``; NaN outside.
+
+        Raises
+        ------
+        InvalidValueError
+            On a partition of :meth:`merged` or :meth:`clipped` regions: ``V`` is not unique
+            (not even quadratic) on a merged region.
+        """
+        if self.kind is not PartitionKind.OPTIMIZER:
+            raise InvalidValueError(f"value: the regions of a {self.kind.value} partition hold the input law "
+                                    "only; evaluate the value function on the partition it was reduced from")
         X = as_points(points, self.nx, copy=False)
         idx = self.locate(X, **kwargs)
         if not self.regions:
@@ -385,6 +428,20 @@ class Partition(KeepsArraysReadOnly):
         from .verification import verify
 
         return verify(self, n, rng, **kwargs)
+
+    def merged(self, *, tol=1e-9):
+        """The same input law on fewer regions: neighbours that share a law, merged where their
+        union is convex (greedily, as MPT3's ``simplify``).  See :func:`empc.merging.merged`."""
+        from .merging import merged
+
+        return merged(self, tol=tol)
+
+    def clipped(self, *, tol=1e-9):
+        """Saturated regions dropped into neighbours whose law, clipped to the input box, is
+        theirs (as ParametricDAQP's clipping).  See :func:`empc.merging.clipped`."""
+        from .merging import clipped
+
+        return clipped(self, tol=tol)
 
     def save(self, path):
         """Write the partition and its problem to a versioned ``.npz`` file (see :mod:`empc.io`)."""

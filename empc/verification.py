@@ -12,7 +12,7 @@ import numpy as np
 
 from ._validation import KeepsArraysReadOnly, as_count, as_positive, readonly
 from .exceptions import ArgumentError, InfeasibleError
-from .partition import Partition
+from .partition import Partition, PartitionKind
 
 __all__ = ["VerificationReport", "verify"]
 
@@ -48,7 +48,8 @@ class VerificationReport(KeepsArraysReadOnly):
     max_error_lambda : float
         The same for the multipliers of every row of ``G z ≤ w + S x``, over the states in
         non-degenerate regions, relative to ``max(1, max |λ_online|)`` (multipliers grow with
-        the scale of the cost: with ``Q = 1e8·I`` they are about 1e8).
+        the scale of the cost: with ``Q = 1e8·I`` they are about 1e8); NaN for a partition of
+        merged or clipped regions, which hold no multipliers.
     atol : float
         The tolerance :attr:`ok` applies to both errors.
     hole_points, overlap_points, located_infeasible_points : ndarray, shape (k, nx)
@@ -71,9 +72,10 @@ class VerificationReport(KeepsArraysReadOnly):
 
     @property
     def ok(self):
-        """True iff no holes, overlaps or located infeasible states, and both errors ≤ ``atol``."""
-        return (self.holes == self.overlaps == self.located_infeasible == 0
-                and self.max_error_u <= self.atol and self.max_error_lambda <= self.atol)
+        """True iff no holes, overlaps or located infeasible states, and both errors ≤ ``atol``
+        (the multipliers' where there are any)."""
+        return (self.holes == self.overlaps == self.located_infeasible == 0 and self.max_error_u <= self.atol
+                and (np.isnan(self.max_error_lambda) or self.max_error_lambda <= self.atol))
 
     def summary(self):
         """A few lines for a person: the counts, the errors, and the verdict."""
@@ -128,22 +130,25 @@ def _online(mpqp, X):
 def _law_errors(part, X, idx, Z_qp, lam_qp, compare):
     """Largest ``u`` and multiplier errors of the located regions' laws on the ``compare`` rows."""
     err_u = err_lam = 0.0
+    laws_only = part.kind is not PartitionKind.OPTIMIZER
     for j, r in enumerate(part.regions):
         sel = np.flatnonzero(compare & (idx == j))
         if not len(sel):
             continue
         u = X[sel] @ r.K.T + r.k
+        if part.input_bounds is not None:
+            u = np.clip(u, *part.input_bounds)
         err_u = max(err_u, float(np.abs(u - Z_qp[sel, : part.nu]).max()))
-        if r.degenerate:
+        if r.degenerate or laws_only:
             continue  # LICQ fails: the multipliers are not unique, any choice may differ
         lam = np.zeros((len(sel), lam_qp.shape[1]))
         lam[:, list(r.active_set)] = X[sel] @ r.L.T + r.l
         err_lam = max(err_lam, float(np.abs(lam - lam_qp[sel]).max()))
     if not np.any(compare):
-        return err_u, err_lam
+        return err_u, np.nan if laws_only else err_lam
     scale_u = max(1.0, float(np.abs(Z_qp[compare, :part.nu]).max()))
     scale_lam = max(1.0, float(np.abs(lam_qp[compare]).max()))
-    return err_u / scale_u, err_lam / scale_lam
+    return err_u / scale_u, np.nan if laws_only else err_lam / scale_lam
 
 
 def verify(part, n=10_000, rng=None, *, margin=0.1, atol=1e-6, tol=1e-9, overlap_margin=1e-7,
@@ -170,8 +175,9 @@ def verify(part, n=10_000, rng=None, *, margin=0.1, atol=1e-6, tol=1e-9, overlap
       ``overlap_margin · s`` (so shared facets do not count).
 
     The errors compare, over the located QP-feasible states, the region's input law
-    :math:`K x + k` with the online ``u``, and its multiplier law :math:`L x + l` (extended
-    by zeros to the rows off its active set) with the online multipliers.  Regions with
+    :math:`K x + k` (clipped on a ``CLIPPED`` partition) with the online ``u``, and its
+    multiplier law :math:`L x + l` (extended by zeros to the rows off its active set) with the
+    online multipliers (not on a partition of merged or clipped regions).  Regions with
     ``degenerate=True`` are skipped in the multiplier check: their multipliers are not unique.
 
     Parameters
