@@ -431,14 +431,37 @@ class Partition(KeepsArraysReadOnly):
 
     def merged(self, *, tol=1e-9):
         """The same input law on fewer regions: neighbours that share a law, merged where their
-        union is convex (greedily, as MPT3's ``simplify``).  See :func:`empc.merging.merged`."""
+        union is convex (greedily, as MPT3's ``simplify``).
+
+        Parameters
+        ----------
+        tol : float
+            Distance tolerance of the convexity test; see :func:`empc.merging.merged`.
+
+        Returns
+        -------
+        Partition
+            Of kind ``INPUT_LAW`` (``CLIPPED`` if this one is).
+        """
         from .merging import merged
 
         return merged(self, tol=tol)
 
     def clipped(self, *, tol=1e-9):
-        """Saturated regions dropped into neighbours whose law, clipped to the input box, is
-        theirs (as ParametricDAQP's clipping).  See :func:`empc.merging.clipped`."""
+        """Saturated regions merged into neighbours whose law, clipped to the input box, is
+        theirs (as ParametricDAQP's clipping); regions of one law merged as by :meth:`merged`.
+
+        Parameters
+        ----------
+        tol : float
+            Tolerance of the convexity test and the law comparisons; see
+            :func:`empc.merging.clipped`.
+
+        Returns
+        -------
+        Partition
+            Of kind ``CLIPPED``: :meth:`evaluate` clips to :attr:`input_bounds`.
+        """
         from .merging import clipped
 
         return clipped(self, tol=tol)
