@@ -121,7 +121,8 @@ _PROBLEM = {
 }
 #: New in version 3: the kind, and the input bounds ``(nu,)`` of a CLIPPED partition (else empty).
 _REDUCTION = {"kind": Column(_TEXT, ()), "input_lb": Column(_FLOAT, ("clip",)), "input_ub": Column(_FLOAT, ("clip",))}
-_VERSION_2_DEFAULTS = {"kind": np.array(PartitionKind.OPTIMIZER.value), "input_lb": np.zeros(0), "input_ub": np.zeros(0)}
+_VERSION_2_DEFAULTS = {"kind": np.array(PartitionKind.OPTIMIZER.value), "input_lb": np.zeros(0),
+                       "input_ub": np.zeros(0)}
 #: Float columns that are not stored (NaN) in a partition that holds the input law only, and
 #: ``(column, first entry)`` of those stored from ``nu`` on.
 _NOT_STORED = ("P", "q", "r")

@@ -40,8 +40,10 @@ clamps; the tree does not prove that the clamped law is the dropped one.  Here a
 region ``R`` goes into a neighbour ``N`` only where it provably is: for each input ``i``,
 either ``R``'s ``u_i`` is the constant ``ub_i`` (``lb_i``) and ``N``'s law is at least
 ``ub_i`` (at most ``lb_i``) at every vertex of ``R``, hence on all of it, or both laws agree
-at every vertex, hence on all of ``R``; and ``N ∪ R`` must be convex.  Saturated regions no
-neighbour takes stay as they are.
+at every vertex, hence on all of ``R``; and ``N ∪ R`` must be convex.  A saturated region
+that no neighbour takes (no convex union) stays, with the law of a neighbour that reproduces
+it in the same sense where there is one: its own law is then gone, and a search tree over the
+laws need not separate the two.
 """
 
 import numpy as np
@@ -225,7 +227,8 @@ def clipped(part, *, tol=1e-9):
 
     with ``lb``, ``ub`` the input box: the bounds of the MPC's ``U`` at step 0, ``-inf`` /
     ``inf`` where an input has no bound on that side; the rows of the Jacobian of the
-    clipped inputs are zero.  Saturated regions that no neighbour can take stay as they are.
+    clipped inputs are zero.  A saturated region that no neighbour can take stays, and takes
+    the law of a neighbour that reproduces it, clipped, where there is one (fewer laws).
 
     Parameters
     ----------
@@ -350,7 +353,7 @@ def _convex_union(P, Q, law, tol):
 
 
 def _deepest(A, b, a, alpha, c, gamma, lo, hi):
-    """``max t  s.t.  A x ≤ b,  aᵀx ≥ α + t,  cᵀx ≥ γ + t,  lo ≤ x ≤ hi``: by DAQP, by cdd if it fails."""
+    """``max t  s.t.  A x ≤ b,  aᵀx ≥ α + t,  cᵀx ≥ γ + t,  lo ≤ x ≤ hi``: DAQP, or cdd if it fails."""
     nx = len(lo)
     top = float(np.linalg.norm(hi - lo)) + 1.0  # t cannot exceed the box's diameter
     A_lp = np.zeros((len(b) + 2 + 2 * nx + 1, nx + 1))

@@ -389,6 +389,12 @@ class Partition(KeepsArraysReadOnly):
     def value(self, points, **kwargs):
         """Value function ``V*(x)``, shape ``(N,)``; NaN outside.
 
+        Parameters
+        ----------
+        points : array_like, shape (N, nx)
+        **kwargs
+            ``method``, ``tol`` and ``strict``, as for :meth:`locate`.
+
         Raises
         ------
         InvalidValueError

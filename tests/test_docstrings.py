@@ -7,6 +7,7 @@ import pytest
 
 import empc
 import empc.invariant
+import empc.merging
 import empc.plotting
 import empc.sampling
 import empc.simulate
@@ -14,7 +15,8 @@ import learn
 import learn.plotting
 import learn.regions
 
-MODULES = [empc, empc.invariant, empc.sampling, empc.simulate, empc.plotting, learn, learn.regions, learn.plotting]
+MODULES = [empc, empc.invariant, empc.merging, empc.sampling, empc.simulate, empc.plotting, learn, learn.regions,
+           learn.plotting]
 
 
 def public_objects():

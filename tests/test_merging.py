@@ -6,6 +6,8 @@ the clipped one as the online QP in the regions it dropped.  Invariants: every m
 the union of the original regions it holds (its volume is their sum), of one law.
 """
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -214,6 +216,14 @@ def test_a_reduced_partition_round_trips_through_a_file(solved, tmp_path, proble
         assert a.facet_sources == b.facet_sources and a.radius == b.radius
     X = _around(part, 10_000, np.random.default_rng(2))
     np.testing.assert_array_equal(loaded.evaluate(X), red.evaluate(X))
+
+
+def test_a_clipped_partition_pickles_with_its_bounds_read_only(solved):
+    _, _, reduced = solved("mpt3 double integrator")
+    copy = pickle.loads(pickle.dumps(reduced["clipped"]))
+    assert copy.kind is empc.PartitionKind.CLIPPED
+    assert all(not b.flags.writeable for b in copy.input_bounds)
+    np.testing.assert_array_equal(copy.evaluate(np.array([[4.0, 1.0]])), reduced["clipped"].evaluate([[4.0, 1.0]]))
 
 
 def _rewrite(path, out, **changes):
