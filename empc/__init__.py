@@ -28,7 +28,7 @@ from .invariant import (
 )
 from .mpc import LQR, LinearMPC
 from .mpqp import MPQP, ConstraintLabel, LabelKind, QPSolution
-from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, Region
+from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, PartitionKind, Region
 from .polytope import Polytope
 from .sampling import (
                          grid,
@@ -67,6 +67,7 @@ __all__ = [
     "LQR",
     "MPQP",
     "Partition",
+    "PartitionKind",
     "Polytope",
     "QPSolution",
     "Region",
