@@ -41,8 +41,8 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import ArgumentError, CodegenError, InvalidValueError
-from .mpqp import LabelKind
-from .partition import EnumerationStatus
+from . import merging
+from .partition import EnumerationStatus, PartitionKind
 
 __all__ = ["CCodeReport", "partition_to_c", "input_bounds",
            # the building blocks of a C emitter, shared with learn.to_c
@@ -268,39 +268,25 @@ def write_files(directory, name, header, source):
     return h, c
 
 
-def input_bounds(mpqp):
-    """Box bounds ``(lower, upper)`` (each ``(nu,)``, ±inf where absent) of the first input.
+def input_bounds(partition):
+    """Box bounds ``(lower, upper)`` (each ``(nu,)``, ±inf where absent) to clip the inputs to.
 
-    They are the rows of ``G z ≤ w + S x`` labelled ``(LabelKind.INPUT, step 0)``, i.e. the
-    rows of the MPC's ``U`` (``LinearMPC.to_mpqp`` labels them).  Each must bound a single
-    input, ``a uᵢ ≤ w`` with no ``x`` term: clamping every input to its interval is the
-    projection onto ``U`` only when ``U`` is a box, so a row that couples inputs is refused.
+    A clipped partition's own bounds; otherwise the MPC's ``U``
+    (:func:`empc.merging.input_bounds`: clamping every input to its interval is the projection
+    onto ``U`` only when ``U`` is a box, so a row that couples inputs is refused).
 
     Raises
     ------
     CodegenError
-        If the mpQP has no such row (an mpQP built directly labels its rows ``ROW``), or one
-        of them is not a bound on one input.
+        If the mpQP has no rows labelled ``(LabelKind.INPUT, step 0)`` (an MPQP built directly
+        labels its rows ``ROW``), or one of them is not a bound on one input.
     """
-    rows = [i for i, lab in enumerate(mpqp.labels) if lab.kind is LabelKind.INPUT and lab.step == 0]
-    if not rows:
-        raise CodegenError("clip=True needs the input bounds, but the mpQP has no rows labelled "
-                           "(LabelKind.INPUT, step 0) (an MPQP built directly labels its rows ROW); "
-                           "pass clip=False")
-    lower, upper = np.full(mpqp.nu, -np.inf), np.full(mpqp.nu, np.inf)
-    for i in rows:
-        g, s = mpqp.G[i], mpqp.S[i]
-        nonzero = np.flatnonzero(g)
-        if len(nonzero) != 1 or nonzero[0] >= mpqp.nu or np.any(s):
-            raise CodegenError(f"clip=True clips each input to an interval, but row {mpqp.labels[i].row} "
-                               "of U is not a bound on one input (U is not a box, and clamping is not "
-                               "the projection onto it); pass clip=False (the law satisfies U already)")
-        j, a = nonzero[0], g[nonzero[0]]
-        if a > 0:
-            upper[j] = min(upper[j], mpqp.w[i] / a)
-        else:
-            lower[j] = max(lower[j], mpqp.w[i] / a)
-    return lower, upper
+    if partition.input_bounds is not None:
+        return partition.input_bounds
+    try:
+        return merging.input_bounds(partition.mpqp)
+    except InvalidValueError as exc:
+        raise CodegenError(f"clip=True: {exc}; pass clip=False (the law satisfies U already)") from exc
 
 
 # --- the partition ---------------------------------------------------------------------------
@@ -451,7 +437,9 @@ def partition_to_c(partition, directory, *, name="empc_law", dtype="double", cli
     if not partition.regions:
         raise CodegenError("the partition has no region: there is no law to export")
     nx, nu, up = partition.nx, partition.nu, name.upper()
-    bounds = input_bounds(partition.mpqp) if clip else None
+    if partition.kind is PartitionKind.CLIPPED and not clip:
+        raise CodegenError("a clipped partition's laws are exact only clipped: pass clip=True")
+    bounds = input_bounds(partition) if clip else None
     # a leaf may decide the law without a region test only where the regions cover the
     # recorded feasible set (the condition of Partition.evaluate's law-level lookup)
     exact = partition.status is EnumerationStatus.COMPLETE and partition.feasible_set is not None

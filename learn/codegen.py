@@ -66,7 +66,7 @@ def to_c(net, directory, *, name="empc_net", dtype="double", domain=None, bounds
         (pass ``partition.domain``).
     bounds : (array_like (nu,), array_like (nu,)), optional
         Lower and upper bounds each output is clamped to (±inf: none), e.g.
-        ``empc.codegen.input_bounds(mpc.mpqp)``.
+        ``empc.merging.input_bounds(mpc.mpqp)``.
     tol : float, optional
         Distance outside ``domain`` still counted inside; as in
         :func:`empc.codegen.partition_to_c`.

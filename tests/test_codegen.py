@@ -22,9 +22,9 @@ import pytest
 import torch
 
 import empc
+import empc.merging
 import learn
 from empc.cbuild import compile_c, find_compiler
-from empc.codegen import input_bounds
 from learn.models import init_parameters, mlp, set_parameters
 
 needs_cc = pytest.mark.skipif(find_compiler() is None, reason="no C compiler ($CC, cc, gcc or clang) on this machine")
@@ -209,14 +209,15 @@ def test_clip_needs_input_bounds(tmp_path):
         one_region_partition().to_c(tmp_path)
 
 
-def test_input_bounds_of_a_box_and_refusal_of_a_polytope():
-    lo, hi = input_bounds(empc.examples.double_integrator().mpqp)
-    np.testing.assert_array_equal(lo, [-2.0]) and np.testing.assert_array_equal(hi, [2.0])
+def test_input_bounds_of_a_box_and_refusal_of_a_polytope(tmp_path):
+    lo, hi = empc.merging.input_bounds(empc.examples.double_integrator().mpqp)
+    np.testing.assert_array_equal(lo, [-2.0])
+    np.testing.assert_array_equal(hi, [2.0])
     U = empc.Polytope(np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1]], dtype=float), np.array([1, 1, 1, 1, 1.5]))
-    mpc = empc.LinearMPC(np.eye(2), np.eye(2), np.eye(2), np.eye(2), N=2,
+    mpc = empc.LinearMPC(np.eye(2), np.eye(2), np.eye(2), np.eye(2), N=1,
                          X=empc.Polytope.from_box([-5, -5], [5, 5]), U=U)
-    with pytest.raises(empc.CodegenError, match="row 4 of U is not a bound on one input"):
-        input_bounds(mpc.mpqp)
+    with pytest.raises(empc.CodegenError, match="row 4 does not bound one input"):
+        empc.solve_explicit(mpc.mpqp).to_c(tmp_path)
 
 
 @pytest.mark.parametrize("kwargs, error", [
@@ -307,3 +308,19 @@ def test_readme_section_runs(tmp_path, monkeypatch):
     assert (scope["report"].table_bytes, scope["report"].depth, scope["report"].multiply_adds) == (404, 4, 30)
     np.testing.assert_array_equal(scope["law"], [4, -1])
     assert (tmp_path / "build" / "di_net.c").exists()
+
+
+@needs_cc
+def test_a_clipped_partition_is_exported_clipped(partitions, tmp_path):
+    # its laws are exact only clipped: C code without the clip would be wrong in the regions
+    # that clipped() absorbed
+    part = partitions("double_integrator").clipped()
+    with pytest.raises(empc.CodegenError, match="exact only clipped"):
+        part.to_c(tmp_path, clip=False)
+    law = compile_c(part.to_c(tmp_path, name="clipped_law"))
+    X = states(part.domain)
+    u_c, idx = law(X)
+    u = part.evaluate(X)
+    inside = ~np.isnan(u[:, 0])
+    np.testing.assert_array_equal(idx >= 0, inside)
+    assert np.all(np.abs(u_c[inside] - u[inside]) <= 1e-12)
