@@ -496,6 +496,15 @@ def compare_with_partition(net_regions, partition, *, grad_tol=1e-6, tol=1e-9):
     Returns
     -------
     PartitionComparison
+
+    Raises
+    ------
+    ArgumentError
+        If the arguments are not a NetRegions and a Partition.
+    DimensionError
+        If their state dimensions differ.
+    InvalidValueError
+        If the partition is clipped (:meth:`empc.Partition.clipped`): its laws are not affine.
     """
     if not isinstance(net_regions, NetRegions):
         raise ArgumentError(f"net_regions must be learn.NetRegions (from linear_regions), got "
@@ -504,6 +513,10 @@ def compare_with_partition(net_regions, partition, *, grad_tol=1e-6, tol=1e-9):
         raise ArgumentError(f"partition must be an empc.Partition, got {type(partition).__name__}")
     if partition.nx != net_regions.domain.dim:
         raise DimensionError("the partition and the net have different state dimensions")
+    if partition.kind is empc.PartitionKind.CLIPPED:
+        # its regions' affine laws hold only clipped: the error of an affine piece against
+        # them is not the error against the controller
+        raise InvalidValueError("compare_with_partition needs affine laws: pass the partition before clipped()")
     planar = partition.nx == 2
     crit = [(r.polytope, r.K, r.k) for r in partition.regions]
     crit_V = [P.vertices() for P, _, _ in crit]

@@ -155,3 +155,13 @@ def test_bad_arguments(c_inf):
         linear_regions(random_net(0, (4,), nx=3), empc.Polytope.from_box([0, 0, 0], [1, 1, 1]), engine="planar")
     with pytest.raises(empc.ArgumentError, match="alternate"):
         linear_regions(torch.nn.Sequential(torch.nn.Linear(2, 2), torch.nn.ReLU()), c_inf)
+
+
+def test_a_merged_partition_compares_as_the_original_and_a_clipped_one_is_refused(di_partition, c_inf):
+    _, part = di_partition
+    regs = linear_regions(random_net(6, (8, 8)), c_inf)
+    original = compare_with_partition(regs, part)
+    merged = compare_with_partition(regs, part.merged())
+    assert merged.worst_case_error == pytest.approx(original.worst_case_error, rel=1e-9)
+    with pytest.raises(empc.InvalidValueError, match="before clipped"):
+        compare_with_partition(regs, part.clipped())
