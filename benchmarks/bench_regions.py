@@ -44,7 +44,8 @@ def main():
         cases += [((2, (64, 64)), C, "C∞", "traversal")]
     cases += [((4, (12, 12)), empc.Polytope.from_box(-np.ones(4), np.ones(4)), "[-1, 1]⁴", "traversal")]
     for (nx, hidden), domain, dname, engine in cases:
-        regs, sec = timed(lambda: learn.linear_regions(net(nx, hidden, 0), domain, engine=engine))
+        regs, sec = timed(lambda nx=nx, hidden=hidden, domain=domain, engine=engine:
+                          learn.linear_regions(net(nx, hidden, 0), domain, engine=engine))
         check = f"{regs.volumes().sum() / domain.volume() - 1:+.1e}"
         print(f"| {nx}-{'-'.join(map(str, hidden))}-1 | {dname} | {engine} | {len(regs)} | {regs.n_pieces()} | "
               f"{sec:.2f} | {len(regs) / sec:,.0f} | {check} |")

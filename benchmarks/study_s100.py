@@ -102,12 +102,13 @@ def main():
         seconds = time.perf_counter() - start
 
         def cell_db(data):  # the paper's cell: 10·log10 of the NMSE averaged over the nets
-            per_net = np.array([nmse(nets.predict(i, data.x / scale), data.u) for i in range(10)])
+            per_net = np.array([nmse(nets.predict(i, data.x / scale), data.u) for i in range(10)])  # noqa: B023
             return float(to_db(per_net.mean())), per_net
 
         cell, per_net = cell_db(test)
         result = {"configuration": name, "seed": args.seed, "set_size": args.set_size, "nmse_db": round(cell, 2),
-                  "per_net_db": np.round(to_db(per_net), 1).tolist(), "final_loss": np.round(nets.final_loss, 2).tolist(),
+                  "per_net_db": np.round(to_db(per_net), 1).tolist(),
+                  "final_loss": np.round(nets.final_loss, 2).tolist(),
                   "converged": int(nets.converged.sum()), "seconds": round(seconds, 1)}
         if draws:
             cells = np.array([cell_db(d)[0] for d in draws])

@@ -121,8 +121,8 @@ class Workspace:
         idx = np.array(active, dtype=np.int64)
         self.is_active[idx] = True
         try:
-            status, pivot = candidate_rows(P.K, P.D, P.d_scale, P.nz, idx, self.is_active, self.A_lp, self.b_lp, self.flags,
-                                           self.alpha)
+            status, pivot = candidate_rows(P.K, P.D, P.d_scale, P.nz, idx, self.is_active, self.A_lp, self.b_lp,
+                                           self.flags, self.alpha)
         finally:
             self.is_active[idx] = False
         return status, pivot, idx

@@ -41,7 +41,8 @@ def is_independent(P, rows):
 
 def _sources(P, active, row_ids):
     m, origin = P.m, P.origin.tolist()
-    return [P.theta_source[j - m] if j >= m else FacetSource(FacetKind.DUAL if j in active else FacetKind.PRIMAL, origin[j])
+    return [P.theta_source[j - m] if j >= m
+            else FacetSource(FacetKind.DUAL if j in active else FacetKind.PRIMAL, origin[j])
             for j in row_ids.tolist()]
 
 

@@ -54,7 +54,8 @@ def chebyshev_lp(A_lp, b_lp, lo, hi, t_max):
     f[-1] = -1.0
     bu = np.concatenate([hi, [t_max], b_lp])
     bl = np.concatenate([lo, [-t_max], np.full(len(b_lp), -1e30)])
-    x, _, flag, _ = daqp.solve(None, f, _buffer(A_lp), bu, bl, np.zeros(len(bu), dtype=np.int32), iter_limit=LP_ITERATIONS)
+    x, _, flag, _ = daqp.solve(None, f, _buffer(A_lp), bu, bl, np.zeros(len(bu), dtype=np.int32),
+                               iter_limit=LP_ITERATIONS)
     if flag == _INFEASIBLE:
         return np.zeros(n), -np.inf
     if flag not in _SOLVED:

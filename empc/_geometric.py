@@ -471,10 +471,10 @@ class _Enumerator:
         ``guesses`` (an iterable of active sets, consumed once) are tried at the first step
         only; then the regions found so far and the online QP.  Regions in ``exclude`` (the
         facet's own region and those already cut out of the facet: the point lies outside
-        them, if only by rounding) are not an answer.  Returns the region's index, None when ``center`` lies on the boundary
-        of the feasible set (nothing is across), or -1 when no region found there reaches
-        back to ``center`` even with steps down to 1e-4 of the first (some region thinner
-        than the step lies in between).
+        them, if only by rounding) are not an answer.  Returns the region's index, None when
+        ``center`` lies on the boundary of the feasible set (nothing is across), or -1 when no
+        region found there reaches back to ``center`` even with steps down to 1e-4 of the
+        first (some region thinner than the step lies in between).
         """
         step = min(self.step, radius / 10)  # stay clear of the piece's other facets
         outside = 0
@@ -715,8 +715,8 @@ def solve_geometric(mpqp, *, region_tol, step, active_tol, max_regions, time_lim
     x0 = _interior_point(prep, mpqp.nx)
     abs_step = step * scale
     active = abs_step / 100 if active_tol is None else active_tol
-    enum = _Enumerator(mpqp, prep, box=box, scale=scale, region_tol=region_tol * scale, step=abs_step, active_tol=active,
-                       max_regions=max_regions, time_limit=float(time_limit))
+    enum = _Enumerator(mpqp, prep, box=box, scale=scale, region_tol=region_tol * scale, step=abs_step,
+                       active_tol=active, max_regions=max_regions, time_limit=float(time_limit))
     status = enum.run(x0)
     enum.stats["scale"] = scale
     feasible = None

@@ -527,6 +527,7 @@ def _mixed_leaves(tables, partition, mixed, tol):
           "        /* stop once this region cannot beat the best: its worst row only grows */\n"
           f"        for (++k; k < {region_start}[r + 1] && w <= best_w; ++k) {{\n"
           f"            v = {name}_side({region_row}[k], x);\n            if (v > w) w = v;\n        }}\n"
-          "        if (w < best_w || (best < 0 && w <= best_w)) {\n            best_w = w;\n            best = r;\n        }\n"
+          "        if (w < best_w || (best < 0 && w <= best_w)) {\n"
+          "            best_w = w;\n            best = r;\n        }\n"
           f"    }}\n    return best < 0 ? -1 : {region_law}[best];\n}}\n\n")
     return fn, {r: len(b) for r, (_, b) in zip(regions, rows)}

@@ -11,8 +11,8 @@ also through pickling.
 from . import _validation
 from ._validation import KeepsArraysReadOnly
 
-__all__ = ["KeepsArraysReadOnly", "as_array", "as_count", "as_real_array", "as_matrix", "as_points", "as_positive", "as_vector",
-           "read_only_view", "readonly"]
+__all__ = ["KeepsArraysReadOnly", "as_array", "as_count", "as_matrix", "as_points", "as_positive", "as_real_array",
+           "as_vector", "read_only_view", "readonly"]
 
 
 def as_array(x, name, shape):

@@ -29,7 +29,8 @@ def _check_bounds(bounds, nu):
     try:
         lower, upper = (np.asarray(b, dtype=float).reshape(-1) for b in bounds)
     except (TypeError, ValueError):
-        raise DimensionError(f"bounds must be a pair (lower, upper) of arrays of shape ({nu},), got {bounds!r}") from None
+        raise DimensionError(f"bounds must be a pair (lower, upper) of arrays of shape ({nu},), "
+                             f"got {bounds!r}") from None
     if lower.shape != (nu,) or upper.shape != (nu,):
         raise DimensionError(f"bounds must be two arrays of shape ({nu},), got {lower.shape} and {upper.shape}")
     if np.isnan(lower).any() or np.isnan(upper).any() or np.any(lower > upper):

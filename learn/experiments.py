@@ -145,7 +145,8 @@ def run_experiment(config=ExperimentConfig(), *, callback=None):
     dict
         ``nmse_db[set_size][gamma]`` with ``mean`` (10 log10 of the NMSE averaged over the
         nets, the paper's Figure 2 quantity), ``std`` and ``min`` of the per-net NMSE in dB and
-        ``per_net`` (and ``mean_of_db``, the average of the per-net dB values); ``table1`` (per set: NMSE at γ = 0 and at the best γ); ``cost[label]``
+        ``per_net`` (and ``mean_of_db``, the average of the per-net dB values); ``table1`` (per
+        set: NMSE at γ = 0 and at the best γ); ``cost[label]``
         with ``mean`` J over the trajectories (each trajectory's J averaged over the nets),
         ``per_trajectory`` and constraint-violation counts, also ``with_projection``;
         ``cost["mpc"]`` for the exact law; ``linear_regions[set_size][gamma]``, per net, its
@@ -194,7 +195,7 @@ def run_experiment(config=ExperimentConfig(), *, callback=None):
                       "best_db": None if best is None else row[gamma_key(best)]["mean"], "best_gamma": best}
 
     regions = {}
-    for i, (s, g, j) in enumerate(cells):
+    for i, (s, g, _) in enumerate(cells):
         cmp = compare_with_partition(linear_regions(trained.net(i), C), partition, grad_tol=config.grad_tol)
         regions.setdefault(str(s), {}).setdefault(gamma_key(g), []).append(
             {"regions": cmp.n_regions, "pieces": cmp.n_pieces, "worst_case_error": cmp.worst_case_error,

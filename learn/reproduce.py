@@ -62,7 +62,8 @@ def markdown_tables(results):
         for g, nets in row.items():
             worst = [n["worst_case_error"] for n in nets]
             out.append(f"| S{size} | {g} | {_mean(nets, 'regions'):.1f} | {_mean(nets, 'pieces'):.1f} | "
-                       f"{sum(worst) / len(worst):.3f} / {max(worst):.3f} | {_mean(nets, 'gradient_match_share'):.3f} |")
+                       f"{sum(worst) / len(worst):.3f} / {max(worst):.3f} | "
+                       f"{_mean(nets, 'gradient_match_share'):.3f} |")
     return "\n".join(out) + "\n"
 
 
