@@ -2,7 +2,16 @@
 
 import numpy as np
 import pytest
-from conftest import sample_feasible
+from _helpers import (
+    assert_domain_is_the_feasible_set,
+    feasible_set_cut,
+    law_errors,
+    lookup_failures,
+    regions_volume,
+    sample_feasible,
+    sample_in,
+    strict_overlaps,
+)
 
 import empc
 from empc.examples import random_mpc
@@ -16,17 +25,19 @@ from empc import (
 )
 
 
-def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False):
+def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False, domain_tol=1e-9):
     part = empc.solve_explicit(mpqp) if part is None else part
     assert part.status is EnumerationStatus.COMPLETE
     if check_area:
-        # completeness in 2-D, exactly: the regions' areas add up to the feasible set's
-        area = sum(r.polytope.volume() for r in part.regions)
-        assert area == pytest.approx(mpqp.feasible_set().volume(), rel=1e-6)
+        # completeness, exactly: the domain is the feasible set (LPs, independent of the
+        # enumerator), and the regions' volumes add up to its volume
+        assert_domain_is_the_feasible_set(mpqp, part, tol=domain_tol)
+        assert regions_volume(part) == pytest.approx(part.domain.volume(), rel=1e-6)
     elif "unresolved_pieces" in part.stats:  # the geometric walk's own admission of a gap
         assert part.stats["unresolved_pieces"] == 0
     if n_samples:
-        X = sample_feasible(mpqp, n_samples, rng)
+        # after the check above the domain is the feasible set: no projection needed
+        X = sample_in(part.domain, n_samples, rng) if check_area else sample_feasible(mpqp, n_samples, rng)
         idx = part.locate(X)
         assert np.all(idx >= 0), f"{np.sum(idx < 0)} feasible states not located"
         U_online = mpqp.solve_many(X)
@@ -46,30 +57,25 @@ def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False
     return part
 
 
-EXAMPLES = {
-    "double_integrator_N3": lambda: empc.examples.double_integrator(N=3),
-    "double_integrator_N5": lambda: empc.examples.double_integrator(N=5),
-    "double_integrator_N10": lambda: empc.examples.double_integrator(N=10),
-    "triple_integrator_N5": lambda: empc.examples.triple_integrator(N=5),
-    "triple_integrator_N10": lambda: empc.examples.triple_integrator(N=10),
-    "coupled_masses_N3": lambda: empc.examples.coupled_masses(N=3),
-}
-
-
-@pytest.mark.parametrize("name", EXAMPLES)
-def test_examples_match_online_qp(name):
-    # the oracle is the online QP on the box around the domain and at every region's centre
-    # (Partition.verify): "located ⇔ the QP is feasible" checks the outside too, and needs no
-    # Fourier–Motzkin projection (23-27 s for the N = 10 problems)
-    q = EXAMPLES[name]().to_mpqp()
-    part = empc.solve_explicit(q)
+@pytest.mark.parametrize("name", ["double_integrator_N3", "double_integrator_N5", "double_integrator_N10",
+                                  "triple_integrator_N5", "triple_integrator_N10", "coupled_masses_N3"])
+def test_examples_match_online_qp(name, example, oracle):
+    # the oracle is the online QP on the box around the domain, at every region's centre and
+    # just beyond every facet (conftest): "located ⇔ the QP is feasible" checks the outside
+    # too, and needs no Fourier–Motzkin projection (23-27 s for the N = 10 problems)
+    q, part = example(name)
+    o = oracle(name)
     assert part.status is EnumerationStatus.COMPLETE
-    rep = part.verify(n=2_000, rng=np.random.default_rng(0))
-    assert rep.holes == rep.overlaps == rep.located_infeasible == 0, rep.summary()
-    assert rep.max_error_u <= 1e-6 and rep.n_feasible > 500, rep.summary()
+    idx, failures = lookup_failures(part, o)
+    assert not failures, failures
+    assert o.feasible[:len(part.regions)].sum() + o.feasible[-o.n_box:].sum() > 500  # centres and draws
+    scale = float(np.ptp(part.domain.vertices(), axis=0).max())
+    assert strict_overlaps(part, o.X, 1e-7 * scale) == 0
+    err_u, err_lam = law_errors(part, o, idx)
+    assert err_u <= 1e-6
     # multipliers of nearly parallel state rows are ill-conditioned: triple_integrator N=10
     # differs from Clarabel's (interior-point) multipliers by 2.3e-4
-    assert rep.max_error_lambda <= 1e-3, rep.summary()
+    assert err_lam <= 1e-3
     cross_check(q, 0, None, part=part)
 
 
@@ -85,13 +91,12 @@ def test_paper_problem_known_answer(di_partition):
     assert part.regions[j].active_set == ()
 
 
-@pytest.mark.parametrize("name", ["double_integrator_N3",
-                                  pytest.param("double_integrator_N10", marks=pytest.mark.slow)])
-def test_region_areas_sum_to_feasible_area_and_are_disjoint(name):
-    q = EXAMPLES[name]().to_mpqp()
-    part = empc.solve_explicit(q)
-    area = sum(r.polytope.volume() for r in part.regions)
-    assert area == pytest.approx(q.feasible_set().volume(), rel=1e-6)
+@pytest.mark.parametrize("name", ["double_integrator_N3", "double_integrator_N10"])
+def test_region_areas_sum_to_feasible_area_and_are_disjoint(name, example):
+    q, part = example(name)
+    # the domain is the feasible set, by LPs: the Fourier–Motzkin projection took 19 s for N = 10
+    assert_domain_is_the_feasible_set(q, part)
+    area = regions_volume(part)
     assert part.domain.volume() == pytest.approx(area, rel=1e-9)
     regions = part.regions
     for i in range(len(regions)):
@@ -131,23 +136,49 @@ def test_facet_sources_name_real_constraints(di_partition):
 
 
 # ----------------------------------------------------------------------------- random problems
-def test_two_hundred_random_problems():
-    for seed in range(200):
-        q = random_mpc(seed).to_mpqp()
-        # facet pieces left unresolved (stats) are slivers: the area check proves coverage
-        cross_check(q, 40, np.random.default_rng(seed), fd_regions=3, check_area=True)
+# One test per seed (the partitions are shared with test_combinatorial through conftest);
+# the domain is proved to be the feasible set by LPs and the regions' volumes fill it, so
+# facet pieces left unresolved (stats) are slivers.
+# random_mpc(143): two slivers of the feasible set 3.7e-6 deep (4e-7 of the domain's size)
+# hold no region (the geometric walk finds them), which the Fourier–Motzkin area check
+# (rel. 1e-6) let pass: 1e-6 here, and exactly in the xfail below
+DOMAIN_TOL = {143: 1e-6}
 
 
-def test_random_three_state_problems_fill_their_feasible_set():
-    # completeness in 3-D: the regions' volumes add up to the feasible set's (Qhull volumes
-    # against the Fourier–Motzkin projection, independent of the enumerator)
-    for seed in range(40):
-        q = random_mpc(seed, nx=3).to_mpqp()
-        cross_check(q, 200, np.random.default_rng(seed), fd_regions=3, check_area=True)
+@pytest.mark.parametrize("seed", range(200))
+def test_random_two_state_problem(seed, random_problem):
+    q, part = random_problem(seed)
+    cross_check(q, 40, np.random.default_rng(seed), fd_regions=3, part=part, check_area=True,
+                domain_tol=DOMAIN_TOL.get(seed, 1e-9))
+
+
+@pytest.mark.xfail(strict=True, reason="the combinatorial method leaves two slivers of the feasible set 3.7e-6 deep "
+                                       "without a region (found by this test; reported in issue 16)")
+def test_random_problem_143_covers_its_feasible_set(random_problem):
+    q, part = random_problem(143)
+    assert_domain_is_the_feasible_set(q, part)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_random_three_state_problem_fills_its_feasible_set(seed, random_problem):
+    q, part = random_problem(seed, nx=3)
+    cross_check(q, 200, np.random.default_rng(seed), fd_regions=3, part=part, check_area=True)
+
+
+@pytest.fixture(scope="module")
+def six_state():
+    q = random_mpc(8, nx=6, N=2).to_mpqp()
+    return q, empc.solve_explicit(q)
+
+
+def _size(part):
+    """The longest side of the domain's bounding box."""
+    lb, ub = part.domain.bounding_box()
+    return float((ub - lb).max())
 
 
 @pytest.mark.slow
-def test_six_state_problem_near_slivers_and_the_feasible_boundary():
+def test_six_state_problem_near_slivers_and_the_feasible_boundary(six_state):
     # Two regression cases in one 6-state problem (905 regions):
     # * two regions are separated by a slab thinner than region_tol, and one has a row nearly
     #   parallel to the other's facet; the part of the facet beyond that row is a piece whose
@@ -158,20 +189,28 @@ def test_six_state_problem_near_slivers_and_the_feasible_boundary():
     #   step across, were taken for boundary facets: their hyperplanes, which cut the feasible
     #   set, entered Partition.domain: 1 in 200,000 box samples, one the online QP solves, lay
     #   outside it.  Now the step stays inside the LP's margin.
-    q = random_mpc(8, nx=6, N=2).to_mpqp()
-    part = empc.solve_explicit(q)
+    # The second was checked against a Fourier–Motzkin projection (4-5 s) on 200,000 box
+    # samples; one LP per row of the domain (HiGHS, 1 s) measures the depth of any cut exactly.
+    # It is 3.8e-5 (3.2e-6 of the domain's size), below the thin-region radius of 1e-5 of it:
+    # the exact test is the xfail below.
+    q, part = six_state
     assert part.status is EnumerationStatus.COMPLETE and len(part.regions) == 905
-    K = q.feasible_set()  # Fourier–Motzkin, independent of the walk
-    lb, ub = K.bounding_box()
-    X = np.random.default_rng(8).uniform(lb - 0.1, ub + 0.1, size=(200_000, q.nx))
-    inside = K.contains(X, tol=1e-9)
-    np.testing.assert_array_equal(part.domain.contains(X, tol=1e-9), inside)
-    X = X[inside][:2000]
+    assert feasible_set_cut(q, part.domain) <= 1e-5 * _size(part)
+    # the other way, domain ⊆ feasible set, at 2,000 states: the online QP solves each
+    X = sample_in(part.domain, 2000, np.random.default_rng(8))
     # the scan: deciding on the search tree costs a budgeted build of ~10 s here (issue 15)
     assert np.all(part.locate(X, method="scan") >= 0)
     u, J = part.evaluate_and_jacobian(X, method="scan")
     np.testing.assert_allclose(u, q.solve_many(X), atol=1e-6, rtol=0)
     np.testing.assert_array_equal(J, part.jacobian(X, method="scan"))
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="a row of Partition.domain cuts 3.8e-5 off the feasible set, and region "
+                                       "133 reaches beyond that row (found by this test; reported in issue 16)")
+def test_six_state_domain_does_not_cut_the_feasible_set(six_state):
+    q, part = six_state
+    assert feasible_set_cut(q, part.domain) <= 1e-9 * _size(part)
 
 
 # ----------------------------------------------------------------------------- degeneracy

@@ -1,37 +1,43 @@
 import numpy as np
 import pytest
-from conftest import sample_feasible
+from _helpers import lookup_failures, sample_feasible
 
 import empc
 from empc import DimensionError, FileFormatError, InfeasibleError
 
-PROBLEMS = {
-    "double_integrator": lambda: empc.examples.double_integrator(),
-    "triple_integrator_N5": lambda: empc.examples.triple_integrator(N=5),
-    "coupled_masses_N3": lambda: empc.examples.coupled_masses(N=3),
-}
+PROBLEMS = ["double_integrator_N3", "triple_integrator_N5", "coupled_masses_N3"]
 
 
-@pytest.fixture(scope="module", params=list(PROBLEMS))
-def problem(request):
-    q = PROBLEMS[request.param]().to_mpqp()
-    return q, empc.solve_explicit(q)
+@pytest.fixture(params=PROBLEMS)
+def problem(request, example):
+    return example(request.param)
 
 
-def test_both_methods_match_online_qp_on_ten_thousand_states(problem):
-    q, part = problem
-    X = sample_feasible(q, 10_000, np.random.default_rng(11))
-    U_online = q.solve_many(X)
+@pytest.mark.parametrize("name", PROBLEMS)
+def test_both_methods_match_online_qp_on_the_shared_sample(name, example, oracle):
+    # the online QP at box draws, region centres and just beyond every facet (conftest, shared
+    # with test_explicit), where 10,000 Fourier–Motzkin samples of the feasible set once took
+    # 5-7 s a problem; the scan and the tree are then compared with each other on 20,000 more
+    # box draws, which need no QP
+    q, part = example(name)
+    o = oracle(name)
     laws = {}
     for method in ("scan", "tree"):
-        idx = part.locate(X, method=method)
-        assert np.all(idx >= 0)
-        u, K = part.evaluate_and_jacobian(X, method=method)
-        np.testing.assert_allclose(u, U_online, atol=1e-6, rtol=0)
-        np.testing.assert_array_equal(K, part.jacobian(X, method=method))
-        np.testing.assert_array_equal(u, part.evaluate(X, method=method))
-        laws[method] = part.law_ids[idx]
+        idx, failures = lookup_failures(part, o, method=method)
+        assert not failures, (method, failures)
+        both = (idx >= 0) & o.feasible
+        u, K = part.evaluate_and_jacobian(o.X, method=method)
+        np.testing.assert_allclose(u[both], o.Z[both, : part.nu], atol=1e-6, rtol=0)
+        np.testing.assert_array_equal(K, part.jacobian(o.X, method=method))
+        np.testing.assert_array_equal(u, part.evaluate(o.X, method=method))
+        laws[method] = np.where(idx >= 0, part.law_ids[idx], -1)
     np.testing.assert_array_equal(laws["scan"], laws["tree"])
+    lb, ub = part.domain.bounding_box()
+    X = np.random.default_rng(11).uniform(lb - 0.1 * (ub - lb), ub + 0.1 * (ub - lb), size=(20_000, part.nx))
+    scan, tree = part.locate(X, method="scan"), part.locate(X, method="tree")
+    np.testing.assert_array_equal(scan >= 0, tree >= 0)
+    np.testing.assert_array_equal(part.law_ids[scan[scan >= 0]], part.law_ids[tree[tree >= 0]])
+    np.testing.assert_array_equal(part.evaluate(X, method="scan"), part.evaluate(X, method="tree"))
 
 
 def test_points_just_outside_are_outside(problem):
@@ -102,16 +108,16 @@ def test_auto_uses_the_tree_within_its_node_budget_and_the_scan_beyond(monkeypat
     assert len(empc.lookup.BinarySearchTree.build(regions, V, ids, max_nodes=747).h) == 747
 
 
-def test_large_batches_are_chunked():
-    part = empc.solve_explicit(empc.examples.double_integrator().to_mpqp())
+def test_large_batches_are_chunked(di_partition):
+    _, part = di_partition
     X = np.random.default_rng(0).uniform(-5, 5, size=(70_000, 2))
     a = part.evaluate(X, method="tree")
     b = np.vstack([part.evaluate(X[i:i + 1000], method="scan") for i in range(0, len(X), 1000)])
     np.testing.assert_array_equal(a, b)
 
 
-def test_bad_lookup_arguments():
-    part = empc.solve_explicit(empc.examples.double_integrator().to_mpqp())
+def test_bad_lookup_arguments(di_partition):
+    _, part = di_partition
     with pytest.raises(DimensionError):
         part.locate(np.zeros((3, 3)))
     with pytest.raises(DimensionError):
