@@ -175,6 +175,8 @@ class LinearMPC(KeepsArraysReadOnly):
         Parameters
         ----------
         x : array_like, shape (nx,)
+        tol : float
+            Clarabel's gap and feasibility tolerance (see :meth:`MPQP.solve_at`).
 
         Returns
         -------

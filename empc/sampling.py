@@ -134,8 +134,20 @@ def paper_hit_and_run(P, n, *, rng, x0=None, burn_in=0, thin=1, tol=1e-9):
 
     Parameters
     ----------
-    As :func:`hit_and_run`; ``burn_in`` defaults to 0 and the first sample is the first step
-    after ``x0``, as in the paper (which adds the start itself to its set as well).
+    P : Polytope
+        Bounded and full-dimensional.
+    n : int
+        Number of samples returned.
+    rng : numpy.random.Generator
+    x0 : array_like, shape (nx,), optional
+        Starting point in ``P``; defaults to the Chebyshev centre.
+    burn_in : int
+        Steps discarded before the first sample: 0 by default, so the first sample is the
+        first step after ``x0``, as in the paper (which adds the start itself to its set too).
+    thin : int
+        Keep every ``thin``-th step after the burn-in (``thin = 1`` keeps all).
+    tol : float
+        How far ``x0`` may lie outside ``P``.
 
     Returns
     -------

@@ -191,6 +191,12 @@ class NetRegions(KeepsArraysReadOnly):
     def pieces(self, tol=1e-9):
         """Affine pieces: adjacent regions whose maps agree within ``tol`` merged (union-find).
 
+        Parameters
+        ----------
+        tol : float
+            Two adjacent regions share a map when every entry of their ``W`` and ``c``
+            differs by at most ``tol · max(1, max |W|, max |c|)`` (of the first region).
+
         Returns
         -------
         ndarray of int, shape (n_regions,)

@@ -11,7 +11,6 @@ import empc
 from empc import EnumerationStatus, MPQP, Polytope
 from empc import _combinatorial
 from empc._combinatorial import solve_combinatorial
-from empc.examples import random_mpc
 
 
 def keys(part):
@@ -38,19 +37,12 @@ def thin_difference(a, b, scale_tol=100):
     return {k: ra.get(k, rb.get(k)) for k in set(ra) ^ set(rb)}
 
 
-EXAMPLES = {
-    "double_integrator_N3": lambda: empc.examples.double_integrator(N=3),
-    "double_integrator_N10": lambda: empc.examples.double_integrator(N=10),
-    "triple_integrator_N5": lambda: empc.examples.triple_integrator(N=5),
-    "coupled_masses_N3": lambda: empc.examples.coupled_masses(N=3),
-    "coupled_masses_N5": lambda: empc.examples.coupled_masses(N=5),
-}
-
-
-@pytest.mark.parametrize("name", EXAMPLES)
-def test_same_regions_as_the_walk_on_the_examples(name):
-    q = EXAMPLES[name]().to_mpqp()
-    comb = empc.solve_explicit(q)
+# the partitions of the default (combinatorial) method come from conftest, shared with
+# test_explicit and test_lookup
+@pytest.mark.parametrize("name", ["double_integrator_N3", "double_integrator_N10", "triple_integrator_N5",
+                                  "coupled_masses_N3", "coupled_masses_N5"])
+def test_same_regions_as_the_walk_on_the_examples(name, example):
+    q, comb = example(name)
     walk = empc.solve_explicit(q, method="geometric")
     assert comb.status is walk.status is EnumerationStatus.COMPLETE
     assert keys(comb) == keys(walk)
@@ -61,18 +53,17 @@ def test_same_regions_as_the_walk_on_the_examples(name):
 
 
 @pytest.mark.slow
-def test_same_regions_as_the_walk_on_triple_integrator_N10():
-    q = empc.examples.triple_integrator(N=10).to_mpqp()
-    assert keys(empc.solve_explicit(q)) == keys(empc.solve_explicit(q, method="geometric"))
+def test_same_regions_as_the_walk_on_triple_integrator_N10(example):
+    q, comb = example("triple_integrator_N10")
+    assert keys(comb) == keys(empc.solve_explicit(q, method="geometric"))
 
 
 RANDOM = [(seed, 2) for seed in range(120)] + [(seed, 3) for seed in range(60)] + [(seed, 4) for seed in range(25)]
 
 
 @pytest.mark.parametrize("seed,nx", RANDOM, ids=[f"nx{nx}-seed{s}" for s, nx in RANDOM])
-def test_same_regions_as_the_walk_on_random_problems(seed, nx):
-    q = random_mpc(seed, nx=nx, N=2 if nx == 4 else None).to_mpqp()
-    comb = empc.solve_explicit(q)
+def test_same_regions_as_the_walk_on_random_problems(seed, nx, random_problem):
+    q, comb = random_problem(seed, nx=nx, N=2 if nx == 4 else None)
     walk = empc.solve_explicit(q, method="geometric")
     assert comb.status is EnumerationStatus.COMPLETE
     # where the two differ, the region is thin enough for the thinness tolerance to decide
@@ -80,18 +71,24 @@ def test_same_regions_as_the_walk_on_random_problems(seed, nx):
     assert all(r < 1e-5 for r in diff.values()), diff
 
 
-SMALL = {
-    "double_integrator_N3": lambda: empc.examples.double_integrator(N=3).to_mpqp(),
-    "triple_integrator_N5": lambda: empc.examples.triple_integrator(N=5).to_mpqp(),
-    **{f"random_nx{nx}_seed{s}": (lambda s=s, nx=nx: random_mpc(s, nx=nx).to_mpqp())
-       for s, nx in itertools.product(range(8), (2, 3))},
-}
+# name: None for an example of conftest, (seed, nx) for random_mpc
+SMALL = {"double_integrator_N3": None, "triple_integrator_N5": None,
+         **{f"random_nx{nx}_seed{s}": (s, nx) for s, nx in itertools.product(range(8), (2, 3))}}
+
+
+@pytest.fixture(scope="session")
+def small(example, random_problem):
+    """``small(name)``: ``(mpqp, partition)`` of a problem of ``SMALL``, solved once."""
+
+    def get(name):
+        return example(name) if SMALL[name] is None else random_problem(SMALL[name][0], nx=SMALL[name][1])
+
+    return get
 
 
 @pytest.mark.parametrize("name", SMALL)
-def test_pruned_search_finds_what_the_exhaustive_one_does(name):
-    q = SMALL[name]()
-    pruned = empc.solve_explicit(q)
+def test_pruned_search_finds_what_the_exhaustive_one_does(name, small):
+    q, pruned = small(name)
     full = empc.solve_explicit(q, exhaustive=True)
     assert full.status is EnumerationStatus.COMPLETE
     assert keys(pruned) == keys(full)
@@ -152,9 +149,8 @@ def run_with_clock(q, time_limit):
 
 
 @pytest.mark.parametrize("name", ["double_integrator_N3", "random_nx3_seed1"])
-def test_every_deadline_gives_an_honest_status(name):
-    q = SMALL[name]()
-    full = empc.solve_explicit(q)
+def test_every_deadline_gives_an_honest_status(name, small):
+    q, full = small(name)
     exact = {r.active_set: r for r in full.regions}
     readings = FakeClock()
     solve_combinatorial(q, region_tol=1e-8, max_regions=100_000, time_limit=np.inf, executor=None,
@@ -175,15 +171,15 @@ def test_every_deadline_gives_an_honest_status(name):
     assert statuses == {EnumerationStatus.TIME_LIMIT, EnumerationStatus.COMPLETE}
 
 
-def test_deadline_before_the_first_candidate_gives_an_empty_time_limited_partition():
-    part = run_with_clock(SMALL["double_integrator_N3"](), 1.0)
+def test_deadline_before_the_first_candidate_gives_an_empty_time_limited_partition(example):
+    part = run_with_clock(example("double_integrator_N3")[0], 1.0)
     assert part.status is EnumerationStatus.TIME_LIMIT and len(part.regions) == 0
     assert np.isnan(part.evaluate(np.zeros((3, 2)))).all()
 
 
-def test_region_limit_is_never_exceeded():
-    q = SMALL["triple_integrator_N5"]()
-    total = len(empc.solve_explicit(q).regions)
+def test_region_limit_is_never_exceeded(example):
+    q, part = example("triple_integrator_N5")
+    total = len(part.regions)
     for limit in (1, 2, 9, total - 1, total, total + 1):
         part = empc.solve_explicit(q, max_regions=limit)
         assert len(part.regions) == min(limit, total)
@@ -191,11 +187,11 @@ def test_region_limit_is_never_exceeded():
         assert part.status is expected
 
 
-def test_progress_line(capsys):
-    empc.solve_explicit(SMALL["triple_integrator_N5"](), progress=True)
+def test_progress_line(capsys, example):
+    empc.solve_explicit(example("triple_integrator_N5")[0], progress=True)
     err = capsys.readouterr().err
     assert "regions 121" in err and "candidates" in err and "frontier" in err and err.endswith("\n")
-    empc.solve_explicit(SMALL["double_integrator_N3"]())
+    empc.solve_explicit(example("double_integrator_N3")[0])
     assert capsys.readouterr().err == ""
 
 
@@ -205,9 +201,8 @@ def small_chunks(monkeypatch):
     monkeypatch.setattr(_combinatorial, "CHUNK", 16)  # so that the waves really are split
 
 
-def test_process_pool_gives_the_serial_partition(small_chunks):
-    q = empc.examples.coupled_masses(N=3).to_mpqp()
-    serial = empc.solve_explicit(q)
+def test_process_pool_gives_the_serial_partition(small_chunks, example):
+    q, serial = example("coupled_masses_N3")
     with concurrent.futures.ProcessPoolExecutor(2) as pool:
         parallel = empc.solve_explicit(q, executor=pool)
     assert parallel.stats["parallel_waves"] > 0
@@ -215,10 +210,9 @@ def test_process_pool_gives_the_serial_partition(small_chunks):
     same_regions(parallel, serial)
 
 
-def test_dask_cluster_gives_the_serial_partition(small_chunks):
+def test_dask_cluster_gives_the_serial_partition(small_chunks, example):
     distributed = pytest.importorskip("distributed")
-    q = empc.examples.triple_integrator(N=5).to_mpqp()
-    serial = empc.solve_explicit(q)
+    q, serial = example("triple_integrator_N5")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         parallel = empc.solve_explicit(q, executor=client.get_executor())

@@ -15,11 +15,12 @@ Regression tests for three reported wrong answers:
 Each seed is its own test, so a failing seed is reported by id and rebuilt on its own with
 ``fuzz_problems.degenerate_mpqp(seed)``.  Every check is against references independent of
 the enumerator: the feasible set by Fourier–Motzkin (:meth:`MPQP.feasible_set`), volumes by
-Qhull, and the online QP (:meth:`MPQP.solve_at`).
+Qhull (``_helpers.regions_volume``), and the online QP (:meth:`MPQP.solve_at`).
 """
 
 import numpy as np
 import pytest
+from _helpers import regions_volume
 from fuzz_problems import (
     PATTERNS,
     classic_weakly_active_mpqp,
@@ -116,7 +117,7 @@ def test_classic_weakly_active_rows_give_one_region():
     q = classic_weakly_active_mpqp()
     part = empc.solve_explicit(q)
     assert part.status is EnumerationStatus.COMPLETE
-    assert sum(r.polytope.volume() for r in part.regions) == pytest.approx(4.0, rel=VOLUME_RTOL)
+    assert regions_volume(part) == pytest.approx(4.0, rel=VOLUME_RTOL)
     X = np.random.default_rng(0).uniform(-1, 1, size=(50, 2))
     np.testing.assert_allclose(part.evaluate(X), X, atol=U_ATOL, rtol=0)
 
@@ -132,7 +133,7 @@ def test_degenerate_problem(seed):
     failures = []
     if part.status is not EnumerationStatus.COMPLETE:
         failures.append(f"status {part.status.name}")
-    covered = sum(r.polytope.volume() for r in part.regions)
+    covered = regions_volume(part)
     if covered != pytest.approx(target, rel=VOLUME_RTOL):
         kind = "holes" if covered < target else "overlaps"
         failures.append(f"{kind}: {len(part.regions)} regions cover {covered / target:.6f} × the feasible set")

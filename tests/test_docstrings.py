@@ -1,9 +1,15 @@
-"""Every public name is documented (numpydoc): a summary line, and a Parameters section for
-functions and methods that take arguments."""
+"""Every public name is documented (numpydoc), and what its docstring documents is what it takes.
 
+The docstrings are read with numpydoc's own parser (:class:`numpydoc.docscrape.NumpyDocString`),
+so a section that Sphinx would render wrongly, or a parameter missing, misnamed or out of
+order, fails here.
+"""
+
+import enum
 import inspect
 
 import pytest
+from numpydoc.docscrape import NumpyDocString
 
 import empc
 import empc.invariant
@@ -33,20 +39,45 @@ def public_objects():
                     yield f"{mod.__name__}.{name}.{meth_name}", meth
 
 
-def takes_arguments(fn):
+def signature_names(obj):
+    """The parameters of ``obj`` as numpydoc writes them (``*args``, ``**kwargs``), or None.
+
+    ``self``, ``cls`` and private (``_``-prefixed) parameters are left out; None when Python
+    cannot give a signature (builtins, exceptions).
+    """
     try:
-        params = inspect.signature(fn).parameters
+        params = inspect.signature(obj).parameters.values()
     except (TypeError, ValueError):
-        return False
-    return any(p not in ("self", "cls") for p in params)
+        return None
+    stars = {inspect.Parameter.VAR_POSITIONAL: "*", inspect.Parameter.VAR_KEYWORD: "**"}
+    return [stars.get(p.kind, "") + p.name for p in params
+            if p.name not in ("self", "cls") and not p.name.startswith("_")]
 
 
-@pytest.mark.parametrize("qualname,obj", list(public_objects()), ids=lambda v: v if isinstance(v, str) else "")
+def section_names(doc, section):
+    """The names a numpydoc section documents, in order (``x, y : float`` gives two)."""
+    return [n.strip() for entry in doc[section] for n in entry.name.split(",")]
+
+
+OBJECTS = list(public_objects())
+
+
+@pytest.mark.parametrize("qualname,obj", OBJECTS, ids=[q for q, _ in OBJECTS])
 def test_documented(qualname, obj):
-    doc = inspect.getdoc(obj)
-    assert doc and doc.strip().splitlines()[0].strip(), f"{qualname} has no docstring"
-    if inspect.isfunction(obj) and takes_arguments(obj) and not qualname.split(".")[-1].startswith("from_"):
-        sig = inspect.signature(obj)
-        named = [p for p in sig.parameters if p not in ("self", "cls") and not p.startswith("_")]
-        if named and len(doc.splitlines()) > 1:
-            assert "Parameters" in doc or all(p in doc for p in named), f"{qualname}: parameters undocumented"
+    text = inspect.getdoc(obj)
+    assert text and text.strip().splitlines()[0].strip(), f"{qualname} has no docstring"
+    doc = NumpyDocString(text)
+    assert doc["Summary"], f"{qualname}: numpydoc finds no summary line"
+    names = signature_names(obj)
+    if names is None or (inspect.isclass(obj) and issubclass(obj, (enum.Enum, BaseException))):
+        return  # Enum's and Exception's signatures are their base classes', not the API
+    params = section_names(doc, "Parameters")
+    if params:
+        assert params == names, f"{qualname}: Parameters documents {params}, the signature is {names}"
+    elif inspect.isclass(obj):
+        # a value type documents its fields as Attributes (which may also list properties)
+        missing = [n for n in names if n not in section_names(doc, "Attributes")]
+        assert not missing, f"{qualname}: {missing} neither in Parameters nor in Attributes"
+    elif names and not qualname.split(".")[-1].startswith("from_"):
+        # a one-line docstring may name its arguments in the line; a longer one needs the section
+        assert len(text.strip().splitlines()) == 1, f"{qualname}: no Parameters section for {names}"

@@ -65,8 +65,10 @@ def test_hit_and_run_is_uniform(name):
 
 @pytest.mark.parametrize("name", ["box", "c_inf"])
 def test_paper_walk_fails_the_same_test(name):
+    # a quarter of the samples: the test's band is twice as wide, so failing it says more;
+    # the walk puts 0.13 in the inner set, not 0.25, 20 standard errors off at this size
     P, subsets = known_subsets(name)
-    S = empc.paper_hit_and_run(P, N_SAMPLES, rng=np.random.default_rng(1), thin=THIN[name])
+    S = empc.paper_hit_and_run(P, N_SAMPLES // 4, rng=np.random.default_rng(1), thin=THIN[name])
     assert np.all(P.contains(S, 1e-9))
     inner, fraction = subsets[0]
     ok, p_hat = within_3_se(S, inner, fraction)
@@ -91,7 +93,12 @@ def test_samplers_are_reproducible_and_start_where_told():
     assert np.array_equal(a, b)
     x0 = np.array([4.9, -4.9])
     first = empc.hit_and_run(P, 1, rng=np.random.default_rng(3), x0=x0, burn_in=0)[0]
-    assert np.linalg.norm(first - x0) <= np.ptp(P.vertices(), axis=0).max() * 2
+    # one step from x0, along the walk's first draw: a Gaussian direction, normalized
+    d = np.random.default_rng(3).standard_normal(2)
+    d /= np.linalg.norm(d)
+    step = first - x0
+    assert np.linalg.norm(step) > 0 and P.contains(first, 1e-9)
+    np.testing.assert_allclose(step, (step @ d) * d, rtol=0, atol=1e-12)
     with pytest.raises(empc.DimensionError, match="x0"):
         empc.hit_and_run(P, 5, rng=np.random.default_rng(0), x0=[6.0, 0.0])
 
