@@ -1,23 +1,24 @@
 """Oracles shared by the test modules, each independent of the enumerator it checks.
 
 * :func:`assert_domain_is_the_feasible_set`: whether ``Partition.domain`` is the feasible
-  parameter set, decided exactly by LPs (scipy's HiGHS) instead of a Fourier–Motzkin
-  projection, which takes 20–30 s on the N = 10 examples;
-* :func:`online_oracle`: the online QP at a shared sample (box draws, region interior
-  points, and points just beyond every facet), with which ``located ⇔ QP-feasible`` and the
-  laws are checked;
+  parameter set, decided exactly by certified LPs instead of a Fourier–Motzkin projection,
+  which takes 20–30 s on the N = 10 examples;
+* :func:`online_oracle`: which states of a shared sample (box draws, region interior
+  points, and points just beyond every facet) are feasible, by an LP each, with which
+  ``located ⇔ feasible`` is checked;
+* :func:`assert_optimal_laws`: the located laws are optimal, certified by the KKT conditions
+  (the online QP where they cannot certify);
 * :func:`regions_volume`: the regions' volumes by Qhull, from their interior points.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
 import empc
-from empc import InfeasibleError
 from empc.polytope import vertices
+from empc.solvers import solve_lp
 
 EXAMPLES = {
     "double_integrator_N3": lambda: empc.examples.double_integrator(N=3),
@@ -28,10 +29,6 @@ EXAMPLES = {
     "coupled_masses_N3": lambda: empc.examples.coupled_masses(N=3),
     "coupled_masses_N5": lambda: empc.examples.coupled_masses(N=5),
 }
-
-# HiGHS's default feasibility tolerances (1e-7, absolute) would hide a cut of that depth
-_HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
-
 
 def sample_in(P, n, rng):
     """``n`` uniform samples (n, dim) of the polytope ``P``: rejection from its bounding box."""
@@ -68,10 +65,14 @@ def regions_volume(part):
                for r in part.regions)
 
 
-def _lp_optimum(c, A, b, bounds):
-    """A minimizer of ``cᵀy s.t. A y ≤ b`` by scipy's HiGHS (independent of empc's solvers)."""
-    res = linprog(c, A_ub=A, b_ub=b, bounds=bounds, method="highs", options=_HIGHS)
-    assert res.status == 0, f"HiGHS: {res.message}"
+def _lp_optimum(c, A, b):
+    """A minimizer of ``cᵀy s.t. A y ≤ b`` (bounded), with a primal-dual certificate.
+
+    :func:`empc.solvers.solve_lp` (cddlib, HiGHS where cddlib's optimum fails its
+    certificate): the enumerator's own LPs are DAQP's.
+    """
+    res = solve_lp(c, A, b)
+    assert res.optimal, f"LP status {res.status}"
     return res.x
 
 
@@ -84,24 +85,22 @@ def feasible_set_cut(mpqp, D):
     nz = mpqp.nz
     An, bn = unit_rows(D.A, D.b)
     lifted = mpqp.feasible_set_lifted
-    free = [(None, None)] * (nz + mpqp.nx)
-    return max(float(a @ _lp_optimum(np.r_[np.zeros(nz), -a], lifted.A, lifted.b, free)[nz:] - beta)
+    return max(float(a @ _lp_optimum(np.r_[np.zeros(nz), -a], lifted.A, lifted.b)[nz:] - beta)
                for a, beta in zip(An, bn))
 
 
 def feasible_set_excess(mpqp, D):
     """How far the vertices of ``D`` (a Polytope) lie outside the feasible parameter set.
 
-    ``max_v min{t : G z ≤ w + S v + t}`` over the vertices ``v`` of ``D``, and how far a
-    vertex lies outside ``mpqp.domain``: ``D ⊆ K`` iff it is ``≤ 0`` (both are convex).
+    ``max_v min{t ≥ -1 : G z ≤ w + S v + t}`` over the vertices ``v`` of ``D``, and how far
+    a vertex lies outside ``mpqp.domain``: ``D ⊆ K`` iff it is ``≤ 0`` (both are convex).
     One LP per vertex, so meant for ``nx ≤ 4``.
     """
-    nz = mpqp.nz
+    nz, m = mpqp.nz, mpqp.n_constraints
     V = D.vertices()
-    Gt = np.hstack([mpqp.G, -np.ones((mpqp.n_constraints, 1))])
-    bounds = [(None, None)] * nz + [(-1.0, None)]
+    A = np.block([[mpqp.G, -np.ones((m, 1))], [np.zeros((1, nz)), -np.ones((1, 1))]])
     c = np.r_[np.zeros(nz), 1.0]
-    excess = max(float(_lp_optimum(c, Gt, mpqp.w + mpqp.S @ v, bounds)[-1]) for v in V)
+    excess = max(float(_lp_optimum(c, A, np.r_[mpqp.w + mpqp.S @ v, 1.0])[-1]) for v in V)
     if mpqp.domain is not None:
         Pn, pn = unit_rows(mpqp.domain.A, mpqp.domain.b)
         excess = max(excess, float((V @ Pn.T - pn).max()))
@@ -139,7 +138,7 @@ def facet_probes(part, eps):
 
 @dataclass(frozen=True)
 class Oracle:
-    """The online QP at a shared sample of states.
+    """Which states of a shared sample are feasible parameters, decided by LPs.
 
     Attributes
     ----------
@@ -147,23 +146,30 @@ class Oracle:
         The region interior points, then the facet probes, then the box draws.
     n_box : int
         How many of the rows of ``X`` (the last ones) are box draws.
-    Z : ndarray, shape (N, nz)
-        Online minimizers; NaN rows where the QP is infeasible.
-    lam : ndarray, shape (N, m)
-        Online multipliers; NaN rows where the QP is infeasible.
     feasible : ndarray of bool, shape (N,)
-        The QP has a solution that violates no row by more than ``1e-10`` (relative).
+        Inside ``mpqp.domain`` and ``min{t : G z ≤ w + S x + t} ≤ 0``: the QP has a
+        feasible point.
     boundary : ndarray of bool, shape (N,)
         Within ``1e-8 s`` of the boundary of ``part.domain`` (``s`` its longest side), or
-        solved with a larger violation: the QP's and the lookup's verdicts may differ there.
+        with ``|t| ≤ 1e-9 (1 + max |w + S x|)``: the LP's and the lookup's verdicts may
+        differ there by rounding.
     """
 
     X: np.ndarray
     n_box: int
-    Z: np.ndarray
-    lam: np.ndarray
     feasible: np.ndarray
     boundary: np.ndarray
+
+
+def infeasibility(mpqp, X):
+    """``min{t ≥ -1 : G z ≤ w + S x + t}`` at each row of ``X`` (N, nx), one certified LP each.
+
+    Positive where the QP at ``x`` has no feasible point, ``≤ 0`` where it has one.
+    """
+    nz, m = mpqp.nz, mpqp.n_constraints
+    A = np.block([[mpqp.G, -np.ones((m, 1))], [np.zeros((1, nz)), -np.ones((1, 1))]])
+    c = np.r_[np.zeros(nz), 1.0]
+    return np.array([_lp_optimum(c, A, np.r_[mpqp.w + mpqp.S @ x, 1.0])[-1] for x in X])
 
 
 def online_oracle(mpqp, part, n_box, rng, margin=0.1, probe_eps=1e-5):
@@ -171,8 +177,10 @@ def online_oracle(mpqp, part, n_box, rng, margin=0.1, probe_eps=1e-5):
 
     The box draws are uniform in the bounding box of ``part.domain`` widened by ``margin``
     times its sides; the facet probes lie ``probe_eps · s`` beyond each facet (at
-    ``1e-6 s``, Clarabel stops at its iteration limit on 4 of the 40 probes of the double
-    integrator, which lie that close outside the feasible set).
+    ``1e-6 s``, the online QP, Clarabel, stops at its iteration limit on 4 of the 40
+    probes of the double integrator, which lie that close outside the feasible set).
+    Feasibility is an LP per state (:func:`infeasibility`), a third of the time of a QP;
+    the laws are then certified with :func:`assert_optimal_laws`.
     """
     lb, ub = part.domain.bounding_box()
     side = ub - lb
@@ -180,21 +188,16 @@ def online_oracle(mpqp, part, n_box, rng, margin=0.1, probe_eps=1e-5):
     X = np.vstack([np.array([r.interior_point for r in part.regions]).reshape(-1, part.nx),
                    facet_probes(part, probe_eps * scale),
                    rng.uniform(lb - margin * side, ub + margin * side, size=(n_box, part.nx))])
-    Z = np.full((len(X), mpqp.nz), np.nan)
-    lam = np.full((len(X), mpqp.n_constraints), np.nan)
-    for i, x in enumerate(X):
-        try:
-            sol = mpqp.solve_at(x)
-        except InfeasibleError:
-            continue
-        Z[i], lam[i] = sol.z, sol.multipliers
-    solved = ~np.isnan(Z[:, 0])
-    rhs = mpqp.w + X @ mpqp.S.T
-    viol = np.where(solved[:, None], Z @ mpqp.G.T - rhs, 0.0) / np.maximum(1.0, np.abs(rhs))
-    feasible = solved & (viol.max(axis=1) <= 1e-10)
+    t = infeasibility(mpqp, X)
+    outside = np.zeros(len(X))
+    if mpqp.domain is not None:
+        Pn, pn = unit_rows(mpqp.domain.A, mpqp.domain.b)
+        outside = (X @ Pn.T - pn).max(axis=1)
+    rhs = np.abs(mpqp.w + X @ mpqp.S.T).max(axis=1)
     A, b = unit_rows(part.domain.A, part.domain.b)
-    boundary = (np.abs((X @ A.T - b).max(axis=1)) <= 1e-8 * scale) | (solved & ~feasible)
-    return Oracle(X, n_box, Z, lam, feasible, boundary)
+    boundary = ((np.abs((X @ A.T - b).max(axis=1)) <= 1e-8 * scale) | (np.abs(t) <= 1e-9 * (1.0 + rhs))
+                | (np.abs(outside) <= 1e-9))
+    return Oracle(X, n_box, (t <= 0) & (outside <= 0), boundary)
 
 
 def lookup_failures(part, oracle, method="auto"):
@@ -226,27 +229,70 @@ def strict_overlaps(part, X, margin):
     return int(np.sum(inside >= 2))
 
 
-def law_errors(part, oracle, idx):
-    """Largest errors of the located regions' laws on the oracle's QP-feasible states.
+def kkt_failures(mpqp, part, X, idx, tol=1e-7):
+    """Where the located region's law is not certified optimal by the KKT conditions.
+
+    At ``x`` in a region with active set ``A``, ``z = Z x + z0`` and ``λ_A = L x + l`` solve
+    the convex QP (``H ≻ 0``: the minimizer is unique) iff ``G z ≤ w + S x``, the rows of
+    ``A`` hold with equality, ``λ_A ≥ 0`` and ``H z + F x + c + G_Aᵀ λ_A = 0``: an exact
+    certificate, where the online QP agrees to its tolerance only, and needs no solver.
+    Each condition is relative to the magnitude of its terms.  Inside the regions the worst
+    of the examples and random problems is 2e-11; a state located within the lookup's
+    tolerance (1e-9) outside its region violates a row by up to 5e-9: ``tol`` is 1e-7.
+
+    Parameters
+    ----------
+    mpqp : MPQP
+    part : Partition
+    X : ndarray, shape (N, nx)
+    idx : ndarray of int, shape (N,)
+        The located region of each row of ``X`` (``-1`` rows are left out).
+    tol : float
 
     Returns
     -------
-    err_u : float
-        ``max |K x + k − u_qp|``.
-    err_lam : float
-        ``max |λ − λ_qp|`` with ``λ`` the region's multiplier law extended by zeros, over the
-        regions with ``degenerate=False`` (where LICQ fails the multipliers are not unique).
+    failures : list of str
+        Empty when every state is certified.  Degenerate regions (LICQ fails) are not
+        certified here: their least-norm multipliers need not be non-negative.
     """
-    err_u = err_lam = 0.0
+    failures = []
+    q = mpqp
     for j, r in enumerate(part.regions):
-        sel = np.flatnonzero((idx == j) & oracle.feasible)
-        if not len(sel):
+        x = X[idx == j]
+        if not len(x) or r.degenerate:
             continue
-        X = oracle.X[sel]
-        err_u = max(err_u, float(np.abs(X @ r.K.T + r.k - oracle.Z[sel, : part.nu]).max()))
-        if r.degenerate:
-            continue
-        lam = np.zeros((len(sel), oracle.lam.shape[1]))
-        lam[:, list(r.active_set)] = X @ r.L.T + r.l
-        err_lam = max(err_lam, float(np.abs(lam - oracle.lam[sel]).max()))
-    return err_u, err_lam
+        A = list(r.active_set)
+        z = x @ r.Z.T + r.z0
+        lam = x @ r.L.T + r.l
+        rhs = q.w + x @ q.S.T
+        slack = z @ q.G.T - rhs
+        scale = 1.0 + np.abs(rhs) + np.abs(z) @ np.abs(q.G).T
+        grad = z @ q.H + x @ q.F.T + q.c
+        stat = grad + lam @ q.G[A]
+        stat_scale = 1.0 + np.abs(z) @ np.abs(q.H) + np.abs(x) @ np.abs(q.F).T + np.abs(q.c) + np.abs(lam) @ np.abs(q.G[A])
+        worst = {"primal": (slack / scale).max(initial=-np.inf),
+                 "active rows": np.abs(slack[:, A] / scale[:, A]).max(initial=0.0),
+                 "dual": (-lam).max(initial=-np.inf) / (1.0 + np.abs(lam).max(initial=0.0)),
+                 "stationarity": (np.abs(stat) / stat_scale).max()}
+        failures += [f"region {j}: {k} violated by {v:.2e} (relative)" for k, v in worst.items() if v > tol]
+    return failures
+
+
+def assert_optimal_laws(mpqp, part, X, idx, u=None):
+    """``part.evaluate(X)`` (or ``u``, (N, nu)) is the QP's optimal input at the states ``X``.
+
+    ``idx`` (N,) are the located regions (all ``≥ 0``).  The located region's law is
+    certified by the KKT conditions (:func:`kkt_failures`, exact, no solver), and the
+    applied ``u`` is that law; states in degenerate regions, whose multiplier law need not
+    certify, are compared with the online QP (Clarabel) instead.
+    """
+    u = part.evaluate(X) if u is None else u
+    failures = kkt_failures(mpqp, part, X, idx)
+    assert not failures, failures[:5]
+    K = np.array([r.K for r in part.regions])[idx]
+    k = np.array([r.k for r in part.regions])[idx]
+    np.testing.assert_allclose(u, np.einsum("nij,nj->ni", K, X) + k, atol=1e-6, rtol=0)
+    degenerate = np.array([r.degenerate for r in part.regions])[idx]
+    U_online = mpqp.solve_many(X[degenerate])
+    assert not np.isnan(U_online).any()
+    np.testing.assert_allclose(u[degenerate], U_online, atol=1e-6, rtol=0)

@@ -13,6 +13,10 @@ from empc import _combinatorial
 from empc._combinatorial import solve_combinatorial
 
 
+# one xdist worker runs the modules that share conftest's solved problems (pyproject.toml)
+pytestmark = pytest.mark.xdist_group("solved_problems")
+
+
 def keys(part):
     return sorted(r.active_set for r in part.regions)
 

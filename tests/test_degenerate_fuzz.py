@@ -14,13 +14,16 @@ Regression tests for three reported wrong answers:
 
 Each seed is its own test, so a failing seed is reported by id and rebuilt on its own with
 ``fuzz_problems.degenerate_mpqp(seed)``.  Every check is against references independent of
-the enumerator: the feasible set by Fourier–Motzkin (:meth:`MPQP.feasible_set`), volumes by
-Qhull (``_helpers.regions_volume``), and the online QP (:meth:`MPQP.solve_at`).
+the enumerator: the feasible set by certified LPs in the lifted space
+(``_helpers.feasible_set_cut`` and ``feasible_set_excess``, which prove ``Partition.domain``
+equal to it, a third of the time of a Fourier–Motzkin projection), volumes by Qhull
+(``_helpers.regions_volume``), and the online QP (:meth:`MPQP.solve_at`).
 """
 
 import numpy as np
 import pytest
-from _helpers import regions_volume
+from scipy.spatial import ConvexHull
+from _helpers import feasible_set_cut, feasible_set_excess, regions_volume
 from fuzz_problems import (
     PATTERNS,
     classic_weakly_active_mpqp,
@@ -122,24 +125,46 @@ def test_classic_weakly_active_rows_give_one_region():
     np.testing.assert_allclose(part.evaluate(X), X, atol=U_ATOL, rtol=0)
 
 
+# degenerate_mpqp(460): two rows of Partition.domain cut up to 9.5e-7 off the feasible set
+# (5.3e-7 of the domain's size), and region 42 reaches beyond them; the Fourier–Motzkin volume
+# check (rel. 1e-6) let it pass: 1e-6 here, and exactly in the xfail below
+DOMAIN_TOL = {460: 1e-6}
+
+
 @pytest.mark.parametrize("seed", range(N_DEGENERATE))
 def test_degenerate_problem(seed):
-    """Complete, no holes or overlaps (by volume), and the law of the online QP."""
+    """Complete, the domain is the feasible set, no holes or overlaps (by volume), the online QP's law."""
     q = degenerate_mpqp(seed)
     part = empc.solve_explicit(q)
-    feasible = q.feasible_set()
-    target = feasible.volume()
-    assert target > 0, "the generator promises a full-dimensional feasible set"
-    failures = []
     if part.status is not EnumerationStatus.COMPLETE:
-        failures.append(f"status {part.status.name}")
+        pytest.fail(f"seed {seed} ({q}): status {part.status.name}")
+    failures = []
+    D = part.domain
+    V = D.vertices()
+    tol = DOMAIN_TOL.get(seed, 1e-9) * float(np.ptp(V, axis=0).max())
+    cut, excess = feasible_set_cut(q, D), feasible_set_excess(q, D)
+    if cut > tol:
+        failures.append(f"the domain cuts {cut:.2e} off the feasible set")
+    if excess > tol:
+        failures.append(f"the domain reaches {excess:.2e} beyond the feasible set")
+    target = ConvexHull(V).volume
+    assert target > 0, "the generator promises a full-dimensional feasible set"
     covered = regions_volume(part)
     if covered != pytest.approx(target, rel=VOLUME_RTOL):
         kind = "holes" if covered < target else "overlaps"
         failures.append(f"{kind}: {len(part.regions)} regions cover {covered / target:.6f} × the feasible set")
-    X = empc.uniform_rejection(feasible, N_SAMPLES, rng=np.random.default_rng(seed))
+    # the domain is the feasible set (checked above): samples of it need no projection
+    X = empc.uniform_rejection(D, N_SAMPLES, rng=np.random.default_rng(seed))
     failures += law_failures(q, part, X)
     assert not failures, f"seed {seed} ({q}): " + "; ".join(failures)
+
+
+@pytest.mark.xfail(strict=True, reason="two rows of Partition.domain cut 9.5e-7 off the feasible set, and "
+                                       "region 42 reaches beyond them (found by this test; reported in issue 16)")
+def test_degenerate_problem_460_domain_does_not_cut_its_feasible_set():
+    q = degenerate_mpqp(460)
+    D = empc.solve_explicit(q).domain
+    assert feasible_set_cut(q, D) <= 1e-9 * float(np.ptp(D.vertices(), axis=0).max())
 
 
 # ----------------------------------------------------------------------------- 5–8 parameters

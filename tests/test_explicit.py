@@ -1,11 +1,12 @@
-"""Cross-checks of the explicit solution against the online QP (the reference)."""
+"""Cross-checks of the explicit solution against references independent of the enumerator: the
+online QP, the KKT conditions of the located laws, and LPs on the feasible set."""
 
 import numpy as np
 import pytest
 from _helpers import (
     assert_domain_is_the_feasible_set,
+    assert_optimal_laws,
     feasible_set_cut,
-    law_errors,
     lookup_failures,
     regions_volume,
     sample_feasible,
@@ -25,6 +26,10 @@ from empc import (
 )
 
 
+# one xdist worker runs the modules that share conftest's solved problems (pyproject.toml)
+pytestmark = pytest.mark.xdist_group("solved_problems")
+
+
 def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False, domain_tol=1e-9):
     part = empc.solve_explicit(mpqp) if part is None else part
     assert part.status is EnumerationStatus.COMPLETE
@@ -40,9 +45,7 @@ def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False
         X = sample_in(part.domain, n_samples, rng) if check_area else sample_feasible(mpqp, n_samples, rng)
         idx = part.locate(X)
         assert np.all(idx >= 0), f"{np.sum(idx < 0)} feasible states not located"
-        U_online = mpqp.solve_many(X)
-        assert not np.isnan(U_online).any()
-        np.testing.assert_allclose(part.evaluate(X), U_online, atol=1e-6, rtol=0)
+        assert_optimal_laws(mpqp, part, X, idx)
     # gradients: central differences of the online solution at region interiors
     for r in part.regions[:fd_regions]:
         h = min(1e-4, r.radius / 4)
@@ -60,9 +63,11 @@ def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False
 @pytest.mark.parametrize("name", ["double_integrator_N3", "double_integrator_N5", "double_integrator_N10",
                                   "triple_integrator_N5", "triple_integrator_N10", "coupled_masses_N3"])
 def test_examples_match_online_qp(name, example, oracle):
-    # the oracle is the online QP on the box around the domain, at every region's centre and
-    # just beyond every facet (conftest): "located ⇔ the QP is feasible" checks the outside
-    # too, and needs no Fourier–Motzkin projection (23-27 s for the N = 10 problems)
+    # the oracle (conftest) decides feasibility by an LP at box draws, region centres and just
+    # beyond every facet: "located ⇔ feasible" checks the outside too, and needs no
+    # Fourier–Motzkin projection (23-27 s for the N = 10 problems); the laws are certified by
+    # the KKT conditions, exact where the online QP's multipliers agree to 2.3e-4 only
+    # (nearly parallel state rows of triple_integrator N=10 make them ill-conditioned)
     q, part = example(name)
     o = oracle(name)
     assert part.status is EnumerationStatus.COMPLETE
@@ -71,11 +76,8 @@ def test_examples_match_online_qp(name, example, oracle):
     assert o.feasible[:len(part.regions)].sum() + o.feasible[-o.n_box:].sum() > 500  # centres and draws
     scale = float(np.ptp(part.domain.vertices(), axis=0).max())
     assert strict_overlaps(part, o.X, 1e-7 * scale) == 0
-    err_u, err_lam = law_errors(part, o, idx)
-    assert err_u <= 1e-6
-    # multipliers of nearly parallel state rows are ill-conditioned: triple_integrator N=10
-    # differs from Clarabel's (interior-point) multipliers by 2.3e-4
-    assert err_lam <= 1e-3
+    both = (idx >= 0) & o.feasible
+    assert_optimal_laws(q, part, o.X[both], idx[both])
     cross_check(q, 0, None, part=part)
 
 
@@ -196,12 +198,12 @@ def test_six_state_problem_near_slivers_and_the_feasible_boundary(six_state):
     q, part = six_state
     assert part.status is EnumerationStatus.COMPLETE and len(part.regions) == 905
     assert feasible_set_cut(q, part.domain) <= 1e-5 * _size(part)
-    # the other way, domain ⊆ feasible set, at 2,000 states: the online QP solves each
+    # the other way, domain ⊆ feasible set, at 2,000 states: each has a certified optimum
     X = sample_in(part.domain, 2000, np.random.default_rng(8))
     # the scan: deciding on the search tree costs a budgeted build of ~10 s here (issue 15)
     assert np.all(part.locate(X, method="scan") >= 0)
     u, J = part.evaluate_and_jacobian(X, method="scan")
-    np.testing.assert_allclose(u, q.solve_many(X), atol=1e-6, rtol=0)
+    assert_optimal_laws(q, part, X, part.locate(X, method="scan"), u)
     np.testing.assert_array_equal(J, part.jacobian(X, method="scan"))
 
 

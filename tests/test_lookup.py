@@ -1,9 +1,13 @@
 import numpy as np
 import pytest
-from _helpers import lookup_failures, sample_feasible
+from _helpers import assert_optimal_laws, lookup_failures, sample_feasible
 
 import empc
 from empc import DimensionError, FileFormatError, InfeasibleError
+
+# one xdist worker runs the modules that share conftest's solved problems (pyproject.toml)
+pytestmark = pytest.mark.xdist_group("solved_problems")
+
 
 PROBLEMS = ["double_integrator_N3", "triple_integrator_N5", "coupled_masses_N3"]
 
@@ -15,10 +19,10 @@ def problem(request, example):
 
 @pytest.mark.parametrize("name", PROBLEMS)
 def test_both_methods_match_online_qp_on_the_shared_sample(name, example, oracle):
-    # the online QP at box draws, region centres and just beyond every facet (conftest, shared
-    # with test_explicit), where 10,000 Fourier–Motzkin samples of the feasible set once took
-    # 5-7 s a problem; the scan and the tree are then compared with each other on 20,000 more
-    # box draws, which need no QP
+    # feasibility by an LP at box draws, region centres and just beyond every facet (conftest,
+    # shared with test_explicit) and the laws certified by the KKT conditions, where 10,000
+    # Fourier–Motzkin samples of the feasible set and their online QPs took 5-7 s a problem;
+    # the scan and the tree are then compared with each other on 20,000 more box draws
     q, part = example(name)
     o = oracle(name)
     laws = {}
@@ -27,7 +31,7 @@ def test_both_methods_match_online_qp_on_the_shared_sample(name, example, oracle
         assert not failures, (method, failures)
         both = (idx >= 0) & o.feasible
         u, K = part.evaluate_and_jacobian(o.X, method=method)
-        np.testing.assert_allclose(u[both], o.Z[both, : part.nu], atol=1e-6, rtol=0)
+        assert_optimal_laws(q, part, o.X[both], idx[both], u[both])
         np.testing.assert_array_equal(K, part.jacobian(o.X, method=method))
         np.testing.assert_array_equal(u, part.evaluate(o.X, method=method))
         laws[method] = np.where(idx >= 0, part.law_ids[idx], -1)
@@ -166,6 +170,10 @@ def _rewrite(path, out, **changes):
     np.savez(out, **data)
 
 
+# numpy's np.load leaks its file handle when a file that starts like a zip archive is not one
+# (it gives the handle to NpzFile, which raises): the truncated archive's ResourceWarning
+@pytest.mark.filterwarnings("ignore:Exception ignored in. <_io.FileIO name='.*bad.npz'"
+                            ":pytest.PytestUnraisableExceptionWarning")
 @pytest.mark.parametrize(
     "corrupt",
     [
