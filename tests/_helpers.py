@@ -89,18 +89,15 @@ def feasible_set_cut(mpqp, D):
                for a, beta in zip(An, bn))
 
 
-def feasible_set_excess(mpqp, D):
+def feasible_set_excess(mpqp, D, V=None):
     """How far the vertices of ``D`` (a Polytope) lie outside the feasible parameter set.
 
-    ``max_v min{t ≥ -1 : G z ≤ w + S v + t}`` over the vertices ``v`` of ``D``, and how far
-    a vertex lies outside ``mpqp.domain``: ``D ⊆ K`` iff it is ``≤ 0`` (both are convex).
-    One LP per vertex, so meant for ``nx ≤ 4``.
+    ``max_v min{t ≥ -1 : G z ≤ w + S v + t}`` over the vertices ``v`` of ``D`` (``V``, shape
+    (k, nx), when already computed), and how far a vertex lies outside ``mpqp.domain``:
+    ``D ⊆ K`` iff it is ``≤ 0`` (both are convex).  One LP per vertex, so meant for ``nx ≤ 4``.
     """
-    nz, m = mpqp.nz, mpqp.n_constraints
-    V = D.vertices()
-    A = np.block([[mpqp.G, -np.ones((m, 1))], [np.zeros((1, nz)), -np.ones((1, 1))]])
-    c = np.r_[np.zeros(nz), 1.0]
-    excess = max(float(_lp_optimum(c, A, np.r_[mpqp.w + mpqp.S @ v, 1.0])[-1]) for v in V)
+    V = D.vertices() if V is None else V
+    excess = float(infeasibility(mpqp, V).max())
     if mpqp.domain is not None:
         Pn, pn = unit_rows(mpqp.domain.A, mpqp.domain.b)
         excess = max(excess, float((V @ Pn.T - pn).max()))

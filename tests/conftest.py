@@ -1,5 +1,6 @@
 """Session-wide fixtures: every example and random problem is solved once, and each example's
-online-QP oracle is computed once, for all the test modules that check against them."""
+oracle (feasibility of a shared sample of states) is computed once, for all the test modules
+that check against them."""
 
 import functools
 

@@ -78,12 +78,14 @@ def online_inputs(q, X):
 def law_failures(q, part, X):
     """What goes wrong where the partition is compared with the online QP at ``X`` (N, nx)."""
     failures = []
-    idx = part.locate(X)
+    # the scan: "auto" builds the search tree (a third of the test's time for 10 states),
+    # which test_lookup checks against the scan
+    idx = part.locate(X, method="scan")
     if np.any(idx < 0):
         failures.append(f"{np.sum(idx < 0)} of {len(X)} feasible states not located, first {X[idx < 0][0]}")
     inside = idx >= 0
     if inside.any():
-        err = np.abs(part.evaluate(X[inside]) - online_inputs(q, X[inside])).max(axis=1)
+        err = np.abs(part.evaluate(X[inside], method="scan") - online_inputs(q, X[inside])).max(axis=1)
         if err.max() > U_ATOL:
             failures.append(f"law differs from the online QP by {err.max():.2e} at {X[inside][err.argmax()]}")
     return failures
@@ -142,7 +144,7 @@ def test_degenerate_problem(seed):
     D = part.domain
     V = D.vertices()
     tol = DOMAIN_TOL.get(seed, 1e-9) * float(np.ptp(V, axis=0).max())
-    cut, excess = feasible_set_cut(q, D), feasible_set_excess(q, D)
+    cut, excess = feasible_set_cut(q, D), feasible_set_excess(q, D, V)
     if cut > tol:
         failures.append(f"the domain cuts {cut:.2e} off the feasible set")
     if excess > tol:
