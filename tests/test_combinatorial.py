@@ -152,7 +152,8 @@ def run_with_clock(q, time_limit):
                                progress=False, exhaustive=False, clock=FakeClock())
 
 
-@pytest.mark.parametrize("name", ["double_integrator_N3", "random_nx3_seed1"])
+# random_nx3_seed1 reads the clock 144 times: 145 runs, one to each deadline (slow)
+@pytest.mark.parametrize("name", ["double_integrator_N3", pytest.param("random_nx3_seed1", marks=pytest.mark.slow)])
 def test_every_deadline_gives_an_honest_status(name, small):
     q, full = small(name)
     exact = {r.active_set: r for r in full.regions}

@@ -17,6 +17,7 @@ def test_all_five_notebooks_are_there():
 
 # the notebooks have no cell ids (nbformat 4.5): nbformat warns on reading them, and adds them
 @pytest.mark.filterwarnings("ignore::nbformat.warnings.MissingIDFieldWarning")
+@pytest.mark.slow  # 5-10 s a notebook: a kernel, torch, and real work
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs(path, monkeypatch):
     # ipykernel's inline backend renders every figure headless with Agg, so plots are exercised

@@ -52,7 +52,7 @@ def within_3_se(S, subset, fraction):
     return abs(p_hat - fraction) <= 3 * se, p_hat
 
 
-@pytest.mark.parametrize("name", ["box", "simplex", "c_inf"])
+@pytest.mark.parametrize("name", ["box", "simplex", pytest.param("c_inf", marks=pytest.mark.slow)])  # 600,000 steps
 def test_hit_and_run_is_uniform(name):
     P, subsets = known_subsets(name)
     S = empc.hit_and_run(P, N_SAMPLES, rng=np.random.default_rng(1), thin=THIN[name])
