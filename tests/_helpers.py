@@ -30,6 +30,7 @@ EXAMPLES = {
     "coupled_masses_N5": lambda: empc.examples.coupled_masses(N=5),
 }
 
+
 def sample_in(P, n, rng):
     """``n`` uniform samples (n, dim) of the polytope ``P``: rejection from its bounding box."""
     lb, ub = P.bounding_box()
@@ -108,7 +109,7 @@ def assert_domain_is_the_feasible_set(mpqp, part, tol=1e-9):
     """``part.domain`` equals the feasible parameter set to within ``tol`` times its size.
 
     Exact, by the LPs of :func:`feasible_set_cut` and :func:`feasible_set_excess`: no
-    Fourier–Motzkin projection (20–30 s on the N = 10 examples, 40 ms here).
+    Fourier–Motzkin projection (20–30 s on the N = 10 examples; these LPs take milliseconds).
     """
     scale = float(np.ptp(part.domain.vertices(), axis=0).max())
     cut, excess = feasible_set_cut(mpqp, part.domain), feasible_set_excess(mpqp, part.domain)
