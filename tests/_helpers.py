@@ -267,7 +267,8 @@ def kkt_failures(mpqp, part, X, idx, tol=1e-7):
         scale = 1.0 + np.abs(rhs) + np.abs(z) @ np.abs(q.G).T
         grad = z @ q.H + x @ q.F.T + q.c
         stat = grad + lam @ q.G[A]
-        stat_scale = 1.0 + np.abs(z) @ np.abs(q.H) + np.abs(x) @ np.abs(q.F).T + np.abs(q.c) + np.abs(lam) @ np.abs(q.G[A])
+        stat_scale = (1.0 + np.abs(z) @ np.abs(q.H) + np.abs(x) @ np.abs(q.F).T + np.abs(q.c)
+                      + np.abs(lam) @ np.abs(q.G[A]))
         worst = {"primal": (slack / scale).max(initial=-np.inf),
                  "active rows": np.abs(slack[:, A] / scale[:, A]).max(initial=0.0),
                  "dual": (-lam).max(initial=-np.inf) / (1.0 + np.abs(lam).max(initial=0.0)),

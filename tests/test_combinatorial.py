@@ -218,7 +218,8 @@ def test_process_pool_gives_the_serial_partition(small_chunks, example):
 def test_dask_cluster_gives_the_serial_partition(small_chunks, example):
     distributed = pytest.importorskip("distributed")
     q, serial = example("triple_integrator_N5")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         parallel = empc.solve_explicit(q, executor=client.get_executor())
     assert parallel.stats["parallel_waves"] > 0

@@ -127,10 +127,6 @@ def test_classic_weakly_active_rows_give_one_region():
     np.testing.assert_allclose(part.evaluate(X), X, atol=U_ATOL, rtol=0)
 
 
-# degenerate_mpqp(460): two rows of Partition.domain cut up to 9.5e-7 off the feasible set
-# (5.3e-7 of the domain's size), and region 42 reaches beyond them; the Fourier–Motzkin volume
-# check (rel. 1e-6) let it pass: 1e-6 here, and exactly in the xfail below
-DOMAIN_TOL = {460: 1e-6}
 
 
 @pytest.mark.parametrize("seed", range(N_DEGENERATE))
@@ -143,7 +139,7 @@ def test_degenerate_problem(seed):
     failures = []
     D = part.domain
     V = D.vertices()
-    tol = DOMAIN_TOL.get(seed, 1e-9) * float(np.ptp(V, axis=0).max())
+    tol = 1e-9 * float(np.ptp(V, axis=0).max())
     cut, excess = feasible_set_cut(q, D), feasible_set_excess(q, D, V)
     if cut > tol:
         failures.append(f"the domain cuts {cut:.2e} off the feasible set")
@@ -161,9 +157,9 @@ def test_degenerate_problem(seed):
     assert not failures, f"seed {seed} ({q}): " + "; ".join(failures)
 
 
-@pytest.mark.xfail(strict=True, reason="two rows of Partition.domain cut 9.5e-7 off the feasible set, and "
-                                       "region 42 reaches beyond them (found by this test; reported in issue 16)")
 def test_degenerate_problem_460_domain_does_not_cut_its_feasible_set():
+    # two rows of Partition.domain cut 9.5e-7 off the feasible set while DAQP alone decided
+    # which facet hyperplanes support it (found by the exact domain check above)
     q = degenerate_mpqp(460)
     D = empc.solve_explicit(q).domain
     assert feasible_set_cut(q, D) <= 1e-9 * float(np.ptp(D.vertices(), axis=0).max())

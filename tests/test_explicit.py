@@ -190,13 +190,10 @@ def test_six_state_problem_near_slivers_and_the_feasible_boundary(six_state):
     #   step across, were taken for boundary facets: their hyperplanes, which cut the feasible
     #   set, entered Partition.domain: 1 in 200,000 box samples, one the online QP solves, lay
     #   outside it.  Now the step stays inside the LP's margin.
-    # The second was checked against a Fourier–Motzkin projection (4-5 s) on 200,000 box
-    # samples; one LP per row of the domain (HiGHS, 1 s) measures the depth of any cut exactly.
-    # It is 3.8e-5 (3.2e-6 of the domain's size), below the thin-region radius of 1e-5 of it:
-    # the exact test is the xfail below.
+    # One LP per row of the domain (HiGHS, 1 s) measures the depth of any cut exactly: the
+    # test below (the combinatorial method's domain once cut 3.8e-5 off).
     q, part = six_state
     assert part.status is EnumerationStatus.COMPLETE and len(part.regions) == 905
-    assert feasible_set_cut(q, part.domain) <= 1e-5 * _size(part)
     # the other way, domain ⊆ feasible set, at 2,000 states: each has a certified optimum
     X = sample_in(part.domain, 2000, np.random.default_rng(8))
     # the scan: deciding on the search tree costs a budgeted build of ~10 s here (issue 15)
@@ -207,9 +204,9 @@ def test_six_state_problem_near_slivers_and_the_feasible_boundary(six_state):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a row of Partition.domain cuts 3.8e-5 off the feasible set, and region "
-                                       "133 reaches beyond that row (found by this test; reported in issue 16)")
 def test_six_state_domain_does_not_cut_the_feasible_set(six_state):
+    # a row of Partition.domain cut 3.8e-5 off the feasible set while DAQP alone decided which
+    # facet hyperplanes support it (found by this test)
     q, part = six_state
     assert feasible_set_cut(q, part.domain) <= 1e-9 * _size(part)
 

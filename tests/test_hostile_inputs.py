@@ -301,8 +301,10 @@ def test_an_unknown_lp_method_is_an_invalid_value():
         solve_lp(np.ones(1), np.eye(1), np.ones(1), method="simplex")
 
 
-@pytest.mark.parametrize("kwargs, exc", [(dict(sampler="mcmc"), InvalidValueError), (dict(test_size=0), InvalidValueError),
-                                         (dict(n_trajectories=2.5), ArgumentError), (dict(gammas=(-1.0,)), InvalidValueError),
+@pytest.mark.parametrize("kwargs, exc", [(dict(sampler="mcmc"), InvalidValueError),
+                                         (dict(test_size=0), InvalidValueError),
+                                         (dict(n_trajectories=2.5), ArgumentError),
+                                         (dict(gammas=(-1.0,)), InvalidValueError),
                                          (dict(train={"lr": 1e-3}), ArgumentError)])
 def test_experiment_config_checks_every_setting(kwargs, exc):
     from learn.experiments import ExperimentConfig

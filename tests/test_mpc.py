@@ -19,7 +19,8 @@ def test_condensed_cost_equals_simulated_cost():
         cost = mpc.trajectory_cost(states, z.reshape(1, mpc.N, 1))[0]
         assert q.value(x0, z) == pytest.approx(cost, rel=1e-12)
         # constraints: G z ≤ w + S x  ⇔  the simulated trajectory is admissible
-        ok_sim = all(mpc.X.contains(x, 0.0) for x in xs[1:]) and all(mpc.U.contains(z[k:k + 1], 0.0) for k in range(mpc.N))
+        ok_sim = (all(mpc.X.contains(x, 0.0) for x in xs[1:])
+                  and all(mpc.U.contains(z[k:k + 1], 0.0) for k in range(mpc.N)))
         assert ok_sim == bool(np.all(q.G @ z <= q.w + q.S @ x0))
 
 
