@@ -30,6 +30,7 @@ import numpy as np
 
 from . import _daqp
 from ._candidates import Kind, evaluate
+from ._critical_region import reaches
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError, SolverError, UnboundedError
 from .partition import EnumerationStatus, FacetKind, Partition
@@ -47,8 +48,12 @@ PROGRESS_EVERY = 0.5
 #: A facet hyperplane supports the feasible set when an LP over the set reaches past it by no
 #: more than this (relative to the box).  DAQP's answer (primal tolerance 1e-6) decides only
 #: outside ``BOUNDARY_TOL`` of the facet; within it cddlib's certified LP decides against
-#: ``SUPPORT_TOL``: a facet of a region beside a slab thinner than ``region_tol`` has no mirror
-#: and cut the 6-state random_mpc(8, N=2) feasible set by 3.8e-5 when DAQP decided alone.
+#: ``SUPPORT_TOL``: a facet of a region beside a slab thinner than ``region_tol`` has no mirror,
+#: and when DAQP decided alone such a facet cut the 6-state random_mpc(8, N=2) feasible set by
+#: 3.8e-5 although a region lay beyond it.  A facet that does not support the feasible set but
+#: has no region beyond it borders a part of the feasible set that holds no region (slivers of
+#: nearly dependent active sets, random_mpc(143)): it stays, so that the domain never claims
+#: states that no region holds.
 BOUNDARY_TOL = 1e-5
 SUPPORT_TOL = 1e-9
 #: Quantum of the hyperplane keys that pair a facet with its mirror in a neighbour.
@@ -123,10 +128,22 @@ def _feasible_set(mpqp, regions, scale):
         reach = _daqp.lp_min(c, A_lp, b_lp)
         if reach is None or abs(-reach - b[f]) <= BOUNDARY_TOL * scale:
             res = solve_lp(c, A_lp, b_lp)  # near the facet, or no answer from DAQP: certified
-            boundary[f] = res.optimal and -res.fun <= b[f] + SUPPORT_TOL * scale
+            boundary[f] = (not res.optimal or -res.fun <= b[f] + SUPPORT_TOL * scale
+                           or not _region_beyond(regions, A[f], b[f] + SUPPORT_TOL * scale))
         else:
             boundary[f] = -reach <= b[f]
     return Polytope(A[boundary], b[boundary]).minimal()
+
+
+def _region_beyond(regions, a, beta):
+    """Whether some region has points with ``a x > beta`` (``a`` a unit row): its Chebyshev
+    ball shows it, or else one LP over the region does."""
+    for r in regions:
+        if a @ r.interior_point + r.radius > beta:
+            return True
+        if reaches(a[None], np.array([beta]), r.polytope.A, r.polytope.b)[0] > 0:
+            return True
+    return False
 
 
 def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, progress, exhaustive,

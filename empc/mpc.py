@@ -26,7 +26,16 @@ def _check_psd(M, name, strict):
 
 
 class LQR(NamedTuple):
-    """The infinite-horizon LQR: ``u = K x`` with ``K`` (nu, nx), cost-to-go ``xᵀPx``, ``P`` (nx, nx)."""
+    """The infinite-horizon LQR of ``(A, B, Q, R)``.
+
+    Attributes
+    ----------
+    K : ndarray, shape (nu, nx)
+        The gain of ``u = K x``.
+    P : ndarray, shape (nx, nx)
+        The stabilizing solution of the discrete algebraic Riccati equation: the cost-to-go
+        ``xᵀPx`` of ``Σ xᵀQx + uᵀRu``.
+    """
 
     K: np.ndarray
     P: np.ndarray
