@@ -7,8 +7,9 @@ violation; ties go to the lowest region index), so both methods return the same 
 except on exact ties.  The law is continuous there, so ``u`` agrees either way; the gradient
 is that region's ``K``.
 
-Work is done in chunks of points so memory stays bounded for any batch size, and every step
-is a vectorized numpy operation (no Python loop over points).
+The scan and the tree answer through the compiled loops over states of :mod:`empc._locate`
+(numba, one core, no per-state Python); :class:`RegionStack` works in chunks of points with
+numpy, so its memory stays bounded for any batch size.
 
 The stacked layout (each region's rows padded to a common count) and the rule that picks the
 region a point is most inside are shared by :class:`StackedHalfspaces` (a partition's scan),
@@ -17,21 +18,18 @@ walk has found so far) and :meth:`learn.regions.NetRegions.locate`.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+from . import _locate
 from ._hrep import quantized_unique, unit_rows, vertices
 from ._validation import KeepsArraysReadOnly
 
 __all__ = ["StackedHalfspaces", "BinarySearchTree", "RegionStack", "LOCATORS"]
 
-#: Points processed at once (bounds the temporaries to a few tens of MB).
-CHUNK = 16_384
 #: Row violations formed at once by :class:`RegionStack` (32 MiB).
 CHUNK_ENTRIES = 2**22
-
-#: Trees with at most this many inner nodes are descended through one product per chunk.
-SMALL_TREE = 64
 
 
 def _padded(rows):
@@ -67,34 +65,6 @@ def _most_inside(worst, cand, tol):
     rows = np.arange(len(worst))
     chosen = best if cand is None else cand[rows, best]
     return np.where(worst[rows, best] <= tol, chosen, -1)
-
-
-def _best_candidate(X, cand, A_pad, b_pad, tol):
-    """Among candidate regions ``cand`` (N, c) (-1 = none), the one each point is most inside.
-
-    Returns the region index per point, -1 if no candidate contains it within ``tol``.
-    Candidates are left-aligned; points are bucketed by their number of candidates (widths
-    1, 2, 4, …) so that a few crowded leaves or boxes do not pad every point's work.
-    """
-    count = (cand >= 0).sum(axis=1)
-    out = np.full(len(X), -1, dtype=np.int64)
-    lo, width = 0, 1
-    while lo < cand.shape[1]:
-        width = min(width, cand.shape[1])
-        sel = np.flatnonzero((count > lo) & (count <= width))
-        if len(sel):
-            out[sel] = _best_of(X[sel], cand[sel, :width], A_pad, b_pad, tol)
-        lo, width = width, 2 * width
-    return out
-
-
-def _best_of(X, cand, A_pad, b_pad, tol):
-    safe = np.maximum(cand, 0)
-    # viol[n, c] = max_m (A[cand] x - b)
-    viol = np.einsum("ncmk,nk->ncm", A_pad[safe], X) - b_pad[safe]
-    worst = viol.max(axis=2)
-    worst[cand < 0] = np.inf
-    return _most_inside(worst, cand, tol)
 
 
 @dataclass(frozen=True, eq=False)
@@ -180,15 +150,7 @@ class StackedHalfspaces(KeepsArraysReadOnly):
             Region indices, -1 where no region contains the point.
         """
         out = np.empty(len(X), dtype=np.int64)
-        for s in range(0, len(X), CHUNK):
-            x = X[s:s + CHUNK]
-            inbox = np.all((x[:, None, :] >= self.lb - tol) & (x[:, None, :] <= self.ub + tol), axis=2)
-            count = inbox.sum(axis=1)
-            width = max(1, int(count.max()))
-            # candidate regions per point, left-aligned, -1 padded
-            order = np.argsort(~inbox, axis=1, kind="stable")[:, :width]
-            cand = np.where(np.arange(width) < count[:, None], order, -1)
-            out[s:s + CHUNK] = _best_candidate(x, cand, self.A_pad, self.b_pad, tol)
+        _locate.scan_locate(X, self.lb, self.ub, self.A_pad, self.b_pad, float(tol), out)
         return out
 
 
@@ -302,61 +264,35 @@ class BinarySearchTree(KeepsArraysReadOnly):
         return sum(a.nbytes for a in (self.h, self.beta, self.children, self.leaf_candidates, self.A_pad, self.b_pad))
 
     def locate(self, X, tol):
-        tables = self._descent_tables()
+        """The region each point is most inside among its leaf's candidates (to ``tol``).
+
+        Parameters
+        ----------
+        X : ndarray, shape (N, nx)
+        tol : float
+
+        Returns
+        -------
+        ndarray of int, shape (N,)
+            Region indices, -1 where no candidate contains the point.
+        """
+        M, c, child = self._descent_tables
         out = np.empty(len(X), dtype=np.int64)
-        for s in range(0, len(X), CHUNK):
-            x = X[s:s + CHUNK]
-            leaf, _, _ = self._descend(x, tables)
-            out[s:s + CHUNK] = _best_candidate(x, self.leaf_candidates[leaf], self.A_pad, self.b_pad, tol)
+        _locate.tree_locate(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
+                            self.b_pad, float(tol), out)
         return out
 
-
-    def _descent_tables(self, domain=None):
-        """Rows ``M x - c`` evaluated per chunk, and a child table in which leaves are absorbing.
-
-        Rows ``0 … n-1`` are the unit-normalized node hyperplanes, row ``n`` reads ``+inf``
-        (every leaf looks there, so it steps to itself and leaves the margin alone), and the
-        rows after it are the feasible set's ``domain = (D, d)``, if given.  Node ``n + j`` is leaf ``j``: every point takes
-        the same number of steps (the depth), with no compaction of the batch between levels.
-        """
-        D, d = (np.zeros((0, self.h.shape[1])), np.zeros(0)) if domain is None else domain
+    @cached_property
+    def _descent_tables(self):
+        """Unit node hyperplanes ``M`` (n, nx), ``c`` (n,) and a child table (n + leaves, 2) in
+        which node ``n + j`` is leaf ``j``, absorbing: every point takes ``depth`` steps (a
+        single-leaf tree still one, through its dummy root)."""
         norms = np.linalg.norm(self.h, axis=1)
         norms[norms == 0] = 1.0
         n = len(self.h)
-        M = np.vstack([self.h / norms[:, None], np.zeros((1, self.h.shape[1])), D])
-        c = np.concatenate([self.beta / norms, [-np.inf], d])
         child = np.where(self.children >= 0, self.children, n + (-1 - self.children))
         absorbing = np.repeat(np.arange(n, n + len(self.leaf_law))[:, None], 2, axis=1)
-        return M, c, np.vstack([child, absorbing])
-
-    def _descend(self, x, tables):
-        """Leaf (N,), smallest distance to a hyperplane on the path (N,), worst domain row (N,)
-        (None without domain rows).
-
-        A small tree evaluates all its nodes with one product and reads each point's node
-        from it; a large one (more nodes than ``SMALL_TREE``) gathers each point's node row
-        per level instead, which costs the depth rather than the size of the tree.
-        """
-        M, c, child = tables
-        n, N = len(self.h), len(x)
-        node = np.zeros(N, dtype=np.int64)
-        margin = np.full(N, np.inf)
-        small = n <= SMALL_TREE
-        if small:
-            P = M @ x.T - c[:, None]                   # every node's side and domain row, one product
-            flat, cols = P.ravel(), np.arange(N)
-        for _ in range(max(self.depth, 1)):            # a single-leaf tree still has its dummy root
-            row = np.minimum(node, n)
-            if small:
-                val = flat[row * N + cols]
-            else:
-                val = np.einsum("nk,nk->n", M[row], x) - c[row]
-            np.minimum(margin, np.abs(val), out=margin)
-            node = child[node, (val > 0).view(np.int8)]
-        if len(M) == n + 1:
-            return node - n, margin, None
-        worst = P[n + 1:].max(axis=0) if small else (M[n + 1:] @ x.T - c[n + 1:, None]).max(axis=0)
-        return node - n, margin, worst
+        return (self.h / norms[:, None], self.beta / norms, np.ascontiguousarray(np.vstack([child, absorbing])))
 
     def locate_law(self, X, tol, domain, law_ids):
         """Law index per point (-1 outside), skipping the region test where the leaf decides.
@@ -380,18 +316,12 @@ class BinarySearchTree(KeepsArraysReadOnly):
         -------
         ndarray of int, shape (N,)
         """
-        tables = self._descent_tables(domain)
+        M, c, child = self._descent_tables
         out = np.empty(len(X), dtype=np.int64)
-        for s in range(0, len(X), CHUNK):
-            x = X[s:s + CHUNK]
-            leaf, margin, worst = self._descend(x, tables)
-            inside = worst <= tol
-            law = np.where(inside, self.leaf_law[leaf], -1)
-            exact = np.flatnonzero(inside & ((law < 0) | (margin <= tol)))
-            if len(exact):
-                region = _best_candidate(x[exact], self.leaf_candidates[leaf[exact]], self.A_pad, self.b_pad, tol)
-                law[exact] = np.where(region >= 0, law_ids[np.maximum(region, 0)], -1)
-            out[s:s + CHUNK] = law
+        _locate.tree_locate_law(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
+                                self.b_pad, float(tol), np.ascontiguousarray(domain[0], dtype=float),
+                                np.ascontiguousarray(domain[1], dtype=float), self.leaf_law,
+                                np.asarray(law_ids, dtype=np.int64), out)
         return out
 
 

@@ -7,6 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import _locate
 from ._validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
 from .exceptions import InfeasibleError, InvalidValueError
 from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
@@ -315,54 +316,63 @@ class Partition(KeepsArraysReadOnly):
         method, tol, strict
             As for :meth:`locate`.
         """
-        X = as_points(points, self.nx, copy=False)
+        return self._laws_at(points, method, tol, strict, want_u=True, want_J=True)
+
+    def _laws_at(self, points, method, tol, strict, want_u, want_J):
+        """``(u, J)`` as :meth:`evaluate_and_jacobian` gives them; an output not wanted is None
+        (its compiled loop skips it)."""
+        X = np.ascontiguousarray(as_points(points, self.nx, copy=False), dtype=float)
         if not self.regions:
-            idx = self.locate(X, method=method, tol=tol, strict=strict)
-            return np.full((len(X), self.nu), np.nan), np.full((len(X), self.nu, self.nx), np.nan)
-        if self._law_lookup_is_exact(method):
+            self.locate(X, method=method, tol=tol, strict=strict)
+            law = np.full(len(X), -1, dtype=np.int64)
+            gains, offsets = np.zeros((1, self.nu, self.nx)), np.zeros((1, self.nu))
+        elif self._law_lookup_is_exact(method):
             tol = as_positive(tol, "tol", strict=False)
             dom = self.feasible_set._unit
-            idx = self.locator("tree").locate_law(X, tol, (dom[0], dom[1]), self.law_ids)
+            law = self.locator("tree").locate_law(X, tol, (dom[0], dom[1]), self.law_ids)
             if strict:
-                _raise_if_outside(idx)
+                _raise_if_outside(law)
             gains, offsets = self._distinct_laws
         else:
             idx = self.locate(X, method=method, tol=tol, strict=strict)
-            gains, offsets = self._laws
-        safe = np.maximum(idx, 0)
-        K = gains[safe]
-        u = np.einsum("nij,nj->ni", K, X) + offsets[safe]
-        outside = idx < 0
-        if outside.any():
-            u[outside] = np.nan
-            K[outside] = np.nan
-        return u, K
+            law = np.where(idx >= 0, self.law_ids[np.maximum(idx, 0)], -1)
+            gains, offsets = self._distinct_laws
+        u = np.empty((len(X), self.nu) if want_u else (0, self.nu))
+        J = np.empty((len(X), self.nu, self.nx) if want_J else (0, self.nu, self.nx))
+        _locate.apply_laws(X, law, gains, offsets, u, J, want_u, want_J)
+        return (u if want_u else None), (J if want_J else None)
 
-    def evaluate(self, points, **kwargs):
+    def evaluate(self, points, *, method="auto", tol=1e-9, strict=False):
         """Explicit input law ``u*(x)``, shape ``(N, nu)``; NaN rows outside.
 
         Parameters
         ----------
         points : array_like, shape (N, nx)
-        **kwargs
-            ``method``, ``tol`` and ``strict``, as for :meth:`locate`.
+        method, tol, strict
+            As for :meth:`locate`.
         """
-        return self.evaluate_and_jacobian(points, **kwargs)[0]
+        return self._laws_at(points, method, tol, strict, want_u=True, want_J=False)[0]
 
-    def jacobian(self, points, **kwargs):
-        """Gradient ``∂u*/∂x`` (the region's ``K``), shape ``(N, nu, nx)``; NaN outside."""
-        return self.evaluate_and_jacobian(points, **kwargs)[1]
+    def jacobian(self, points, *, method="auto", tol=1e-9, strict=False):
+        """Gradient ``∂u*/∂x`` (the region's ``K``), shape ``(N, nu, nx)``; NaN outside.
+
+        Parameters
+        ----------
+        points : array_like, shape (N, nx)
+        method, tol, strict
+            As for :meth:`locate`.
+        """
+        return self._laws_at(points, method, tol, strict, want_u=False, want_J=True)[1]
 
     def value(self, points, **kwargs):
         """Value function ``V*(x)``, shape ``(N,)``; NaN outside."""
-        X = as_points(points, self.nx, copy=False)
+        X = np.ascontiguousarray(as_points(points, self.nx, copy=False), dtype=float)
         idx = self.locate(X, **kwargs)
         if not self.regions:
             return np.full(len(X), np.nan)
         P, q, r = self._values
-        safe = np.maximum(idx, 0)
-        V = 0.5 * np.einsum("ni,nij,nj->n", X, P[safe], X) + np.einsum("ni,ni->n", q[safe], X) + r[safe]
-        V[idx < 0] = np.nan
+        V = np.empty(len(X))
+        _locate.apply_values(X, idx, P, q, r, V)
         return V
 
     def verify(self, n=10_000, rng=None, **kwargs):
