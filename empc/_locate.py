@@ -15,30 +15,35 @@ import numba
 import numpy as np
 
 
+# The helpers take a state as (X, n) and a leaf as (table, row) rather than as slices: a
+# slice is a new array view, whose reference counting cost several times the arithmetic.
+
+
 @numba.njit(cache=True, inline="always")
-def _worst_row(A_pad, b_pad, r, x):
-    """Largest violation ``max_i (A[r, i] x - b[r, i])`` of region ``r``'s padded rows."""
+def _worst_row(A_pad, b_pad, r, X, n):
+    """Largest violation ``max_i (A[r, i] x - b[r, i])`` of region ``r``'s padded rows at ``X[n]``."""
     worst = -np.inf
     for i in range(A_pad.shape[1]):
         s = 0.0
-        for k in range(x.shape[0]):
-            s += A_pad[r, i, k] * x[k]
+        for k in range(X.shape[1]):
+            s += A_pad[r, i, k] * X[n, k]
         v = s - b_pad[r, i]
         if v > worst:
             worst = v
     return worst
 
 
-@numba.njit(cache=True)
-def _most_inside(x, cand, A_pad, b_pad, tol):
-    """Among the regions ``cand`` (-1 padded at the end) the one ``x`` is most inside, or -1."""
+@numba.njit(cache=True, inline="always")
+def _most_inside(X, n, cand, leaf, A_pad, b_pad, tol):
+    """Among the regions ``cand[leaf]`` (increasing, -1 padded at the end) the one ``X[n]`` is
+    most inside, or -1."""
     best, chosen = np.inf, -1
-    for j in range(cand.shape[0]):
-        r = cand[j]
+    for j in range(cand.shape[1]):
+        r = cand[leaf, j]
         if r < 0:
             break
-        w = _worst_row(A_pad, b_pad, r, x)
-        if w < best or (w == best and r < chosen):
+        w = _worst_row(A_pad, b_pad, r, X, n)
+        if w < best:  # ties keep the lower index
             best, chosen = w, r
     return chosen if best <= tol else -1
 
@@ -60,88 +65,111 @@ def scan_locate(X, lb, ub, A_pad, b_pad, tol, out):
     """
     R, nx = lb.shape
     for n in range(X.shape[0]):
-        x = X[n]
         best, chosen = np.inf, -1
         for r in range(R):
             inbox = True
             for k in range(nx):
-                if not (x[k] >= lb[r, k] - tol and x[k] <= ub[r, k] + tol):
+                if not (X[n, k] >= lb[r, k] - tol and X[n, k] <= ub[r, k] + tol):
                     inbox = False
                     break
             if inbox:
-                w = _worst_row(A_pad, b_pad, r, x)
+                w = _worst_row(A_pad, b_pad, r, X, n)
                 if w < best:  # regions in increasing order: ties keep the lower index
                     best, chosen = w, r
         out[n] = chosen if best <= tol else -1
 
 
-@numba.njit(cache=True, inline="always")
-def _descend(x, M, c, child, depth):
-    """Leaf of ``x`` and its smallest distance to a hyperplane on its path.
+#: States descended together: their paths are independent, so the processor overlaps the
+#: latencies of one state's chain of loads with the others' (one at a time, each step waits on
+#: the last).
+BLOCK = 16
 
-    Node ``n`` (the number of inner nodes) onwards are the leaves, absorbing: every state takes
-    ``depth`` steps, so the loop's trip count does not depend on the state.
+
+@numba.njit(cache=True, inline="always")
+def _descend_block(X, start, count, M, c, child, depth, leaf, margin):
+    """Leaves ``leaf[:count]`` of ``X[start:start + count]`` and their smallest distances
+    ``margin[:count]`` to a hyperplane on their paths.
+
+    ``M`` (n + 1, nx), ``c`` (n + 1,) hold the n inner nodes' unit hyperplanes and a last row
+    that reads ``+inf``; ``child`` (n + leaves, 2) makes node ``n + j`` leaf ``j``, absorbing.
+    Every state takes ``depth`` steps and every leaf reads the last row: no branch depends on
+    the state, so none is mispredicted.
     """
-    n = M.shape[0]
-    node, margin = 0, np.inf
+    n = M.shape[0] - 1
+    for j in range(count):
+        leaf[j], margin[j] = 0, np.inf
     for _ in range(depth):
-        if node < n:
+        for j in range(count):
+            node = leaf[j]
+            row = min(node, n)
             s = 0.0
-            for k in range(x.shape[0]):
-                s += M[node, k] * x[k]
-            v = s - c[node]
-            a = abs(v)
-            if a < margin:
-                margin = a
-            node = child[node, 1 if v > 0 else 0]
-    return node - n, margin
+            for k in range(X.shape[1]):
+                s += M[row, k] * X[start + j, k]
+            v = s - c[row]
+            margin[j] = min(margin[j], abs(v))
+            leaf[j] = child[node, 1 if v > 0 else 0]
+    for j in range(count):
+        leaf[j] -= n
 
 
 @numba.njit(cache=True)
 def tree_locate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, out):
     """Region per state ``out`` (N,): descend, then the exact test among the leaf's candidates.
 
-    ``M`` (n, nx), ``c`` (n,) are the inner nodes' unit hyperplanes, ``child`` (n + leaves, 2)
-    the children (leaves absorbing, see :func:`_descend`), ``depth`` the steps taken.
+    ``M``, ``c``, ``child`` as :func:`_descend_block` takes them, ``depth`` the steps taken.
     """
+    margin = np.empty(BLOCK)
+    for start in range(0, X.shape[0], BLOCK):
+        count = min(BLOCK, X.shape[0] - start)
+        _descend_block(X, start, count, M, c, child, depth, out[start:start + count], margin)
     for n in range(X.shape[0]):
-        leaf, _ = _descend(X[n], M, c, child, depth)
-        out[n] = _most_inside(X[n], leaf_candidates[leaf], A_pad, b_pad, tol)
+        out[n] = _most_inside(X, n, leaf_candidates, out[n], A_pad, b_pad, tol)
 
 
 @numba.njit(cache=True)
-def tree_locate_law(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, d, leaf_law,
-                    law_ids, out):
-    """Law per state ``out`` (N,), -1 outside the domain ``D x ≤ d`` (unit rows, to ``tol``).
+def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, d, leaf_law,
+                  law_ids, gains, offsets, law, u, J, want_u, want_J):
+    """Law per state ``law`` (N,), -1 outside the domain ``D x ≤ d`` (unit rows, to ``tol``),
+    and ``u``, ``J`` as :func:`apply_laws` writes them.
 
     The leaf decides where its candidates share a law and the state is farther than ``tol``
     from every hyperplane on its path; elsewhere the exact test among the leaf's candidates.
+    Those states are marked ``-2 - leaf`` in a first loop and tested in a second: the first
+    stays small enough for the compiler to keep it tight (with the test inlined in it, it ran
+    three times slower).
     """
+    leaf = np.empty(BLOCK, dtype=np.int64)
+    margin = np.empty(BLOCK)
+    for start in range(0, X.shape[0], BLOCK):
+        count = min(BLOCK, X.shape[0] - start)
+        _descend_block(X, start, count, M, c, child, depth, leaf, margin)
+        for j in range(count):
+            n = start + j
+            worst = -np.inf
+            for i in range(D.shape[0]):
+                s = 0.0
+                for k in range(X.shape[1]):
+                    s += D[i, k] * X[n, k]
+                worst = max(worst, s - d[i])
+            if not worst <= tol:
+                law[n] = -1
+            elif leaf_law[leaf[j]] < 0 or margin[j] <= tol:
+                law[n] = -2 - leaf[j]
+            else:
+                law[n] = leaf_law[leaf[j]]
     for n in range(X.shape[0]):
-        x = X[n]
-        leaf, margin = _descend(x, M, c, child, depth)
-        worst = -np.inf
-        for i in range(D.shape[0]):
-            s = 0.0
-            for k in range(x.shape[0]):
-                s += D[i, k] * x[k]
-            v = s - d[i]
-            if v > worst:
-                worst = v
-        if not worst <= tol:
-            out[n] = -1
-            continue
-        law = leaf_law[leaf]
-        if law < 0 or margin <= tol:
-            r = _most_inside(x, leaf_candidates[leaf], A_pad, b_pad, tol)
-            law = law_ids[r] if r >= 0 else -1
-        out[n] = law
+        if law[n] <= -2:
+            r = _most_inside(X, n, leaf_candidates, -2 - law[n], A_pad, b_pad, tol)
+            law[n] = law_ids[r] if r >= 0 else -1
+    if want_u or want_J:
+        apply_laws(X, law, gains, offsets, u, J, want_u, want_J)
 
 
 @numba.njit(cache=True)
 def apply_laws(X, law, gains, offsets, u, J, want_u, want_J):
     """``u[n] = gains[law[n]] x_n + offsets[law[n]]`` and ``J[n] = gains[law[n]]``; NaN where
-    ``law[n] < 0``.  Only the outputs asked for (``want_u``, ``want_J``) are written.
+    ``law[n] < 0``.  Only the outputs asked for (``want_u``, ``want_J``) are written, each in a
+    loop of its own (one loop testing both flags per state ran twice as long).
 
     Parameters
     ----------
@@ -154,23 +182,23 @@ def apply_laws(X, law, gains, offsets, u, J, want_u, want_J):
     want_u, want_J : bool
     """
     nu, nx = gains.shape[1], gains.shape[2]
-    for n in range(X.shape[0]):
-        g = law[n]
-        if g < 0:
-            if want_u:
-                u[n, :] = np.nan
-            if want_J:
-                J[n, :, :] = np.nan
-            continue
-        for i in range(nu):
-            if want_u:
-                s = 0.0
+    if want_u:
+        for n in range(X.shape[0]):
+            g = law[n]
+            for i in range(nu):
+                if g < 0:
+                    u[n, i] = np.nan
+                else:
+                    s = 0.0
+                    for k in range(nx):
+                        s += gains[g, i, k] * X[n, k]
+                    u[n, i] = s + offsets[g, i]
+    if want_J:
+        for n in range(X.shape[0]):
+            g = law[n]
+            for i in range(nu):
                 for k in range(nx):
-                    s += gains[g, i, k] * X[n, k]
-                u[n, i] = s + offsets[g, i]
-            if want_J:
-                for k in range(nx):
-                    J[n, i, k] = gains[g, i, k]
+                    J[n, i, k] = gains[g, i, k] if g >= 0 else np.nan
 
 
 @numba.njit(cache=True)

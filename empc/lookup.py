@@ -284,18 +284,21 @@ class BinarySearchTree(KeepsArraysReadOnly):
 
     @cached_property
     def _descent_tables(self):
-        """Unit node hyperplanes ``M`` (n, nx), ``c`` (n,) and a child table (n + leaves, 2) in
-        which node ``n + j`` is leaf ``j``, absorbing: every point takes ``depth`` steps (a
-        single-leaf tree still one, through its dummy root)."""
+        """Unit node hyperplanes ``M`` (n + 1, nx), ``c`` (n + 1,) with a last row that reads
+        ``+inf``, and a child table (n + leaves, 2) in which node ``n + j`` is leaf ``j``,
+        absorbing: every point takes ``depth`` steps (a single-leaf tree still one, through its
+        dummy root), with no branch on its path (:func:`empc._locate._descend_block`)."""
         norms = np.linalg.norm(self.h, axis=1)
         norms[norms == 0] = 1.0
         n = len(self.h)
         child = np.where(self.children >= 0, self.children, n + (-1 - self.children))
         absorbing = np.repeat(np.arange(n, n + len(self.leaf_law))[:, None], 2, axis=1)
-        return (self.h / norms[:, None], self.beta / norms, np.ascontiguousarray(np.vstack([child, absorbing])))
+        M = np.vstack([self.h / norms[:, None], np.zeros((1, self.h.shape[1]))])
+        return M, np.append(self.beta / norms, -np.inf), np.ascontiguousarray(np.vstack([child, absorbing]))
 
-    def locate_law(self, X, tol, domain, law_ids):
-        """Law index per point (-1 outside), skipping the region test where the leaf decides.
+    def evaluate_laws(self, X, tol, domain, law_ids, gains, offsets, u, J):
+        """Law index per point (-1 outside), skipping the region test where the leaf decides,
+        with the law's ``u`` and gain written in the same pass.
 
         Exact for a *complete* partition with its exact feasible set ``domain`` (rows of unit
         norm): the union of the regions is then ``domain``, so a point of ``domain`` in a leaf's
@@ -311,18 +314,25 @@ class BinarySearchTree(KeepsArraysReadOnly):
         domain : (ndarray (m, nx), ndarray (m,))
             The feasible set's unit-normalized rows.
         law_ids : ndarray of int, shape (n_regions,)
+        gains : ndarray, shape (n_laws, nu, nx)
+        offsets : ndarray, shape (n_laws, nu)
+        u : ndarray, shape (N, nu) or (0, nu)
+            Written with ``gains x + offsets`` (NaN outside) unless it has no rows.
+        J : ndarray, shape (N, nu, nx) or (0, nu, nx)
+            Written with the gains (NaN outside) unless it has no rows.
 
         Returns
         -------
         ndarray of int, shape (N,)
         """
         M, c, child = self._descent_tables
-        out = np.empty(len(X), dtype=np.int64)
-        _locate.tree_locate_law(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
-                                self.b_pad, float(tol), np.ascontiguousarray(domain[0], dtype=float),
-                                np.ascontiguousarray(domain[1], dtype=float), self.leaf_law,
-                                np.asarray(law_ids, dtype=np.int64), out)
-        return out
+        law = np.empty(len(X), dtype=np.int64)
+        _locate.tree_evaluate(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
+                              self.b_pad, float(tol), np.ascontiguousarray(domain[0], dtype=float),
+                              np.ascontiguousarray(domain[1], dtype=float), self.leaf_law,
+                              np.asarray(law_ids, dtype=np.int64), gains, offsets, law, u, J,
+                              len(u) > 0, len(J) > 0)
+        return law
 
 
 class RegionStack:

@@ -307,7 +307,7 @@ class Partition(KeepsArraysReadOnly):
 
         With the tree on a complete partition the location stops at the *law*: where all
         regions a leaf of the tree may contain share one law, no region test is needed, only
-        the test against the feasible set (:meth:`BinarySearchTree.locate_law`); points near
+        the test against the feasible set (:meth:`BinarySearchTree.evaluate_laws`); points near
         a hyperplane of their search path still get the region :meth:`locate` gives.
 
         Parameters
@@ -322,24 +322,22 @@ class Partition(KeepsArraysReadOnly):
         """``(u, J)`` as :meth:`evaluate_and_jacobian` gives them; an output not wanted is None
         (its compiled loop skips it)."""
         X = np.ascontiguousarray(as_points(points, self.nx, copy=False), dtype=float)
+        u = np.empty((len(X) if want_u else 0, self.nu))
+        J = np.empty((len(X) if want_J else 0, self.nu, self.nx))
         if not self.regions:
             self.locate(X, method=method, tol=tol, strict=strict)
-            law = np.full(len(X), -1, dtype=np.int64)
-            gains, offsets = np.zeros((1, self.nu, self.nx)), np.zeros((1, self.nu))
+            u[:], J[:] = np.nan, np.nan
         elif self._law_lookup_is_exact(method):
             tol = as_positive(tol, "tol", strict=False)
             dom = self.feasible_set._unit
-            law = self.locator("tree").locate_law(X, tol, (dom[0], dom[1]), self.law_ids)
+            law = self.locator("tree").evaluate_laws(X, tol, (dom[0], dom[1]), self.law_ids,
+                                                     *self._distinct_laws, u, J)
             if strict:
                 _raise_if_outside(law)
-            gains, offsets = self._distinct_laws
         else:
             idx = self.locate(X, method=method, tol=tol, strict=strict)
             law = np.where(idx >= 0, self.law_ids[np.maximum(idx, 0)], -1)
-            gains, offsets = self._distinct_laws
-        u = np.empty((len(X), self.nu) if want_u else (0, self.nu))
-        J = np.empty((len(X), self.nu, self.nx) if want_J else (0, self.nu, self.nx))
-        _locate.apply_laws(X, law, gains, offsets, u, J, want_u, want_J)
+            _locate.apply_laws(X, law, *self._distinct_laws, u, J, want_u, want_J)
         return (u if want_u else None), (J if want_J else None)
 
     def evaluate(self, points, *, method="auto", tol=1e-9, strict=False):
