@@ -1,5 +1,5 @@
 """The compiled point location of :mod:`empc.lookup` (numba): the stacked scan, the tree
-descent, and the loops that write ``u``, ``∂u/∂x`` and ``V`` per state.
+descent, the loops that write ``u``, ``∂u/∂x`` and ``V`` per state, and the tree's greedy build.
 
 All compiled lookup code lives in this one module on purpose: numba's on-disk cache
 (``cache=True``) is invalidated by changes to a function's own file only, so a kernel that
@@ -221,3 +221,127 @@ def apply_values(X, region, P, q, r, V):
             quad += X[n, a] * s
             lin += q[j, a] * X[n, a]
         V[n] = 0.5 * quad + lin + r[j]
+
+
+@numba.njit(cache=True)
+def greedy_tree(side, law_ids, max_nodes, max_work):
+    """The search tree's greedy build (Tøndel et al. 2003) on the table of region sides.
+
+    Parameters
+    ----------
+    side : ndarray of int8, shape (H, R)
+        ``-1`` region ``r`` entirely in ``h_kᵀx ≤ β_k``, ``+1`` entirely ``≥``, ``0`` cut.
+    law_ids : ndarray of int64, shape (R,)
+    max_nodes : int
+        The build stops, failed, when it needs more inner nodes.
+    max_work : int
+        ... or when it has read more entries of ``side`` (a deterministic bound on its time).
+
+    Returns
+    -------
+    node_k : ndarray of int64, shape (n,)
+        Each inner node's hyperplane; ``n = -1`` (an empty array, ``ok`` False) on failure.
+    children : ndarray of int64, shape (n, 2)
+        Left (``≤``) and right child; ``-1 - j`` is leaf ``j``.
+    leaves : list of ndarray of int64
+        Each leaf's candidate regions, increasing.
+    depth : int
+    ok : bool
+
+    Notes
+    -----
+    A node splits on the hyperplane that minimizes its larger child, among those that leave
+    neither child with all its candidates (ties to the lowest index); it stays a leaf where its
+    candidates share one law or no hyperplane splits them.  A hyperplane that does not split a
+    node's candidates does not split any subset of them, so each node hands its children only
+    the splitting ones.  Nodes are expanded depth first, left child first.
+    """
+    R, n_h = side.shape[1], side.shape[0]
+    cands = [np.arange(R)]
+    usefuls = [np.arange(n_h)]
+    depths = [0]
+    parents = [-1]
+    which = [0]
+    node_k = []
+    left = []
+    right = []
+    leaves = [np.arange(0)]
+    leaves.pop()
+    max_depth, work = 0, 0
+    while len(cands):
+        cand, useful, depth, parent, w = cands.pop(), usefuls.pop(), depths.pop(), parents.pop(), which.pop()
+        max_depth = max(max_depth, depth)
+        node, child_useful = -1, useful[:0]
+        multi = False
+        for j in range(1, len(cand)):
+            if law_ids[cand[j]] != law_ids[cand[0]]:
+                multi = True
+                break
+        if multi and len(useful):
+            work += len(useful) * len(cand)
+            if work > max_work:
+                return np.zeros(0, np.int64), np.zeros((0, 2), np.int64), leaves, max_depth, False
+            keep = np.empty(len(useful), np.int64)
+            nk, best, best_j = 0, len(cand) + 1, -1
+            for a in range(len(useful)):
+                k = useful[a]
+                n_left, n_right = 0, 0
+                for r in cand:
+                    s = side[k, r]
+                    if s <= 0:
+                        n_left += 1
+                    if s >= 0:
+                        n_right += 1
+                if n_left < len(cand) and n_right < len(cand):
+                    worst = max(n_left, n_right)
+                    if worst < best:
+                        best, best_j = worst, nk
+                    keep[nk] = k
+                    nk += 1
+            if nk:
+                node = keep[best_j]
+                child_useful = np.concatenate((keep[:best_j], keep[best_j + 1:nk]))
+        if node >= 0 and len(node_k) >= max_nodes:
+            return np.zeros(0, np.int64), np.zeros((0, 2), np.int64), leaves, max_depth, False
+        if node < 0:
+            code = -1 - len(leaves)
+            leaves.append(cand)
+        else:
+            code = len(node_k)
+            node_k.append(node)
+            left.append(0)
+            right.append(0)
+            n_l, n_r = 0, 0
+            for r in cand:
+                n_l += side[node, r] <= 0
+                n_r += side[node, r] >= 0
+            lc, rc = np.empty(n_l, np.int64), np.empty(n_r, np.int64)
+            i_l, i_r = 0, 0
+            for r in cand:
+                if side[node, r] <= 0:
+                    lc[i_l] = r
+                    i_l += 1
+                if side[node, r] >= 0:
+                    rc[i_r] = r
+                    i_r += 1
+            cands.append(rc)  # the left child is pushed last, so popped first
+            cands.append(lc)
+            usefuls.append(child_useful)
+            usefuls.append(child_useful)
+            depths.append(depth + 1)
+            depths.append(depth + 1)
+            parents.append(code)
+            parents.append(code)
+            which.append(1)
+            which.append(0)
+        if parent >= 0:
+            if w == 0:
+                left[parent] = code
+            else:
+                right[parent] = code
+    n = len(node_k)
+    children = np.empty((n, 2), np.int64)
+    out_k = np.empty(n, np.int64)
+    for i in range(n):
+        out_k[i], children[i, 0], children[i, 1] = node_k[i], left[i], right[i]
+    return out_k, children, leaves, max_depth, True

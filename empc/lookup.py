@@ -17,6 +17,7 @@ region a point is most inside are shared by :class:`StackedHalfspaces` (a partit
 walk has found so far) and :meth:`learn.regions.NetRegions.locate`.
 """
 
+import time
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -25,9 +26,12 @@ import numpy as np
 from . import _locate
 from ._hrep import quantized_unique, unit_rows, vertices
 from ._validation import KeepsArraysReadOnly
+from .exceptions import SolverError
 
 __all__ = ["StackedHalfspaces", "BinarySearchTree", "RegionStack", "LOCATORS"]
 
+#: No bound on the tree's build (nodes, work).
+_BIG = 2**62
 #: Row violations formed at once by :class:`RegionStack` (32 MiB).
 CHUNK_ENTRIES = 2**22
 
@@ -96,15 +100,17 @@ class StackedHalfspaces(KeepsArraysReadOnly):
         Parameters
         ----------
         regions : sequence of Region
-        region_vertices : sequence of ndarray, shapes (nv_r, nx)
-            The vertices of each region, for its bounding box.
+        region_vertices : sequence of ndarray (nv_r, nx) or None
+            The vertices of each region, for its bounding box (none where None or empty).
 
         Returns
         -------
         StackedHalfspaces
         """
-        lb = np.array([V.min(axis=0) for V in region_vertices])
-        ub = np.array([V.max(axis=0) for V in region_vertices])
+        nx = regions[0].polytope.dim
+        known = [V is not None and len(V) > 0 for V in region_vertices]
+        lb = np.array([V.min(axis=0) if k else np.full(nx, -np.inf) for V, k in zip(region_vertices, known)])
+        ub = np.array([V.max(axis=0) if k else np.full(nx, np.inf) for V, k in zip(region_vertices, known)])
         A_pad, b_pad = _padded(_region_rows(regions))
         return cls(lb, ub, A_pad, b_pad)
 
@@ -181,7 +187,8 @@ class BinarySearchTree(KeepsArraysReadOnly):
     search tree", Automatica 39(5), 2003.  A region is sent to the side of a hyperplane that
     contains all its vertices, to both sides when the hyperplane cuts it; candidates are
     therefore a superset of the regions meeting a node's cell, and the exact leaf test keeps
-    the answer exact.  Hyperplanes are chosen greedily to minimize the larger child.
+    the answer exact.  Hyperplanes are chosen greedily to minimize the larger child
+    (:func:`empc._locate.greedy_tree`).
     """
 
     h: np.ndarray
@@ -194,64 +201,63 @@ class BinarySearchTree(KeepsArraysReadOnly):
     leaf_law: np.ndarray
 
     @classmethod
-    def build(cls, regions, region_vertices, law_ids, tol=1e-9, max_nodes=None):
-        """The tree of ``regions`` (with their vertices and law ids), or None when it would
-        need more than ``max_nodes`` inner nodes (the build stops there)."""
+    def build(cls, regions, region_vertices, law_ids, tol=1e-9, max_nodes=None, max_work=None, deadline=None):
+        """The tree of ``regions``, or None when it would need more than ``max_nodes`` inner
+        nodes, read more than ``max_work`` entries of its table of region sides, or pass
+        ``deadline`` while it fills that table (the build stops there).
+
+        Parameters
+        ----------
+        regions : sequence of Region
+        region_vertices : sequence of ndarray (nv_r, nx) or None
+            Each region's vertices; None where they are unknown (the region then counts as cut
+            by every hyperplane, so it is a candidate in every leaf it may meet: slower, exact).
+        law_ids : ndarray of int, shape (R,)
+        tol : float
+            A vertex within ``tol`` of a hyperplane counts as on either side.
+        max_nodes : int, optional
+        max_work : int, optional
+            Entries of the table (hyperplanes × regions) the greedy split may read, a bound on
+            its time that does not depend on the machine's load (about 10⁹ a second).
+        deadline : float, optional
+            A :func:`time.perf_counter` reading.
+
+        Returns
+        -------
+        BinarySearchTree or None
+        """
         A_pad, b_pad = _padded(_region_rows(regions))
         # distinct hyperplanes, sign-normalized so that h and -h are one; quantum 1e-9 (rows
         # are unit normals, β in the units of x): a hyperplane split over two bins is kept
         # twice, which costs the greedy split one redundant candidate, never a wrong answer
-        H = np.vstack([r.polytope.A for r in regions])
-        B = np.concatenate([r.polytope.b for r in regions])
-        lead = np.argmax(np.abs(H) > 1e-12, axis=1)
-        sign = np.sign(H[np.arange(len(H)), lead])
-        H, B = H * sign[:, None], B * sign
-        first, _ = quantized_unique(np.hstack([H, B[:, None]]), 1e-9)
-        H, B = H[first], B[first]
+        H, B = distinct_hyperplanes(regions)
         # side[k, r]: -1 region r entirely in hᵀx ≤ β, +1 entirely ≥, 0 cut
         side = np.zeros((len(B), len(regions)), dtype=np.int8)
         for r, V in enumerate(region_vertices):
+            if V is None or not len(V):
+                continue
             d = V @ H.T - B
             side[np.all(d <= tol, axis=0), r] = -1
             side[np.all(d >= -tol, axis=0), r] = 1
-        nodes_h, nodes_b, children, leaves = [], [], [], []
-        max_depth = 0
-        stack = [(np.arange(len(regions)), np.ones(len(B), dtype=bool), 0, None)]
-        while stack:
-            cand, usable, depth, parent = stack.pop()
-            max_depth = max(max_depth, depth)
-            node = None
-            if len(np.unique(law_ids[cand])) > 1:
-                s = side[:, cand]
-                n_left = np.sum(s <= 0, axis=1)
-                n_right = np.sum(s >= 0, axis=1)
-                worst = np.maximum(n_left, n_right)
-                worst[~usable | (n_left == len(cand)) | (n_right == len(cand))] = len(cand) + 1
-                k = int(np.argmin(worst))
-                if worst[k] <= len(cand):
-                    node = k
-            if node is not None and max_nodes is not None and len(nodes_h) >= max_nodes:
+            if deadline is not None and r % 256 == 0 and time.perf_counter() > deadline:
                 return None
-            if node is None:
-                code = -1 - len(leaves)
-                leaves.append(cand)
-            else:
-                code = len(nodes_h)
-                nodes_h.append(H[node])
-                nodes_b.append(B[node])
-                children.append([0, 0])
-                still = usable.copy()
-                still[node] = False
-                stack.append((cand[side[node, cand] >= 0], still, depth + 1, (code, 1)))
-                stack.append((cand[side[node, cand] <= 0], still, depth + 1, (code, 0)))
-            if parent is not None:
-                children[parent[0]][parent[1]] = code
-        leaf_law = np.array([law_ids[c[0]] if len(c) and np.all(law_ids[c] == law_ids[c[0]]) else -1
-                             for c in leaves], dtype=np.int64)
-        width = max(len(c) for c in leaves)
-        leaf_candidates = np.full((len(leaves), width), -1, dtype=np.int64)
-        for i, c in enumerate(leaves):
-            leaf_candidates[i, :len(c)] = c
+        if deadline is not None and time.perf_counter() > deadline:
+            return None
+        node_k, children, leaves, max_depth, ok = _locate.greedy_tree(
+            side, np.asarray(law_ids, dtype=np.int64), _BIG if max_nodes is None else int(max_nodes),
+            _BIG if max_work is None else int(max_work))
+        if not ok:
+            return None
+        nodes_h, nodes_b = H[node_k], B[node_k]
+        # leaves are never empty: a split leaves each child at least one candidate
+        counts = np.array([len(c) for c in leaves])
+        starts = np.cumsum(counts) - counts
+        flat = np.concatenate(list(leaves))
+        leaf_candidates = np.full((len(leaves), counts.max()), -1, dtype=np.int64)
+        leaf_candidates[np.repeat(np.arange(len(leaves)), counts), np.arange(len(flat)) - np.repeat(starts, counts)] = flat
+        laws = np.asarray(law_ids)[flat]
+        one_law = np.logical_and.reduceat(laws == np.repeat(laws[starts], counts), starts)
+        leaf_law = np.where(one_law, laws[starts], -1).astype(np.int64)
         nx = regions[0].polytope.dim
         root_h = np.array(nodes_h).reshape(-1, nx)
         if not len(nodes_h):  # a single leaf: a dummy root that sends everything left to it
@@ -411,6 +417,35 @@ class RegionStack:
 LOCATORS = {"scan": StackedHalfspaces, "tree": BinarySearchTree}
 
 
+def distinct_hyperplanes(regions):
+    """The regions' distinct hyperplanes, sign-normalized (``h`` and ``-h`` are one, the first
+    nonzero entry positive), equal to ``1e-9``: ``H`` (k, nx), ``B`` (k,)."""
+    H = np.vstack([r.polytope.A for r in regions])
+    B = np.concatenate([r.polytope.b for r in regions])
+    lead = np.argmax(np.abs(H) > 1e-12, axis=1)
+    sign = np.sign(H[np.arange(len(H)), lead])
+    H, B = H * sign[:, None], B * sign
+    first, _ = quantized_unique(np.hstack([H, B[:, None]]), 1e-9)
+    return H[first], B[first]
+
+
 def region_vertices(regions):
-    """Vertices of each region, from its Chebyshev center (Qhull)."""
-    return [vertices(r.polytope.A, r.polytope.b, r.interior_point) for r in regions]
+    """Vertices of each region, from its Chebyshev center (Qhull, cddlib where Qhull fails).
+
+    Returns
+    -------
+    list of ndarray (nv_r, nx) or None
+        None for a region whose vertices neither could compute, from its interior point nor
+        from a fresh Chebyshev centre (a thin region, its point within rounding of a facet): its users then treat it as unbounded by a box (the
+        scan) or cut by every hyperplane (the tree), which costs time, never an answer.
+    """
+    out = []
+    for r in regions:
+        try:
+            out.append(vertices(r.polytope.A, r.polytope.b, r.interior_point))
+        except SolverError:
+            try:  # from the set's own Chebyshev centre, which may lie deeper than the point kept
+                out.append(vertices(r.polytope.A, r.polytope.b))
+            except SolverError:
+                out.append(None)
+    return out

@@ -1,5 +1,6 @@
 """Critical regions and the piecewise-affine partition of an explicit solution."""
 
+import time
 from dataclasses import dataclass, field
 from enum import Enum
 from functools import cached_property
@@ -10,7 +11,7 @@ import numpy as np
 from . import _locate
 from ._validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
 from .exceptions import InfeasibleError, InvalidValueError
-from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
+from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, distinct_hyperplanes, region_vertices
 from .polytope import Polytope
 
 __all__ = ["Region", "Partition", "EnumerationStatus", "FacetKind", "FacetSource"]
@@ -18,6 +19,17 @@ __all__ = ["Region", "Partition", "EnumerationStatus", "FacetKind", "FacetSource
 #: ``method="auto"`` gives up on the search tree when its build passes this many inner nodes
 #: per region (the largest benchmark tree, coupled_masses N=5, has 68) and uses the scan.
 AUTO_TREE_NODES_PER_REGION = 100
+#: ... or when it takes longer than this many seconds, plus ``AUTO_TREE_SECONDS_PER_REGION``
+#: per region (the first call's budget, issue 15: about 1 s plus a few µs per region).
+AUTO_TREE_SECONDS = 1.0
+AUTO_TREE_SECONDS_PER_REGION = 5e-6
+#: Entries of the table of region sides that the compiled greedy split reads per second on one
+#: core, about (cm5: 0.2 s): the time budget becomes a bound on its work, so that the choice
+#: does not depend on the machine's load.
+AUTO_TREE_WORK_PER_SECOND = 5e8
+#: ... and does not start it when its table of region sides (distinct hyperplanes × regions,
+#: one byte each) would be larger: 14,623 regions in 4-D have about 10⁹ entries.
+AUTO_TREE_SIDE_ENTRIES = 2**25
 
 
 class FacetKind(str, Enum):
@@ -233,11 +245,21 @@ class Partition(KeepsArraysReadOnly):
         method : {"auto", "scan", "tree"}
             ``"scan"``: stacked halfspaces with a bounding-box prefilter; ``"tree"``: binary
             search tree over the distinct hyperplanes (Tøndel, Johansen & Bemporad 2003);
-            ``"auto"``: the tree, which was faster than the scan on every benchmark partition
-            (9 to 469 regions, ``benchmarks/bench_lookup.py``), unless its build passes
-            ``AUTO_TREE_NODES_PER_REGION`` inner nodes per region; then the scan.  (Where many
-            hyperplanes cut many regions, as in higher dimensions, the tree explodes: 842,524
-            nodes and about 60 s to build for 905 regions in 6-D, against 2 s for the scan.)
+            ``"auto"``: the tree where its build is cheap, else the scan.  The tree answers
+            faster on every benchmark partition (it tests a state against the depth's
+            hyperplanes and about one region, the scan against every region's box), but where
+            many hyperplanes cut many regions, as in higher dimensions, its build explodes
+            (842,524 nodes and about 60 s for 905 regions in 6-D; 627 s for 6,400 regions in
+            4-D).  So ``auto`` predicts the size of the build's table of region sides and does
+            not start it beyond ``AUTO_TREE_SIDE_ENTRIES``, and stops it past
+            ``AUTO_TREE_NODES_PER_REGION`` inner nodes per region or a budget of
+            ``AUTO_TREE_SECONDS + AUTO_TREE_SECONDS_PER_REGION · R`` seconds (a deadline while
+            it fills that table, then as much work for the compiled greedy split at
+            ``AUTO_TREE_WORK_PER_SECOND``, so that load on the machine does not change the
+            choice): then the scan.
+            Its first call costs the regions' vertices (Qhull, shared by both), at most that
+            budget, and the scan's build.  The choice is made once per partition; the
+            structure built is cached, and ``"tree"`` asks for the full build at any cost.
         """
         method = self._resolve(method)
         if method not in self._locators:
@@ -256,9 +278,16 @@ class Partition(KeepsArraysReadOnly):
 
     @cached_property
     def _auto_method(self):
-        """"tree" when the tree stays within the node budget (it is then cached), else "scan"."""
-        budget = AUTO_TREE_NODES_PER_REGION * len(self.regions)
-        tree = BinarySearchTree.build(self.regions, self._vertices, self.law_ids, max_nodes=budget)
+        """"tree" when the tree's build stays within its budgets (it is then cached), else "scan"."""
+        R = len(self.regions)
+        if len(distinct_hyperplanes(self.regions)[1]) * R > AUTO_TREE_SIDE_ENTRIES:
+            return "scan"
+        vertices = self._vertices  # shared with the scan: not part of the tree's budget
+        seconds = AUTO_TREE_SECONDS + AUTO_TREE_SECONDS_PER_REGION * R
+        tree = BinarySearchTree.build(self.regions, vertices, self.law_ids,
+                                      max_nodes=AUTO_TREE_NODES_PER_REGION * R,
+                                      max_work=int(seconds * AUTO_TREE_WORK_PER_SECOND),
+                                      deadline=time.perf_counter() + seconds)
         if tree is None:
             return "scan"
         self._locators["tree"] = tree
