@@ -125,6 +125,130 @@ def test_bad_lookup_arguments():
         part.evaluate([[np.nan, 0.0]])
 
 
+def _most_inside_reference(part, X, tol=1e-9):
+    """The lookup rule in plain numpy over every region: the smallest worst row violation, ties
+    to the lowest index, -1 beyond ``tol``; also whether the answer is clear of rounding (the
+    runner-up, or ``tol`` for a point outside, is more than 1e-12 away)."""
+    worst = np.stack([(X @ r.polytope.A.T - r.polytope.b).max(axis=1) for r in part.regions], axis=1)
+    order = np.sort(worst, axis=1)
+    best = np.argmin(worst, axis=1)
+    clear = np.where(order[:, 0] <= tol, order[:, 1] - order[:, 0] > 1e-12, order[:, 0] > tol + 1e-12)
+    return np.where(order[:, 0] <= tol, best, -1), clear
+
+
+def test_compiled_lookup_follows_the_most_inside_rule(problem):
+    q, part = problem
+    rng = np.random.default_rng(21)
+    lb, ub = part.domain.bounding_box()
+    X = rng.uniform(lb - 0.2 * (ub - lb), ub + 0.2 * (ub - lb), size=(20_000, q.nx))
+    ref, clear = _most_inside_reference(part, X)  # where two regions tie to rounding, either is right
+    assert clear.mean() > 0.99 and (ref < 0).any() and (ref >= 0).any()
+    for method in ("scan", "tree"):
+        idx = part.locate(X, method=method)
+        np.testing.assert_array_equal(idx[clear], ref[clear])
+        u, J = part.evaluate_and_jacobian(X, method=method)
+        inside = idx >= 0
+        gains, offsets = part._distinct_laws  # one representative per law, for every region of it
+        K, k = gains[part.law_ids[idx[inside]]], offsets[part.law_ids[idx[inside]]]
+        np.testing.assert_allclose(u[inside], np.einsum("nij,nj->ni", K, X[inside]) + k, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(J[inside], K, rtol=0, atol=1e-12)
+        assert np.isnan(u[~inside]).all() and np.isnan(J[~inside]).all()
+        P, qv, r = (np.stack([part.regions[i].P for i in idx[inside]]), np.stack([part.regions[i].q for i in idx[inside]]),
+                    np.array([part.regions[i].r for i in idx[inside]]))
+        x = X[inside]
+        V = 0.5 * np.einsum("ni,nij,nj->n", x, P, x) + np.einsum("ni,ni->n", qv, x) + r
+        Vc = part.value(X, method=method)
+        np.testing.assert_allclose(Vc[inside], V, rtol=1e-12, atol=1e-12)
+        assert np.isnan(Vc[~inside]).all()
+
+
+def test_non_contiguous_states_are_read_as_given(problem):
+    q, part = problem
+    X = sample_feasible(q, 300, np.random.default_rng(4))
+    wide = np.zeros((len(X), 2 * q.nx))
+    wide[:, ::2] = X
+    np.testing.assert_array_equal(part.evaluate(wide[:, ::2]), part.evaluate(X))
+    np.testing.assert_array_equal(part.evaluate(np.asfortranarray(X)), part.evaluate(X))
+
+
+def test_auto_does_not_start_a_tree_whose_side_table_is_too_large(monkeypatch):
+    q = empc.examples.triple_integrator(N=5).to_mpqp()
+    monkeypatch.setattr(empc.partition, "AUTO_TREE_SIDE_ENTRIES", 1000)
+    part = empc.solve_explicit(q)
+    calls = []
+    monkeypatch.setattr(empc.lookup.BinarySearchTree, "build", lambda *a, **k: calls.append(1))
+    assert part._auto_method == "scan"
+    assert not calls  # predicted, not tried
+
+
+def test_auto_bounds_the_tree_build_by_its_work():
+    q = empc.examples.triple_integrator(N=5).to_mpqp()
+    part = empc.solve_explicit(q)
+    regions, V, ids = part.regions, part._vertices, part.law_ids
+    full = empc.lookup.BinarySearchTree.build(regions, V, ids)
+    assert empc.lookup.BinarySearchTree.build(regions, V, ids, max_work=1000) is None
+    assert empc.lookup.BinarySearchTree.build(regions, V, ids, deadline=0.0) is None
+    again = empc.lookup.BinarySearchTree.build(regions, V, ids, max_work=10**9)
+    np.testing.assert_array_equal(again.children, full.children)
+
+
+def test_auto_falls_back_to_the_scan_past_its_work_budget(monkeypatch):
+    q = empc.examples.triple_integrator(N=5).to_mpqp()
+    monkeypatch.setattr(empc.partition, "AUTO_TREE_WORK_PER_SECOND", 1e-3)
+    part = empc.solve_explicit(q)
+    assert part._auto_method == "scan"
+    assert "tree" not in part._locators
+
+
+def test_regions_without_vertices_are_still_found(monkeypatch):
+    q = empc.examples.coupled_masses(N=3).to_mpqp()
+    part = empc.solve_explicit(q)
+    X = sample_feasible(q, 3_000, np.random.default_rng(8))
+    want = part.locate(X, method="scan")
+    # Qhull and cddlib fail on region 0, from its point and from a fresh centre alike
+    bad = part.regions[0].polytope
+    real = empc.lookup.vertices
+
+    def failing(A, b, interior=None):
+        if A is bad.A:
+            raise empc.SolverError("no vertices")
+        return real(A, b, interior)
+
+    monkeypatch.setattr(empc.lookup, "vertices", failing)
+    V = empc.lookup.region_vertices(part.regions)
+    assert V[0] is None and all(v is not None for v in V[1:])
+    scan = empc.lookup.StackedHalfspaces.build(part.regions, V)
+    tree = empc.lookup.BinarySearchTree.build(part.regions, V, part.law_ids)
+    assert np.all(np.isinf(scan.lb[0])) and (tree.leaf_candidates == 0).any(axis=1).all()
+    np.testing.assert_array_equal(scan.locate(X, 1e-9), want)
+    np.testing.assert_array_equal(tree.locate(X, 1e-9), want)
+
+
+def test_vertices_are_retried_from_a_fresh_centre(monkeypatch):
+    part = empc.solve_explicit(empc.examples.double_integrator().to_mpqp())
+    real = empc.lookup.vertices
+
+    def no_interior(A, b, interior=None):
+        if interior is not None:
+            raise empc.SolverError("feasible point is not clearly inside halfspace")
+        return real(A, b)
+
+    monkeypatch.setattr(empc.lookup, "vertices", no_interior)
+    for r, V in zip(part.regions, empc.lookup.region_vertices(part.regions)):
+        assert V is not None and len(V) >= 3 and r.polytope.contains(V, tol=1e-7).all()
+
+
+@pytest.mark.slow
+def test_a_thin_region_does_not_break_the_first_lookup():
+    # region 255 of this partition: Qhull and cddlib both fail from its centre, 1.7e-7 from a facet
+    q = empc.examples.random_mpc(0, nx=6, N=3).to_mpqp()
+    part = empc.solve_explicit(q)
+    X = sample_feasible(q, 2_000, np.random.default_rng(9))
+    u = part.evaluate(X)
+    assert not np.isnan(u).any()
+    np.testing.assert_allclose(u[:200], q.solve_many(X[:200]), atol=1e-6, rtol=0)
+
+
 # ----------------------------------------------------------------------------- files
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
