@@ -1,10 +1,14 @@
 """Batch lookup throughput (states/s) of each method versus solving the QP per state, in one run.
 
-Run:  python benchmarks/bench_lookup.py [--n 1000000]
+Run:  python benchmarks/bench_lookup.py [--n 1000000] [--first-call]
 
 Measures ``Partition.evaluate_and_jacobian`` on the same states with the stacked-halfspace
-scan and the binary search tree, and the online QP per state with Clarabel (empc's reference,
-with polishing) and with daqp (dual active set, from the ``bench`` extra).  Prints ratios.
+scan and the binary search tree (both compiled loops over states, :mod:`empc._locate`), then
+``evaluate`` followed by ``jacobian`` with the default method, and the online QP per state
+with Clarabel (empc's reference, with polishing) and with daqp (dual active set, from the
+``bench`` extra).  Prints ratios.  ``--first-call`` adds the cost of the first ``evaluate`` of
+3,000 states (vertices, the choice of ``auto`` and its build) on the largest partitions, each
+solved first: coupled_masses N=10 (14,623 regions, 4-D) and random_mpc(0, nx=6, N=3) (6-D).
 """
 
 import argparse
@@ -36,24 +40,51 @@ def daqp_solver(q):
     return solve
 
 
-def lookup_rate(part, X, method, repeats=3):
-    part.evaluate_and_jacobian(X[:10], method=method)  # build outside the timing
+def best_rate(call, n, repeats=3):
+    """States per second of ``call()`` over ``n`` states, the best of ``repeats``."""
+    call()
     best = np.inf
     for _ in range(repeats):
         t = time.perf_counter()
-        part.evaluate_and_jacobian(X, method=method)
+        call()
         best = min(best, time.perf_counter() - t)
-    return len(X) / best
+    return n / best
+
+
+def lookup_rate(part, X, method, repeats=3):
+    part.evaluate_and_jacobian(X[:10], method=method)  # build outside the timing
+    return best_rate(lambda: part.evaluate_and_jacobian(X, method=method), len(X), repeats)
+
+
+def first_call():
+    """Seconds of the first and second ``evaluate`` (auto) of 3,000 states on large partitions."""
+    problems = {"coupled_masses N=10": lambda: empc.examples.coupled_masses(N=10),
+                "random_mpc(0, nx=6, N=3)": lambda: empc.examples.random_mpc(0, nx=6, N=3)}
+    print("\n| problem | regions | nx | auto | first evaluate s | second s |")
+    print("|---|---|---|---|---|---|")
+    for name, make in problems.items():
+        part = empc.solve_explicit(make().to_mpqp())
+        lb, ub = part.domain.bounding_box()
+        X = np.random.default_rng(1).uniform(lb, ub, size=(3000, part.nx))
+        t = time.perf_counter()
+        part.evaluate(X)
+        first = time.perf_counter() - t
+        t = time.perf_counter()
+        part.evaluate(X)
+        second = time.perf_counter() - t
+        print(f"| {name} | {len(part)} | {part.nx} | {part._auto_method} | {first:.2f} | {second:.3f} |", flush=True)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1_000_000, help="states per lookup run")
+    ap.add_argument("--first-call", action="store_true", help="also the first call on the largest partitions")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     print(f"# empc {empc.__version__}, numpy {np.__version__}, python {platform.python_version()}, "
           f"{platform.machine()}\n")
     problems = {"double_integrator N=3 (paper)": empc.examples.double_integrator(),
+                "triple_integrator N=5": empc.examples.triple_integrator(N=5),
                 "triple_integrator N=10": empc.examples.triple_integrator(N=10),
                 "coupled_masses N=5": empc.examples.coupled_masses(N=5)}
     print("| problem | regions | laws | method | build s | depth | memory KiB | states/s | vs daqp | vs clarabel |")
@@ -76,8 +107,14 @@ def main():
             depth = getattr(loc, "depth", "–")
             print(f"| {name} | {len(part)} | {part.n_laws} | {method} | {build:.3f} | {depth} | "
                   f"{loc.nbytes / 1024:.0f} | {rate:.3g} | {rate / r_daqp:.2g}× | {rate / r_clar:.3g}× |", flush=True)
+        fused = lookup_rate(part, X, "auto")
+        split = best_rate(lambda part=part, X=X: (part.evaluate(X), part.jacobian(X)), len(X))
+        print(f"| {name} | | | auto: evaluate, then jacobian | | | | {split:.3g} | {split / r_daqp:.2g}× | "
+              f"{split / r_clar:.3g}× (fused/split {fused / split:.2f}) |")
         print(f"| {name} | | | daqp per state | | | | {r_daqp:.3g} | 1× | |")
         print(f"| {name} | | | clarabel per state | | | | {r_clar:.3g} | | 1× |", flush=True)
+    if args.first_call:
+        first_call()
 
 
 if __name__ == "__main__":

@@ -14,9 +14,8 @@ violation ``max_i (a_iᵀx - b_i)``, ties to the lowest region index, counted on
 import numba
 import numpy as np
 
-
-# The helpers take a state as (X, n) and a leaf as (table, row) rather than as slices: a
-# slice is a new array view, whose reference counting cost several times the arithmetic.
+# The helpers take a state as (X, n) and a leaf as (table, row) rather than as slices, so the
+# loops over states create no array views.
 
 
 @numba.njit(cache=True, inline="always")
@@ -27,9 +26,7 @@ def _worst_row(A_pad, b_pad, r, X, n):
         s = 0.0
         for k in range(X.shape[1]):
             s += A_pad[r, i, k] * X[n, k]
-        v = s - b_pad[r, i]
-        if v > worst:
-            worst = v
+        worst = max(worst, s - b_pad[r, i])
     return worst
 
 

@@ -11,7 +11,13 @@ import numpy as np
 from . import _locate
 from ._validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
 from .exceptions import InfeasibleError, InvalidValueError
-from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, distinct_hyperplanes, region_vertices
+from .lookup import (
+    LOCATORS,
+    BinarySearchTree,
+    StackedHalfspaces,
+    distinct_hyperplanes,
+    region_vertices,
+)
 from .polytope import Polytope
 
 __all__ = ["Region", "Partition", "EnumerationStatus", "FacetKind", "FacetSource"]
