@@ -224,12 +224,6 @@ class Partition(KeepsArraysReadOnly):
         return (np.stack([self.regions[i].K for i in first]), np.stack([self.regions[i].k for i in first]))
 
     @cached_property
-    def _laws(self):
-        """Per-region input laws ``(R, nu, nx)``, ``(R, nu)`` (each its law's representative)."""
-        gains, offsets = self._distinct_laws
-        return gains[self.law_ids], offsets[self.law_ids]
-
-    @cached_property
     def _values(self):
         """Stacked value functions: ``P (R, nx, nx)``, ``q (R, nx)``, ``r (R,)``."""
         return (np.stack([r.P for r in self.regions]), np.stack([r.q for r in self.regions]),
