@@ -7,8 +7,9 @@ violation; ties go to the lowest region index), so both methods return the same 
 except on exact ties.  The law is continuous there, so ``u`` agrees either way; the gradient
 is that region's ``K``.
 
-Work is done in chunks of points so memory stays bounded for any batch size, and every step
-is a vectorized numpy operation (no Python loop over points).
+The scan and the tree answer through the compiled loops over states of :mod:`empc._locate`
+(numba, one core, no per-state Python); :class:`RegionStack` works in chunks of points with
+numpy, so its memory stays bounded for any batch size.
 
 The stacked layout (each region's rows padded to a common count) and the rule that picks the
 region a point is most inside are shared by :class:`StackedHalfspaces` (a partition's scan),
@@ -16,22 +17,23 @@ region a point is most inside are shared by :class:`StackedHalfspaces` (a partit
 walk has found so far) and :meth:`learn.regions.NetRegions.locate`.
 """
 
+import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+from . import _locate
 from ._hrep import quantized_unique, unit_rows, vertices
 from ._validation import KeepsArraysReadOnly
+from .exceptions import SolverError
 
 __all__ = ["StackedHalfspaces", "BinarySearchTree", "RegionStack", "LOCATORS"]
 
-#: Points processed at once (bounds the temporaries to a few tens of MB).
-CHUNK = 16_384
+#: No bound on the tree's build (nodes, work).
+_BIG = 2**62
 #: Row violations formed at once by :class:`RegionStack` (32 MiB).
 CHUNK_ENTRIES = 2**22
-
-#: Trees with at most this many inner nodes are descended through one product per chunk.
-SMALL_TREE = 64
 
 
 def _padded(rows):
@@ -69,34 +71,6 @@ def _most_inside(worst, cand, tol):
     return np.where(worst[rows, best] <= tol, chosen, -1)
 
 
-def _best_candidate(X, cand, A_pad, b_pad, tol):
-    """Among candidate regions ``cand`` (N, c) (-1 = none), the one each point is most inside.
-
-    Returns the region index per point, -1 if no candidate contains it within ``tol``.
-    Candidates are left-aligned; points are bucketed by their number of candidates (widths
-    1, 2, 4, …) so that a few crowded leaves or boxes do not pad every point's work.
-    """
-    count = (cand >= 0).sum(axis=1)
-    out = np.full(len(X), -1, dtype=np.int64)
-    lo, width = 0, 1
-    while lo < cand.shape[1]:
-        width = min(width, cand.shape[1])
-        sel = np.flatnonzero((count > lo) & (count <= width))
-        if len(sel):
-            out[sel] = _best_of(X[sel], cand[sel, :width], A_pad, b_pad, tol)
-        lo, width = width, 2 * width
-    return out
-
-
-def _best_of(X, cand, A_pad, b_pad, tol):
-    safe = np.maximum(cand, 0)
-    # viol[n, c] = max_m (A[cand] x - b)
-    viol = np.einsum("ncmk,nk->ncm", A_pad[safe], X) - b_pad[safe]
-    worst = viol.max(axis=2)
-    worst[cand < 0] = np.inf
-    return _most_inside(worst, cand, tol)
-
-
 @dataclass(frozen=True, eq=False)
 class StackedHalfspaces(KeepsArraysReadOnly):
     """All regions' halfspaces in one matrix, with a bounding-box prefilter.
@@ -126,15 +100,17 @@ class StackedHalfspaces(KeepsArraysReadOnly):
         Parameters
         ----------
         regions : sequence of Region
-        region_vertices : sequence of ndarray, shapes (nv_r, nx)
-            The vertices of each region, for its bounding box.
+        region_vertices : sequence of ndarray (nv_r, nx) or None
+            The vertices of each region, for its bounding box (none where None or empty).
 
         Returns
         -------
         StackedHalfspaces
         """
-        lb = np.array([V.min(axis=0) for V in region_vertices])
-        ub = np.array([V.max(axis=0) for V in region_vertices])
+        nx = regions[0].polytope.dim
+        known = [V is not None and len(V) > 0 for V in region_vertices]
+        lb = np.array([V.min(axis=0) if k else np.full(nx, -np.inf) for V, k in zip(region_vertices, known)])
+        ub = np.array([V.max(axis=0) if k else np.full(nx, np.inf) for V, k in zip(region_vertices, known)])
         A_pad, b_pad = _padded(_region_rows(regions))
         return cls(lb, ub, A_pad, b_pad)
 
@@ -180,15 +156,7 @@ class StackedHalfspaces(KeepsArraysReadOnly):
             Region indices, -1 where no region contains the point.
         """
         out = np.empty(len(X), dtype=np.int64)
-        for s in range(0, len(X), CHUNK):
-            x = X[s:s + CHUNK]
-            inbox = np.all((x[:, None, :] >= self.lb - tol) & (x[:, None, :] <= self.ub + tol), axis=2)
-            count = inbox.sum(axis=1)
-            width = max(1, int(count.max()))
-            # candidate regions per point, left-aligned, -1 padded
-            order = np.argsort(~inbox, axis=1, kind="stable")[:, :width]
-            cand = np.where(np.arange(width) < count[:, None], order, -1)
-            out[s:s + CHUNK] = _best_candidate(x, cand, self.A_pad, self.b_pad, tol)
+        _locate.scan_locate(X, self.lb, self.ub, self.A_pad, self.b_pad, float(tol), out)
         return out
 
 
@@ -219,7 +187,8 @@ class BinarySearchTree(KeepsArraysReadOnly):
     search tree", Automatica 39(5), 2003.  A region is sent to the side of a hyperplane that
     contains all its vertices, to both sides when the hyperplane cuts it; candidates are
     therefore a superset of the regions meeting a node's cell, and the exact leaf test keeps
-    the answer exact.  Hyperplanes are chosen greedily to minimize the larger child.
+    the answer exact.  Hyperplanes are chosen greedily to minimize the larger child
+    (:func:`empc._locate.greedy_tree`).
     """
 
     h: np.ndarray
@@ -232,64 +201,63 @@ class BinarySearchTree(KeepsArraysReadOnly):
     leaf_law: np.ndarray
 
     @classmethod
-    def build(cls, regions, region_vertices, law_ids, tol=1e-9, max_nodes=None):
-        """The tree of ``regions`` (with their vertices and law ids), or None when it would
-        need more than ``max_nodes`` inner nodes (the build stops there)."""
+    def build(cls, regions, region_vertices, law_ids, tol=1e-9, max_nodes=None, max_work=None, deadline=None):
+        """The tree of ``regions``, or None when it would need more than ``max_nodes`` inner
+        nodes, read more than ``max_work`` entries of its table of region sides, or pass
+        ``deadline`` while it fills that table (the build stops there).
+
+        Parameters
+        ----------
+        regions : sequence of Region
+        region_vertices : sequence of ndarray (nv_r, nx) or None
+            Each region's vertices; None where they are unknown (the region then counts as cut
+            by every hyperplane, so it is a candidate in every leaf it may meet: slower, exact).
+        law_ids : ndarray of int, shape (R,)
+        tol : float
+            A vertex within ``tol`` of a hyperplane counts as on either side.
+        max_nodes : int, optional
+        max_work : int, optional
+            Entries of the table (hyperplanes × regions) the greedy split may read, a bound on
+            its time that does not depend on the machine's load (about 10⁹ a second).
+        deadline : float, optional
+            A :func:`time.perf_counter` reading.
+
+        Returns
+        -------
+        BinarySearchTree or None
+        """
         A_pad, b_pad = _padded(_region_rows(regions))
         # distinct hyperplanes, sign-normalized so that h and -h are one; quantum 1e-9 (rows
         # are unit normals, β in the units of x): a hyperplane split over two bins is kept
         # twice, which costs the greedy split one redundant candidate, never a wrong answer
-        H = np.vstack([r.polytope.A for r in regions])
-        B = np.concatenate([r.polytope.b for r in regions])
-        lead = np.argmax(np.abs(H) > 1e-12, axis=1)
-        sign = np.sign(H[np.arange(len(H)), lead])
-        H, B = H * sign[:, None], B * sign
-        first, _ = quantized_unique(np.hstack([H, B[:, None]]), 1e-9)
-        H, B = H[first], B[first]
+        H, B = distinct_hyperplanes(regions)
         # side[k, r]: -1 region r entirely in hᵀx ≤ β, +1 entirely ≥, 0 cut
         side = np.zeros((len(B), len(regions)), dtype=np.int8)
         for r, V in enumerate(region_vertices):
+            if V is None or not len(V):
+                continue
             d = V @ H.T - B
             side[np.all(d <= tol, axis=0), r] = -1
             side[np.all(d >= -tol, axis=0), r] = 1
-        nodes_h, nodes_b, children, leaves = [], [], [], []
-        max_depth = 0
-        stack = [(np.arange(len(regions)), np.ones(len(B), dtype=bool), 0, None)]
-        while stack:
-            cand, usable, depth, parent = stack.pop()
-            max_depth = max(max_depth, depth)
-            node = None
-            if len(np.unique(law_ids[cand])) > 1:
-                s = side[:, cand]
-                n_left = np.sum(s <= 0, axis=1)
-                n_right = np.sum(s >= 0, axis=1)
-                worst = np.maximum(n_left, n_right)
-                worst[~usable | (n_left == len(cand)) | (n_right == len(cand))] = len(cand) + 1
-                k = int(np.argmin(worst))
-                if worst[k] <= len(cand):
-                    node = k
-            if node is not None and max_nodes is not None and len(nodes_h) >= max_nodes:
+            if deadline is not None and r % 256 == 0 and time.perf_counter() > deadline:
                 return None
-            if node is None:
-                code = -1 - len(leaves)
-                leaves.append(cand)
-            else:
-                code = len(nodes_h)
-                nodes_h.append(H[node])
-                nodes_b.append(B[node])
-                children.append([0, 0])
-                still = usable.copy()
-                still[node] = False
-                stack.append((cand[side[node, cand] >= 0], still, depth + 1, (code, 1)))
-                stack.append((cand[side[node, cand] <= 0], still, depth + 1, (code, 0)))
-            if parent is not None:
-                children[parent[0]][parent[1]] = code
-        leaf_law = np.array([law_ids[c[0]] if len(c) and np.all(law_ids[c] == law_ids[c[0]]) else -1
-                             for c in leaves], dtype=np.int64)
-        width = max(len(c) for c in leaves)
-        leaf_candidates = np.full((len(leaves), width), -1, dtype=np.int64)
-        for i, c in enumerate(leaves):
-            leaf_candidates[i, :len(c)] = c
+        if deadline is not None and time.perf_counter() > deadline:
+            return None
+        node_k, children, leaves, max_depth, ok = _locate.greedy_tree(
+            side, np.asarray(law_ids, dtype=np.int64), _BIG if max_nodes is None else int(max_nodes),
+            _BIG if max_work is None else int(max_work))
+        if not ok:
+            return None
+        nodes_h, nodes_b = H[node_k], B[node_k]
+        # leaves are never empty: a split leaves each child at least one candidate
+        counts = np.array([len(c) for c in leaves])
+        starts = np.cumsum(counts) - counts
+        flat = np.concatenate(list(leaves))
+        leaf_candidates = np.full((len(leaves), counts.max()), -1, dtype=np.int64)
+        leaf_candidates[np.repeat(np.arange(len(leaves)), counts), np.arange(len(flat)) - np.repeat(starts, counts)] = flat
+        laws = np.asarray(law_ids)[flat]
+        one_law = np.logical_and.reduceat(laws == np.repeat(laws[starts], counts), starts)
+        leaf_law = np.where(one_law, laws[starts], -1).astype(np.int64)
         nx = regions[0].polytope.dim
         root_h = np.array(nodes_h).reshape(-1, nx)
         if not len(nodes_h):  # a single leaf: a dummy root that sends everything left to it
@@ -302,64 +270,41 @@ class BinarySearchTree(KeepsArraysReadOnly):
         return sum(a.nbytes for a in (self.h, self.beta, self.children, self.leaf_candidates, self.A_pad, self.b_pad))
 
     def locate(self, X, tol):
-        tables = self._descent_tables()
+        """The region each point is most inside among its leaf's candidates (to ``tol``).
+
+        Parameters
+        ----------
+        X : ndarray, shape (N, nx)
+        tol : float
+
+        Returns
+        -------
+        ndarray of int, shape (N,)
+            Region indices, -1 where no candidate contains the point.
+        """
+        M, c, child = self._descent_tables
         out = np.empty(len(X), dtype=np.int64)
-        for s in range(0, len(X), CHUNK):
-            x = X[s:s + CHUNK]
-            leaf, _, _ = self._descend(x, tables)
-            out[s:s + CHUNK] = _best_candidate(x, self.leaf_candidates[leaf], self.A_pad, self.b_pad, tol)
+        _locate.tree_locate(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
+                            self.b_pad, float(tol), out)
         return out
 
-
-    def _descent_tables(self, domain=None):
-        """Rows ``M x - c`` evaluated per chunk, and a child table in which leaves are absorbing.
-
-        Rows ``0 … n-1`` are the unit-normalized node hyperplanes, row ``n`` reads ``+inf``
-        (every leaf looks there, so it steps to itself and leaves the margin alone), and the
-        rows after it are the feasible set's ``domain = (D, d)``, if given.  Node ``n + j`` is leaf ``j``: every point takes
-        the same number of steps (the depth), with no compaction of the batch between levels.
-        """
-        D, d = (np.zeros((0, self.h.shape[1])), np.zeros(0)) if domain is None else domain
+    @cached_property
+    def _descent_tables(self):
+        """Unit node hyperplanes ``M`` (n + 1, nx), ``c`` (n + 1,) with a last row that reads
+        ``+inf``, and a child table (n + leaves, 2) in which node ``n + j`` is leaf ``j``,
+        absorbing: every point takes ``depth`` steps (a single-leaf tree still one, through its
+        dummy root), with no branch on its path (:func:`empc._locate._descend_block`)."""
         norms = np.linalg.norm(self.h, axis=1)
         norms[norms == 0] = 1.0
         n = len(self.h)
-        M = np.vstack([self.h / norms[:, None], np.zeros((1, self.h.shape[1])), D])
-        c = np.concatenate([self.beta / norms, [-np.inf], d])
         child = np.where(self.children >= 0, self.children, n + (-1 - self.children))
         absorbing = np.repeat(np.arange(n, n + len(self.leaf_law))[:, None], 2, axis=1)
-        return M, c, np.vstack([child, absorbing])
+        M = np.vstack([self.h / norms[:, None], np.zeros((1, self.h.shape[1]))])
+        return M, np.append(self.beta / norms, -np.inf), np.ascontiguousarray(np.vstack([child, absorbing]))
 
-    def _descend(self, x, tables):
-        """Leaf (N,), smallest distance to a hyperplane on the path (N,), worst domain row (N,)
-        (None without domain rows).
-
-        A small tree evaluates all its nodes with one product and reads each point's node
-        from it; a large one (more nodes than ``SMALL_TREE``) gathers each point's node row
-        per level instead, which costs the depth rather than the size of the tree.
-        """
-        M, c, child = tables
-        n, N = len(self.h), len(x)
-        node = np.zeros(N, dtype=np.int64)
-        margin = np.full(N, np.inf)
-        small = n <= SMALL_TREE
-        if small:
-            P = M @ x.T - c[:, None]                   # every node's side and domain row, one product
-            flat, cols = P.ravel(), np.arange(N)
-        for _ in range(max(self.depth, 1)):            # a single-leaf tree still has its dummy root
-            row = np.minimum(node, n)
-            if small:
-                val = flat[row * N + cols]
-            else:
-                val = np.einsum("nk,nk->n", M[row], x) - c[row]
-            np.minimum(margin, np.abs(val), out=margin)
-            node = child[node, (val > 0).view(np.int8)]
-        if len(M) == n + 1:
-            return node - n, margin, None
-        worst = P[n + 1:].max(axis=0) if small else (M[n + 1:] @ x.T - c[n + 1:, None]).max(axis=0)
-        return node - n, margin, worst
-
-    def locate_law(self, X, tol, domain, law_ids):
-        """Law index per point (-1 outside), skipping the region test where the leaf decides.
+    def evaluate_laws(self, X, tol, domain, law_ids, gains, offsets, u, J):
+        """Law index per point (-1 outside), skipping the region test where the leaf decides,
+        with the law's ``u`` and gain written in the same pass.
 
         Exact for a *complete* partition with its exact feasible set ``domain`` (rows of unit
         norm): the union of the regions is then ``domain``, so a point of ``domain`` in a leaf's
@@ -375,24 +320,25 @@ class BinarySearchTree(KeepsArraysReadOnly):
         domain : (ndarray (m, nx), ndarray (m,))
             The feasible set's unit-normalized rows.
         law_ids : ndarray of int, shape (n_regions,)
+        gains : ndarray, shape (n_laws, nu, nx)
+        offsets : ndarray, shape (n_laws, nu)
+        u : ndarray, shape (N, nu) or (0, nu)
+            Written with ``gains x + offsets`` (NaN outside) unless it has no rows.
+        J : ndarray, shape (N, nu, nx) or (0, nu, nx)
+            Written with the gains (NaN outside) unless it has no rows.
 
         Returns
         -------
         ndarray of int, shape (N,)
         """
-        tables = self._descent_tables(domain)
-        out = np.empty(len(X), dtype=np.int64)
-        for s in range(0, len(X), CHUNK):
-            x = X[s:s + CHUNK]
-            leaf, margin, worst = self._descend(x, tables)
-            inside = worst <= tol
-            law = np.where(inside, self.leaf_law[leaf], -1)
-            exact = np.flatnonzero(inside & ((law < 0) | (margin <= tol)))
-            if len(exact):
-                region = _best_candidate(x[exact], self.leaf_candidates[leaf[exact]], self.A_pad, self.b_pad, tol)
-                law[exact] = np.where(region >= 0, law_ids[np.maximum(region, 0)], -1)
-            out[s:s + CHUNK] = law
-        return out
+        M, c, child = self._descent_tables
+        law = np.empty(len(X), dtype=np.int64)
+        _locate.tree_evaluate(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
+                              self.b_pad, float(tol), np.ascontiguousarray(domain[0], dtype=float),
+                              np.ascontiguousarray(domain[1], dtype=float), self.leaf_law,
+                              np.asarray(law_ids, dtype=np.int64), gains, offsets, law, u, J,
+                              len(u) > 0, len(J) > 0)
+        return law
 
 
 class RegionStack:
@@ -471,6 +417,35 @@ class RegionStack:
 LOCATORS = {"scan": StackedHalfspaces, "tree": BinarySearchTree}
 
 
+def distinct_hyperplanes(regions):
+    """The regions' distinct hyperplanes, sign-normalized (``h`` and ``-h`` are one, the first
+    nonzero entry positive), equal to ``1e-9``: ``H`` (k, nx), ``B`` (k,)."""
+    H = np.vstack([r.polytope.A for r in regions])
+    B = np.concatenate([r.polytope.b for r in regions])
+    lead = np.argmax(np.abs(H) > 1e-12, axis=1)
+    sign = np.sign(H[np.arange(len(H)), lead])
+    H, B = H * sign[:, None], B * sign
+    first, _ = quantized_unique(np.hstack([H, B[:, None]]), 1e-9)
+    return H[first], B[first]
+
+
 def region_vertices(regions):
-    """Vertices of each region, from its Chebyshev center (Qhull)."""
-    return [vertices(r.polytope.A, r.polytope.b, r.interior_point) for r in regions]
+    """Vertices of each region, from its Chebyshev center (Qhull, cddlib where Qhull fails).
+
+    Returns
+    -------
+    list of ndarray (nv_r, nx) or None
+        None for a region whose vertices neither could compute, from its interior point nor
+        from a fresh Chebyshev centre (a thin region, its point within rounding of a facet): its users then treat it as unbounded by a box (the
+        scan) or cut by every hyperplane (the tree), which costs time, never an answer.
+    """
+    out = []
+    for r in regions:
+        try:
+            out.append(vertices(r.polytope.A, r.polytope.b, r.interior_point))
+        except SolverError:
+            try:  # from the set's own Chebyshev centre, which may lie deeper than the point kept
+                out.append(vertices(r.polytope.A, r.polytope.b))
+            except SolverError:
+                out.append(None)
+    return out

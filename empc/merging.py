@@ -106,6 +106,13 @@ def input_bounds(mpqp):
     return read_only_view(lb), read_only_view(ub)
 
 
+def _input_laws(part):
+    """Each region's input law ``u = K x + k``: gains (R, nu, nx) and offsets (R, nu)."""
+    if not part.regions:
+        return None, None
+    return np.array([r.K for r in part.regions]), np.array([r.k for r in part.regions])
+
+
 class _Piece:
     """A region being grown: unit rows ``A x ≤ b`` (m, nx), (m,), the sources of each row, the
     vertices of its members (their hull is the piece), the original regions it holds, and the
@@ -253,7 +260,7 @@ def clipped(part, *, tol=1e-9):
     """
     tol = _check(part, tol)
     lb, ub = input_bounds(part.mpqp) if part.input_bounds is None else part.input_bounds
-    gains, offsets = part._laws if part.regions else (None, None)
+    gains, offsets = _input_laws(part)
 
     def absorbs(P, Q):
         """``clip(u_P) = clip(u_Q)`` on ``Q``, with ``u_Q`` saturated where the laws differ."""
@@ -385,7 +392,7 @@ def _without_duplicates(A, b, sources, tol):
 def _reduced(part, pieces, kind, bounds):
     """The :class:`Partition` of ``pieces`` (in the order of their first member), input laws only."""
     q = part.mpqp
-    gains, offsets = part._laws if part.regions else (None, None)
+    gains, offsets = _input_laws(part)
     regions = []
     for piece in sorted(pieces, key=lambda p: min(p.members)):
         first = part.regions[piece.members[0]]

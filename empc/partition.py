@@ -1,5 +1,6 @@
 """Critical regions and the piecewise-affine partition of an explicit solution."""
 
+import time
 from dataclasses import dataclass, field
 from enum import Enum
 from functools import cached_property
@@ -7,9 +8,16 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import _locate
 from ._validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
 from .exceptions import ArgumentError, InfeasibleError, InvalidValueError
-from .lookup import LOCATORS, BinarySearchTree, StackedHalfspaces, region_vertices
+from .lookup import (
+    LOCATORS,
+    BinarySearchTree,
+    StackedHalfspaces,
+    distinct_hyperplanes,
+    region_vertices,
+)
 from .polytope import Polytope
 
 __all__ = ["Region", "Partition", "PartitionKind", "EnumerationStatus", "FacetKind", "FacetSource"]
@@ -17,6 +25,17 @@ __all__ = ["Region", "Partition", "PartitionKind", "EnumerationStatus", "FacetKi
 #: ``method="auto"`` gives up on the search tree when its build passes this many inner nodes
 #: per region (the largest benchmark tree, coupled_masses N=5, has 68) and uses the scan.
 AUTO_TREE_NODES_PER_REGION = 100
+#: ... or when it takes longer than this many seconds, plus ``AUTO_TREE_SECONDS_PER_REGION``
+#: per region (the first call's budget, issue 15: about 1 s plus a few µs per region).
+AUTO_TREE_SECONDS = 1.0
+AUTO_TREE_SECONDS_PER_REGION = 5e-6
+#: Entries of the table of region sides that the compiled greedy split reads per second on one
+#: core, about (cm5: 0.2 s): the time budget becomes a bound on its work, so that the choice
+#: does not depend on the machine's load.
+AUTO_TREE_WORK_PER_SECOND = 5e8
+#: ... and does not start it when its table of region sides (distinct hyperplanes × regions,
+#: one byte each) would be larger: 14,623 regions in 4-D have about 10⁹ entries.
+AUTO_TREE_SIDE_ENTRIES = 2**25
 
 
 class FacetKind(str, Enum):
@@ -230,12 +249,6 @@ class Partition(KeepsArraysReadOnly):
         return (np.stack([self.regions[i].K for i in first]), np.stack([self.regions[i].k for i in first]))
 
     @cached_property
-    def _laws(self):
-        """Per-region input laws ``(R, nu, nx)``, ``(R, nu)`` (each its law's representative)."""
-        gains, offsets = self._distinct_laws
-        return gains[self.law_ids], offsets[self.law_ids]
-
-    @cached_property
     def _values(self):
         """Stacked value functions: ``P (R, nx, nx)``, ``q (R, nx)``, ``r (R,)``."""
         return (np.stack([r.P for r in self.regions]), np.stack([r.q for r in self.regions]),
@@ -257,11 +270,21 @@ class Partition(KeepsArraysReadOnly):
         method : {"auto", "scan", "tree"}
             ``"scan"``: stacked halfspaces with a bounding-box prefilter; ``"tree"``: binary
             search tree over the distinct hyperplanes (Tøndel, Johansen & Bemporad 2003);
-            ``"auto"``: the tree, which was faster than the scan on every benchmark partition
-            (9 to 469 regions, ``benchmarks/bench_lookup.py``), unless its build passes
-            ``AUTO_TREE_NODES_PER_REGION`` inner nodes per region; then the scan.  (Where many
-            hyperplanes cut many regions, as in higher dimensions, the tree explodes: 842,524
-            nodes and about 60 s to build for 905 regions in 6-D, against 2 s for the scan.)
+            ``"auto"``: the tree where its build is cheap, else the scan.  The tree answers
+            faster on every benchmark partition (it tests a state against the depth's
+            hyperplanes and about one region, the scan against every region's box), but where
+            many hyperplanes cut many regions, as in higher dimensions, its build explodes
+            (842,524 nodes and about 60 s for 905 regions in 6-D; 627 s for 6,400 regions in
+            4-D).  So ``auto`` predicts the size of the build's table of region sides and does
+            not start it beyond ``AUTO_TREE_SIDE_ENTRIES``, and stops it past
+            ``AUTO_TREE_NODES_PER_REGION`` inner nodes per region or a budget of
+            ``AUTO_TREE_SECONDS + AUTO_TREE_SECONDS_PER_REGION · R`` seconds (a deadline while
+            it fills that table, then as much work for the compiled greedy split at
+            ``AUTO_TREE_WORK_PER_SECOND``, so that load on the machine does not change the
+            choice): then the scan.
+            Its first call costs the regions' vertices (Qhull, shared by both), at most that
+            budget, and the scan's build.  The choice is made once per partition; the
+            structure built is cached, and ``"tree"`` asks for the full build at any cost.
         """
         method = self._resolve(method)
         if method not in self._locators:
@@ -280,9 +303,16 @@ class Partition(KeepsArraysReadOnly):
 
     @cached_property
     def _auto_method(self):
-        """"tree" when the tree stays within the node budget (it is then cached), else "scan"."""
-        budget = AUTO_TREE_NODES_PER_REGION * len(self.regions)
-        tree = BinarySearchTree.build(self.regions, self._vertices, self.law_ids, max_nodes=budget)
+        """"tree" when the tree's build stays within its budgets (it is then cached), else "scan"."""
+        R = len(self.regions)
+        if len(distinct_hyperplanes(self.regions)[1]) * R > AUTO_TREE_SIDE_ENTRIES:
+            return "scan"
+        vertices = self._vertices  # shared with the scan: not part of the tree's budget
+        seconds = AUTO_TREE_SECONDS + AUTO_TREE_SECONDS_PER_REGION * R
+        tree = BinarySearchTree.build(self.regions, vertices, self.law_ids,
+                                      max_nodes=AUTO_TREE_NODES_PER_REGION * R,
+                                      max_work=int(seconds * AUTO_TREE_WORK_PER_SECOND),
+                                      deadline=time.perf_counter() + seconds)
         if tree is None:
             return "scan"
         self._locators["tree"] = tree
@@ -334,7 +364,7 @@ class Partition(KeepsArraysReadOnly):
 
         With the tree on a complete partition the location stops at the *law*: where all
         regions a leaf of the tree may contain share one law, no region test is needed, only
-        the test against the feasible set (:meth:`BinarySearchTree.locate_law`); points near
+        the test against the feasible set (:meth:`BinarySearchTree.evaluate_laws`); points near
         a hyperplane of their search path still get the region :meth:`locate` gives.
 
         Parameters
@@ -343,48 +373,58 @@ class Partition(KeepsArraysReadOnly):
         method, tol, strict
             As for :meth:`locate`.
         """
-        X = as_points(points, self.nx, copy=False)
+        return self._laws_at(points, method, tol, strict, want_u=True, want_J=True)
+
+    def _laws_at(self, points, method, tol, strict, want_u, want_J):
+        """``(u, J)`` as :meth:`evaluate_and_jacobian` gives them; an output not wanted is None
+        (its compiled loop skips it)."""
+        X = np.ascontiguousarray(as_points(points, self.nx, copy=False), dtype=float)
+        clip = self.input_bounds is not None
+        need_u = want_u or clip  # the clipped inputs' gradient rows need u
+        u = np.empty((len(X) if need_u else 0, self.nu))
+        J = np.empty((len(X) if want_J else 0, self.nu, self.nx))
         if not self.regions:
-            idx = self.locate(X, method=method, tol=tol, strict=strict)
-            return np.full((len(X), self.nu), np.nan), np.full((len(X), self.nu, self.nx), np.nan)
-        if self._law_lookup_is_exact(method):
+            self.locate(X, method=method, tol=tol, strict=strict)
+            u[:], J[:] = np.nan, np.nan
+        elif self._law_lookup_is_exact(method):
             tol = as_positive(tol, "tol", strict=False)
             dom = self.feasible_set._unit
-            idx = self.locator("tree").locate_law(X, tol, (dom[0], dom[1]), self.law_ids)
+            law = self.locator("tree").evaluate_laws(X, tol, (dom[0], dom[1]), self.law_ids,
+                                                     *self._distinct_laws, u, J)
             if strict:
-                _raise_if_outside(idx)
-            gains, offsets = self._distinct_laws
+                _raise_if_outside(law)
         else:
             idx = self.locate(X, method=method, tol=tol, strict=strict)
-            gains, offsets = self._laws
-        safe = np.maximum(idx, 0)
-        K = gains[safe]
-        u = np.einsum("nij,nj->ni", K, X) + offsets[safe]
-        if self.input_bounds is not None:
-            # a clipped input is constant there: its row of the gradient is zero
+            law = np.where(idx >= 0, self.law_ids[np.maximum(idx, 0)], -1)
+            _locate.apply_laws(X, law, *self._distinct_laws, u, J, need_u, want_J)
+        if clip:
             lb, ub = self.input_bounds
-            K[(u < lb) | (u > ub)] = 0.0
-            u = np.clip(u, lb, ub)
-        outside = idx < 0
-        if outside.any():
-            u[outside] = np.nan
-            K[outside] = np.nan
-        return u, K
+            if want_J:  # a clipped input is constant there: its row of the gradient is zero
+                J[(u < lb) | (u > ub)] = 0.0
+            np.clip(u, lb, ub, out=u)
+        return (u if want_u else None), (J if want_J else None)
 
-    def evaluate(self, points, **kwargs):
+    def evaluate(self, points, *, method="auto", tol=1e-9, strict=False):
         """Explicit input law ``u*(x)``, shape ``(N, nu)``; NaN rows outside.
 
         Parameters
         ----------
         points : array_like, shape (N, nx)
-        **kwargs
-            ``method``, ``tol`` and ``strict``, as for :meth:`locate`.
+        method, tol, strict
+            As for :meth:`locate`.
         """
-        return self.evaluate_and_jacobian(points, **kwargs)[0]
+        return self._laws_at(points, method, tol, strict, want_u=True, want_J=False)[0]
 
-    def jacobian(self, points, **kwargs):
-        """Gradient ``∂u*/∂x`` (the region's ``K``), shape ``(N, nu, nx)``; NaN outside."""
-        return self.evaluate_and_jacobian(points, **kwargs)[1]
+    def jacobian(self, points, *, method="auto", tol=1e-9, strict=False):
+        """Gradient ``∂u*/∂x`` (the region's ``K``), shape ``(N, nu, nx)``; NaN outside.
+
+        Parameters
+        ----------
+        points : array_like, shape (N, nx)
+        method, tol, strict
+            As for :meth:`locate`.
+        """
+        return self._laws_at(points, method, tol, strict, want_u=False, want_J=True)[1]
 
     def value(self, points, **kwargs):
         """Value function ``V*(x)``, shape ``(N,)``; NaN outside.
@@ -404,14 +444,13 @@ class Partition(KeepsArraysReadOnly):
         if self.kind is not PartitionKind.OPTIMIZER:
             raise InvalidValueError(f"value: the regions of a {self.kind.value} partition hold the input law "
                                     "only; evaluate the value function on the partition it was reduced from")
-        X = as_points(points, self.nx, copy=False)
+        X = np.ascontiguousarray(as_points(points, self.nx, copy=False), dtype=float)
         idx = self.locate(X, **kwargs)
         if not self.regions:
             return np.full(len(X), np.nan)
         P, q, r = self._values
-        safe = np.maximum(idx, 0)
-        V = 0.5 * np.einsum("ni,nij,nj->n", X, P[safe], X) + np.einsum("ni,ni->n", q[safe], X) + r[safe]
-        V[idx < 0] = np.nan
+        V = np.empty(len(X))
+        _locate.apply_values(X, idx, P, q, r, V)
         return V
 
     def verify(self, n=10_000, rng=None, **kwargs):

@@ -1,0 +1,344 @@
+"""The compiled point location of :mod:`empc.lookup` (numba): the stacked scan, the tree
+descent, the loops that write ``u``, ``∂u/∂x`` and ``V`` per state, and the tree's greedy build.
+
+All compiled lookup code lives in this one module on purpose: numba's on-disk cache
+(``cache=True``) is invalidated by changes to a function's own file only, so a kernel that
+called into another module could keep running stale machine code of its callee.
+
+Every kernel is a plain loop over the states (one core, no per-state Python).  The region a
+state is given is the one it is *most inside* among its candidates: the smallest largest row
+violation ``max_i (a_iᵀx - b_i)``, ties to the lowest region index, counted only when at most
+``tol`` (:mod:`empc.lookup`'s rule, unchanged).
+"""
+
+import numba
+import numpy as np
+
+# The helpers take a state as (X, n) and a leaf as (table, row) rather than as slices, so the
+# loops over states create no array views.
+
+
+@numba.njit(cache=True, inline="always")
+def _worst_row(A_pad, b_pad, r, X, n):
+    """Largest violation ``max_i (A[r, i] x - b[r, i])`` of region ``r``'s padded rows at ``X[n]``."""
+    worst = -np.inf
+    for i in range(A_pad.shape[1]):
+        s = 0.0
+        for k in range(X.shape[1]):
+            s += A_pad[r, i, k] * X[n, k]
+        worst = max(worst, s - b_pad[r, i])
+    return worst
+
+
+@numba.njit(cache=True, inline="always")
+def _most_inside(X, n, cand, leaf, A_pad, b_pad, tol):
+    """Among the regions ``cand[leaf]`` (increasing, -1 padded at the end) the one ``X[n]`` is
+    most inside, or -1."""
+    best, chosen = np.inf, -1
+    for j in range(cand.shape[1]):
+        r = cand[leaf, j]
+        if r < 0:
+            break
+        w = _worst_row(A_pad, b_pad, r, X, n)
+        if w < best:  # ties keep the lower index
+            best, chosen = w, r
+    return chosen if best <= tol else -1
+
+
+@numba.njit(cache=True)
+def scan_locate(X, lb, ub, A_pad, b_pad, tol, out):
+    """Region per state ``out`` (N,) among all regions whose box holds it (to ``tol``).
+
+    Parameters
+    ----------
+    X : ndarray, shape (N, nx)
+    lb, ub : ndarray, shape (R, nx)
+        The regions' boxes (``∓inf`` for none).
+    A_pad : ndarray, shape (R, m, nx)
+    b_pad : ndarray, shape (R, m)
+    tol : float
+    out : ndarray of int64, shape (N,)
+        Written: region indices, -1 where none holds the state.
+    """
+    R, nx = lb.shape
+    for n in range(X.shape[0]):
+        best, chosen = np.inf, -1
+        for r in range(R):
+            inbox = True
+            for k in range(nx):
+                if not (X[n, k] >= lb[r, k] - tol and X[n, k] <= ub[r, k] + tol):
+                    inbox = False
+                    break
+            if inbox:
+                w = _worst_row(A_pad, b_pad, r, X, n)
+                if w < best:  # regions in increasing order: ties keep the lower index
+                    best, chosen = w, r
+        out[n] = chosen if best <= tol else -1
+
+
+#: States descended together: their paths are independent, so the processor overlaps the
+#: latencies of one state's chain of loads with the others' (one at a time, each step waits on
+#: the last).
+BLOCK = 16
+
+
+@numba.njit(cache=True, inline="always")
+def _descend_block(X, start, count, M, c, child, depth, leaf, margin):
+    """Leaves ``leaf[:count]`` of ``X[start:start + count]`` and their smallest distances
+    ``margin[:count]`` to a hyperplane on their paths.
+
+    ``M`` (n + 1, nx), ``c`` (n + 1,) hold the n inner nodes' unit hyperplanes and a last row
+    that reads ``+inf``; ``child`` (n + leaves, 2) makes node ``n + j`` leaf ``j``, absorbing.
+    Every state takes ``depth`` steps and every leaf reads the last row: no branch depends on
+    the state, so none is mispredicted.
+    """
+    n = M.shape[0] - 1
+    for j in range(count):
+        leaf[j], margin[j] = 0, np.inf
+    for _ in range(depth):
+        for j in range(count):
+            node = leaf[j]
+            row = min(node, n)
+            s = 0.0
+            for k in range(X.shape[1]):
+                s += M[row, k] * X[start + j, k]
+            v = s - c[row]
+            margin[j] = min(margin[j], abs(v))
+            leaf[j] = child[node, 1 if v > 0 else 0]
+    for j in range(count):
+        leaf[j] -= n
+
+
+@numba.njit(cache=True)
+def tree_locate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, out):
+    """Region per state ``out`` (N,): descend, then the exact test among the leaf's candidates.
+
+    ``M``, ``c``, ``child`` as :func:`_descend_block` takes them, ``depth`` the steps taken.
+    """
+    margin = np.empty(BLOCK)
+    for start in range(0, X.shape[0], BLOCK):
+        count = min(BLOCK, X.shape[0] - start)
+        _descend_block(X, start, count, M, c, child, depth, out[start:start + count], margin)
+    for n in range(X.shape[0]):
+        out[n] = _most_inside(X, n, leaf_candidates, out[n], A_pad, b_pad, tol)
+
+
+@numba.njit(cache=True)
+def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, d, leaf_law,
+                  law_ids, gains, offsets, law, u, J, want_u, want_J):
+    """Law per state ``law`` (N,), -1 outside the domain ``D x ≤ d`` (unit rows, to ``tol``),
+    and ``u``, ``J`` as :func:`apply_laws` writes them.
+
+    The leaf decides where its candidates share a law and the state is farther than ``tol``
+    from every hyperplane on its path; elsewhere the exact test among the leaf's candidates.
+    Those states are marked ``-2 - leaf`` in a first loop and tested in a second: the first
+    stays small enough for the compiler to keep it tight (with the test inlined in it, it ran
+    three times slower).
+    """
+    leaf = np.empty(BLOCK, dtype=np.int64)
+    margin = np.empty(BLOCK)
+    for start in range(0, X.shape[0], BLOCK):
+        count = min(BLOCK, X.shape[0] - start)
+        _descend_block(X, start, count, M, c, child, depth, leaf, margin)
+        for j in range(count):
+            n = start + j
+            worst = -np.inf
+            for i in range(D.shape[0]):
+                s = 0.0
+                for k in range(X.shape[1]):
+                    s += D[i, k] * X[n, k]
+                worst = max(worst, s - d[i])
+            if not worst <= tol:
+                law[n] = -1
+            elif leaf_law[leaf[j]] < 0 or margin[j] <= tol:
+                law[n] = -2 - leaf[j]
+            else:
+                law[n] = leaf_law[leaf[j]]
+    for n in range(X.shape[0]):
+        if law[n] <= -2:
+            r = _most_inside(X, n, leaf_candidates, -2 - law[n], A_pad, b_pad, tol)
+            law[n] = law_ids[r] if r >= 0 else -1
+    if want_u or want_J:
+        apply_laws(X, law, gains, offsets, u, J, want_u, want_J)
+
+
+@numba.njit(cache=True)
+def apply_laws(X, law, gains, offsets, u, J, want_u, want_J):
+    """``u[n] = gains[law[n]] x_n + offsets[law[n]]`` and ``J[n] = gains[law[n]]``; NaN where
+    ``law[n] < 0``.  Only the outputs asked for (``want_u``, ``want_J``) are written, each in a
+    loop of its own (one loop testing both flags per state ran twice as long).
+
+    Parameters
+    ----------
+    X : ndarray, shape (N, nx)
+    law : ndarray of int64, shape (N,)
+    gains : ndarray, shape (L, nu, nx)
+    offsets : ndarray, shape (L, nu)
+    u : ndarray, shape (N, nu)
+    J : ndarray, shape (N, nu, nx)
+    want_u, want_J : bool
+    """
+    nu, nx = gains.shape[1], gains.shape[2]
+    if want_u:
+        for n in range(X.shape[0]):
+            g = law[n]
+            for i in range(nu):
+                if g < 0:
+                    u[n, i] = np.nan
+                else:
+                    s = 0.0
+                    for k in range(nx):
+                        s += gains[g, i, k] * X[n, k]
+                    u[n, i] = s + offsets[g, i]
+    if want_J:
+        for n in range(X.shape[0]):
+            g = law[n]
+            for i in range(nu):
+                for k in range(nx):
+                    J[n, i, k] = gains[g, i, k] if g >= 0 else np.nan
+
+
+@numba.njit(cache=True)
+def apply_values(X, region, P, q, r, V):
+    """``V[n] = ½ xᵀP x + qᵀx + r`` of region ``region[n]``, NaN where it is -1.
+
+    ``P`` (R, nx, nx), ``q`` (R, nx), ``r`` (R,), ``V`` (N,) written.
+    """
+    nx = X.shape[1]
+    for n in range(X.shape[0]):
+        j = region[n]
+        if j < 0:
+            V[n] = np.nan
+            continue
+        quad, lin = 0.0, 0.0
+        for a in range(nx):
+            s = 0.0
+            for b in range(nx):
+                s += P[j, a, b] * X[n, b]
+            quad += X[n, a] * s
+            lin += q[j, a] * X[n, a]
+        V[n] = 0.5 * quad + lin + r[j]
+
+
+@numba.njit(cache=True)
+def greedy_tree(side, law_ids, max_nodes, max_work):
+    """The search tree's greedy build (Tøndel et al. 2003) on the table of region sides.
+
+    Parameters
+    ----------
+    side : ndarray of int8, shape (H, R)
+        ``-1`` region ``r`` entirely in ``h_kᵀx ≤ β_k``, ``+1`` entirely ``≥``, ``0`` cut.
+    law_ids : ndarray of int64, shape (R,)
+    max_nodes : int
+        The build stops, failed, when it needs more inner nodes.
+    max_work : int
+        ... or when it has read more entries of ``side`` (a deterministic bound on its time).
+
+    Returns
+    -------
+    node_k : ndarray of int64, shape (n,)
+        Each inner node's hyperplane; ``n = -1`` (an empty array, ``ok`` False) on failure.
+    children : ndarray of int64, shape (n, 2)
+        Left (``≤``) and right child; ``-1 - j`` is leaf ``j``.
+    leaves : list of ndarray of int64
+        Each leaf's candidate regions, increasing.
+    depth : int
+    ok : bool
+
+    Notes
+    -----
+    A node splits on the hyperplane that minimizes its larger child, among those that leave
+    neither child with all its candidates (ties to the lowest index); it stays a leaf where its
+    candidates share one law or no hyperplane splits them.  A hyperplane that does not split a
+    node's candidates does not split any subset of them, so each node hands its children only
+    the splitting ones.  Nodes are expanded depth first, left child first.
+    """
+    R, n_h = side.shape[1], side.shape[0]
+    cands = [np.arange(R)]
+    usefuls = [np.arange(n_h)]
+    depths = [0]
+    parents = [-1]
+    which = [0]
+    node_k = []
+    left = []
+    right = []
+    leaves = [np.arange(0)]
+    leaves.pop()
+    max_depth, work = 0, 0
+    while len(cands):
+        cand, useful, depth, parent, w = cands.pop(), usefuls.pop(), depths.pop(), parents.pop(), which.pop()
+        max_depth = max(max_depth, depth)
+        node, child_useful = -1, useful[:0]
+        multi = False
+        for j in range(1, len(cand)):
+            if law_ids[cand[j]] != law_ids[cand[0]]:
+                multi = True
+                break
+        if multi and len(useful):
+            work += len(useful) * len(cand)
+            if work > max_work:
+                return np.zeros(0, np.int64), np.zeros((0, 2), np.int64), leaves, max_depth, False
+            keep = np.empty(len(useful), np.int64)
+            nk, best, best_j = 0, len(cand) + 1, -1
+            for a in range(len(useful)):
+                k = useful[a]
+                n_left, n_right = 0, 0
+                for r in cand:
+                    s = side[k, r]
+                    if s <= 0:
+                        n_left += 1
+                    if s >= 0:
+                        n_right += 1
+                if n_left < len(cand) and n_right < len(cand):
+                    worst = max(n_left, n_right)
+                    if worst < best:
+                        best, best_j = worst, nk
+                    keep[nk] = k
+                    nk += 1
+            if nk:
+                node = keep[best_j]
+                child_useful = np.concatenate((keep[:best_j], keep[best_j + 1:nk]))
+        if node >= 0 and len(node_k) >= max_nodes:
+            return np.zeros(0, np.int64), np.zeros((0, 2), np.int64), leaves, max_depth, False
+        if node < 0:
+            code = -1 - len(leaves)
+            leaves.append(cand)
+        else:
+            code = len(node_k)
+            node_k.append(node)
+            left.append(0)
+            right.append(0)
+            n_l, n_r = 0, 0
+            for r in cand:
+                n_l += side[node, r] <= 0
+                n_r += side[node, r] >= 0
+            lc, rc = np.empty(n_l, np.int64), np.empty(n_r, np.int64)
+            i_l, i_r = 0, 0
+            for r in cand:
+                if side[node, r] <= 0:
+                    lc[i_l] = r
+                    i_l += 1
+                if side[node, r] >= 0:
+                    rc[i_r] = r
+                    i_r += 1
+            cands.append(rc)  # the left child is pushed last, so popped first
+            cands.append(lc)
+            usefuls.append(child_useful)
+            usefuls.append(child_useful)
+            depths.append(depth + 1)
+            depths.append(depth + 1)
+            parents.append(code)
+            parents.append(code)
+            which.append(1)
+            which.append(0)
+        if parent >= 0:
+            if w == 0:
+                left[parent] = code
+            else:
+                right[parent] = code
+    n = len(node_k)
+    children = np.empty((n, 2), np.int64)
+    out_k = np.empty(n, np.int64)
+    for i in range(n):
+        out_k[i], children[i, 0], children[i, 1] = node_k[i], left[i], right[i]
+    return out_k, children, leaves, max_depth, True
