@@ -254,7 +254,8 @@ class BinarySearchTree(KeepsArraysReadOnly):
         starts = np.cumsum(counts) - counts
         flat = np.concatenate(list(leaves))
         leaf_candidates = np.full((len(leaves), counts.max()), -1, dtype=np.int64)
-        leaf_candidates[np.repeat(np.arange(len(leaves)), counts), np.arange(len(flat)) - np.repeat(starts, counts)] = flat
+        leaf_rows = np.repeat(np.arange(len(leaves)), counts)
+        leaf_candidates[leaf_rows, np.arange(len(flat)) - np.repeat(starts, counts)] = flat
         laws = np.asarray(law_ids)[flat]
         one_law = np.logical_and.reduceat(laws == np.repeat(laws[starts], counts), starts)
         leaf_law = np.where(one_law, laws[starts], -1).astype(np.int64)
@@ -436,8 +437,9 @@ def region_vertices(regions):
     -------
     list of ndarray (nv_r, nx) or None
         None for a region whose vertices neither could compute, from its interior point nor
-        from a fresh Chebyshev centre (a thin region, its point within rounding of a facet): its users then treat it as unbounded by a box (the
-        scan) or cut by every hyperplane (the tree), which costs time, never an answer.
+        from a fresh Chebyshev centre (a thin region, its point within rounding of a facet):
+        its users then treat it as unbounded by a box (the scan) or cut by every hyperplane
+        (the tree), which costs time, never an answer.
     """
     out = []
     for r in regions:

@@ -163,8 +163,8 @@ def test_compiled_lookup_follows_the_most_inside_rule(problem):
         np.testing.assert_allclose(u[inside], np.einsum("nij,nj->ni", K, X[inside]) + k, rtol=0, atol=1e-12)
         np.testing.assert_allclose(J[inside], K, rtol=0, atol=1e-12)
         assert np.isnan(u[~inside]).all() and np.isnan(J[~inside]).all()
-        P, qv, r = (np.stack([part.regions[i].P for i in idx[inside]]), np.stack([part.regions[i].q for i in idx[inside]]),
-                    np.array([part.regions[i].r for i in idx[inside]]))
+        found = [part.regions[i] for i in idx[inside]]
+        P, qv, r = np.stack([g.P for g in found]), np.stack([g.q for g in found]), np.array([g.r for g in found])
         x = X[inside]
         V = 0.5 * np.einsum("ni,nij,nj->n", x, P, x) + np.einsum("ni,ni->n", qv, x) + r
         Vc = part.value(X, method=method)
