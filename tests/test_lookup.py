@@ -253,7 +253,8 @@ def test_a_thin_region_does_not_break_the_first_lookup():
     # region 255 of this partition: Qhull and cddlib both fail from its centre, 1.7e-7 from a facet
     q = empc.examples.random_mpc(0, nx=6, N=3).to_mpqp()
     part = empc.solve_explicit(q)
-    X = sample_feasible(q, 2_000, np.random.default_rng(9))
+    # states of the domain (in 6-D, sampling the feasible set by projection took 107 s)
+    X = empc.hit_and_run(part.domain, 2_000, rng=np.random.default_rng(9))
     u = part.evaluate(X)
     assert not np.isnan(u).any()
     np.testing.assert_allclose(u[:200], q.solve_many(X[:200]), atol=1e-6, rtol=0)
