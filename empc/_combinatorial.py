@@ -31,6 +31,7 @@ import numpy as np
 from . import _daqp
 from ._candidates import Kind, evaluate
 from ._critical_region import reaches
+from ._hrep import quantize, quantized_unique
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError, SolverError, UnboundedError
 from .partition import EnumerationStatus, FacetKind, Partition
@@ -112,11 +113,12 @@ def _feasible_set(mpqp, regions, scale):
     b = np.concatenate([r.polytope.b for r in regions])
     given = np.array([any(s.kind in (FacetKind.DOMAIN, FacetKind.PARAMETER) for s in src)
                       for r in regions for src in r.facet_sources])
-    keys = np.round(np.column_stack([A, b / scale]) / PLANE_QUANTUM).astype(np.int64)
-    keys, first = np.unique(keys, axis=0, return_index=True)
+    rows = np.column_stack([A, b / scale])
+    first, _ = quantized_unique(rows, PLANE_QUANTUM)
     A, b, given = A[first], b[first], given[first]
+    keys = quantize(rows[first], PLANE_QUANTUM)
     present = {k.tobytes() for k in keys}
-    mirrored = np.array([(-k).tobytes() in present for k in keys])
+    mirrored = np.array([(0.0 - k).tobytes() in present for k in keys])  # 0.0 - k: no -0.0 key
     nz, dom = mpqp.nz, mpqp.domain
     A_lp, b_lp = np.hstack([mpqp.G, -mpqp.S]), mpqp.w
     if dom is not None:

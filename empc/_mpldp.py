@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from ._hrep import quantized_unique
 from .exceptions import InfeasibleError, UnboundedError
 from .partition import FacetKind, FacetSource
 from .solvers import LPStatus, solve_lp
@@ -124,15 +125,12 @@ def _z_rows(mpqp):
 def _merge_parallel(M, D):
     """Indices of the rows to keep: among rows with equal ``[M_i, D_i[:-1]]``, the tightest.
 
-    ``D`` is compared relative to its largest entry, so that the integer keys cannot overflow
-    whatever the units of the parameter.
+    ``D`` is compared relative to its largest entry, whatever the units of the parameter.  A
+    split bin keeps both rows of a pair, which only costs the search a redundant row.
     """
     d_scale = max(float(np.max(np.abs(D[:, :-1]), initial=0.0)), 1.0)
-    key = np.round(np.hstack([M, D[:, :-1] / d_scale]) / DUPLICATE_TOL).astype(np.int64)
-    order = np.lexsort((D[:, -1], *key.T[::-1]))  # stable: ties keep the lowest row
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = np.any(key[order][1:] != key[order][:-1], axis=1)
-    return np.sort(order[first])
+    first, _ = quantized_unique(np.hstack([M, D[:, :-1] / d_scale]), DUPLICATE_TOL, prefer=D[:, -1])
+    return np.sort(first)
 
 
 def _bounding_box(mpqp, G, w, S, PA, pb):

@@ -42,6 +42,7 @@ import numpy as np
 
 from .exceptions import ArgumentError, CodegenError, InvalidValueError
 from . import merging
+from ._hrep import quantize
 from .partition import EnumerationStatus, PartitionKind
 
 __all__ = ["CCodeReport", "partition_to_c", "input_bounds",
@@ -337,7 +338,7 @@ class _Tree:
         lead = h[np.argmax(np.abs(h) > 1e-12)]
         if lead < 0:  # one orientation per hyperplane: hᵀx - β > 0 goes right, so swap
             h, beta, left, right = -h, -beta, right, left
-        hkey = tuple(np.round(np.append(h, beta) / 1e-12).astype(np.int64))
+        hkey = quantize(np.append(h, beta), 1e-12).tobytes()  # a split bin stores a hyperplane twice
         if hkey not in self.hyper_keys:
             self.hyper_keys[hkey] = len(self.hyper)
             self.hyper.append(np.append(h, beta))

@@ -18,6 +18,7 @@ from .lookup import (
     distinct_hyperplanes,
     region_vertices,
 )
+from ._hrep import quantized_unique
 from .polytope import Polytope
 
 __all__ = ["Region", "Partition", "PartitionKind", "EnumerationStatus", "FacetKind", "FacetSource"]
@@ -217,9 +218,9 @@ class Partition(KeepsArraysReadOnly):
             return read_only_view(np.zeros(0, dtype=int))
         laws = np.array([np.concatenate([r.K.ravel(), r.k]) for r in self.regions])
         scale = max(1.0, np.abs(laws).max())
-        keys = np.round(laws / (1e-9 * scale)).astype(np.int64)
-        _, ids = np.unique(keys, axis=0, return_inverse=True)
-        return read_only_view(ids.ravel())
+        # a split bin counts one law twice: the lookup's leaves then hold two ids of one law
+        _, ids = quantized_unique(laws, 1e-9 * scale)
+        return read_only_view(np.asarray(ids, dtype=np.int64).ravel())
 
     @property
     def n_laws(self):
