@@ -295,3 +295,34 @@ def assert_optimal_laws(mpqp, part, X, idx, u=None):
     U_online = mpqp.solve_many(X[degenerate])
     assert not np.isnan(U_online).any()
     np.testing.assert_allclose(u[degenerate], U_online, atol=1e-6, rtol=0)
+
+
+# ----------------------------------------------------------------------------- edited files
+def rewrite_npz(path, out, *, forge=True, **changes):
+    """Write the arrays of the ``.npz`` at ``path`` with ``changes`` to ``out`` and return ``out``.
+
+    A change is the new array, a callable that gets a copy of the old one, or None to delete
+    the entry; ``forge`` recomputes the checksum, as someone editing on purpose would.
+    """
+    from empc._npz import checksum
+
+    with np.load(path) as f:
+        data = {k: f[k] for k in f.files}
+    for key, change in changes.items():
+        if change is None:
+            del data[key]
+        else:
+            data[key] = change(data[key].copy()) if callable(change) else change
+    if forge:
+        data["checksum"] = np.array(checksum(data))
+    np.savez(out, **data)
+    return out
+
+
+def set_entry(index, value):
+    """A change for :func:`rewrite_npz`: the array with ``a[index] = value``."""
+    def change(a):
+        a[index] = value
+        return a
+
+    return change

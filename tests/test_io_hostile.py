@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import empc
+from _helpers import rewrite_npz, set_entry
 from empc import FileFormatError
 
 
@@ -29,41 +30,16 @@ def _arrays(path):
         return {k: f[k] for k in f.files}
 
 
-def _rewrite(path, out, forge, **changes):
-    """Write ``path``'s arrays with ``changes`` (a callable gets the old array; None deletes)
-    to ``out``; ``forge`` recomputes the checksum, as someone editing on purpose would."""
-    data = _arrays(path)
-    for key, change in changes.items():
-        if change is None:
-            del data[key]
-        else:
-            data[key] = change(data[key].copy()) if callable(change) else change
-    if forge:
-        from empc._npz import checksum
-
-        data["checksum"] = np.array(checksum(data))
-    np.savez(out, **data)
-    return out
-
-
-def _set(index, value):
-    def change(a):
-        a[index] = value
-        return a
-
-    return change
-
-
 @pytest.mark.parametrize("version", [np.array("one"), np.array([1, 1]), np.array(1.7), np.array(True),
                                      np.array(2.0), np.array(1), np.array(99)], ids=repr)
 def test_a_version_that_is_not_this_integer_is_refused(saved, tmp_path, version):
-    out = _rewrite(saved[1], tmp_path / "v.npz", forge=True, version=version)
+    out = rewrite_npz(saved[1], tmp_path / "v.npz", forge=True, version=version)
     with pytest.raises(FileFormatError, match="version"):
         empc.Partition.load(out)
 
 
 def test_version_one_is_refused_with_a_way_out(saved, tmp_path):
-    out = _rewrite(saved[1], tmp_path / "v.npz", forge=True, version=np.array(1))
+    out = rewrite_npz(saved[1], tmp_path / "v.npz", forge=True, version=np.array(1))
     with pytest.raises(FileFormatError, match="solve and save again"):
         empc.Partition.load(out)
 
@@ -155,19 +131,19 @@ def _swap(i, j):
 EDITS = {
     "extra active_set entry": (dict(active_set=lambda a: np.r_[a, 0]), "shape"),
     "extra facet_kind entry": (dict(facet_kind=lambda a: np.r_[a, 0], facet_index=lambda a: np.r_[a, 0]), "shape"),
-    "label_kind -1": (dict(label_kind=_set(-1, -1)), "label_kind"),
+    "label_kind -1": (dict(label_kind=set_entry(-1, -1)), "label_kind"),
     "permuted n_rows": (dict(n_rows=lambda a: np.roll(a, 1)), "Chebyshev"),
     "two regions' laws swapped": (dict(Z=_swap(0, 1), z0=_swap(0, 1)), "solution"),
     "values swapped": (dict(r=_swap(0, 1)), "solution"),
     "unknown entry": (dict(extra=np.arange(3)), "unknown entries"),
     "missing entry": (dict(Z=None), "lacks"),
-    "active index out of range": (dict(active_set=_set(0, 10**6)), "active_set"),
-    "facet index out of range": (dict(facet_index=_set(0, 10**6)), "facet_index"),
-    "facet kind out of range": (dict(facet_kind=_set(0, 5)), "facet_kind"),
-    "negative count": (dict(n_rows=_set(0, -1)), "n_rows"),
+    "active index out of range": (dict(active_set=set_entry(0, 10**6)), "active_set"),
+    "facet index out of range": (dict(facet_index=set_entry(0, 10**6)), "facet_index"),
+    "facet kind out of range": (dict(facet_kind=set_entry(0, 5)), "facet_kind"),
+    "negative count": (dict(n_rows=set_entry(0, -1)), "n_rows"),
     "float counts": (dict(n_rows=lambda a: a.astype(float)), "n_rows"),
-    "NaN in a law": (dict(Z=_set((0, 0, 0), np.nan)), "NaN"),
-    "radius zero": (dict(radius=_set(0, 0.0)), "radius"),
+    "NaN in a law": (dict(Z=set_entry((0, 0, 0), np.nan)), "NaN"),
+    "radius zero": (dict(radius=set_entry(0, 0.0)), "radius"),
     "nu out of range": (dict(nu=np.array(0)), "nu"),
     "domain rows without a domain": (dict(has_domain=np.array(False)), "has_domain"),
     "unknown status": (dict(status=np.array("finished")), "status"),
@@ -180,7 +156,7 @@ EDITS = {
 @pytest.mark.parametrize("edit", list(EDITS))
 def test_an_edited_file_is_refused(saved, tmp_path, edit, forge):
     changes, message = EDITS[edit]
-    out = _rewrite(saved[1], tmp_path / "edited.npz", forge, **changes)
+    out = rewrite_npz(saved[1], tmp_path / "edited.npz", forge=forge, **changes)
     schema = edit in ("unknown entry", "missing entry", "float counts")  # found before the checksum
     with pytest.raises(FileFormatError, match=message if forge or schema else "checksum"):
         empc.Partition.load(out)
@@ -190,7 +166,7 @@ def test_active_set_unsorted_within_a_region_is_refused(saved, tmp_path):
     part, path = saved
     i = next(i for i, r in enumerate(part.regions) if len(r.active_set) >= 2)
     start = sum(len(r.active_set) for r in part.regions[:i])
-    out = _rewrite(path, tmp_path / "unsorted.npz", True,
+    out = rewrite_npz(path, tmp_path / "unsorted.npz",
                    active_set=_swap(start, start + 1))
     with pytest.raises(FileFormatError, match="sorted"):
         empc.Partition.load(out)

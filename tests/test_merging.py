@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import empc
+from _helpers import rewrite_npz, set_entry
 from empc import merging
 from empc.merging import _convex_union, _Piece
 
@@ -226,35 +227,11 @@ def test_a_clipped_partition_pickles_with_its_bounds_read_only(solved):
     np.testing.assert_array_equal(copy.evaluate(np.array([[4.0, 1.0]])), reduced["clipped"].evaluate([[4.0, 1.0]]))
 
 
-def _rewrite(path, out, **changes):
-    """``path``'s arrays with ``changes`` (callables get the old array), checksum recomputed."""
-    from empc._npz import checksum
-
-    with np.load(path) as f:
-        data = {k: f[k] for k in f.files}
-    for key, change in changes.items():
-        if change is None:
-            del data[key]
-        else:
-            data[key] = change(data[key].copy()) if callable(change) else change
-    data["checksum"] = np.array(checksum(data))
-    np.savez(out, **data)
-    return out
-
-
-def _set(index, value):
-    def change(a):
-        a[index] = value
-        return a
-
-    return change
-
-
 @pytest.mark.parametrize("reduction,edit,message", [
-    ("merged", dict(z0=_set((0, 0), 0.5)), "input law is not the problem's solution"),  # a law moved
+    ("merged", dict(z0=set_entry((0, 0), 0.5)), "input law is not the problem's solution"),  # a law moved
     ("clipped", dict(input_ub=np.array([0.5])), "input law is not the problem's solution"),  # the clip moved
-    ("clipped", dict(P=_set((0, 0, 0), 1.0)), "P must be NaN"),
-    ("clipped", dict(Z=_set((0, 1, 0), 1.0)), "Z must be finite in its first nu rows and NaN"),
+    ("clipped", dict(P=set_entry((0, 0, 0), 1.0)), "P must be NaN"),
+    ("clipped", dict(Z=set_entry((0, 1, 0), 1.0)), "Z must be finite in its first nu rows and NaN"),
     ("clipped", dict(kind=np.array("optimizer"), input_lb=np.zeros(0), input_ub=np.zeros(0)), "NaN"),
     ("clipped", dict(kind=np.array("input_law")), "holds input bounds for 0 inputs"),
     ("merged", dict(kind=np.array("clipped")), "holds input bounds for 1 inputs, this file for 0"),
@@ -265,7 +242,7 @@ def _set(index, value):
 def test_an_edited_reduced_file_is_refused(solved, tmp_path, reduction, edit, message):
     _, _, reduced = solved("mpt3 double integrator")
     reduced[reduction].save(tmp_path / "reduced.npz")
-    out = _rewrite(tmp_path / "reduced.npz", tmp_path / "edited.npz", **edit)
+    out = rewrite_npz(tmp_path / "reduced.npz", tmp_path / "edited.npz", **edit)
     with pytest.raises(empc.FileFormatError, match=message):
         empc.Partition.load(out)
 
@@ -273,12 +250,12 @@ def test_an_edited_reduced_file_is_refused(solved, tmp_path, reduction, edit, me
 def test_a_version_2_file_is_read_as_an_optimizer_partition(solved, tmp_path):
     _, part, _ = solved("paper double integrator")
     part.save(tmp_path / "v3.npz")
-    out = _rewrite(tmp_path / "v3.npz", tmp_path / "v2.npz", version=np.array(2), kind=None, input_lb=None,
+    out = rewrite_npz(tmp_path / "v3.npz", tmp_path / "v2.npz", version=np.array(2), kind=None, input_lb=None,
                    input_ub=None)
     loaded = empc.Partition.load(out)
     assert loaded.kind is empc.PartitionKind.OPTIMIZER and len(loaded.regions) == len(part.regions)
     with pytest.raises(empc.FileFormatError, match="unknown entries"):  # version 2 had no kind
-        empc.Partition.load(_rewrite(tmp_path / "v3.npz", tmp_path / "bad.npz", version=np.array(2)))
+        empc.Partition.load(rewrite_npz(tmp_path / "v3.npz", tmp_path / "bad.npz", version=np.array(2)))
 
 
 # ----------------------------------------------------------------------------- hostile input
