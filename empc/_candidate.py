@@ -67,6 +67,46 @@ def _dependency(C, i, alpha):
 
 
 @numba.njit(cache=True)
+def _cholesky(K, rows, C, pivot_tol, max_rank):
+    """Lower Cholesky factor ``C`` (k, k) of ``K[rows][:, rows]`` without pivoting.
+
+    Stops at the first row ``i`` whose pivot ``‖m_i - proj‖²`` is at most ``pivot_tol`` or
+    that is row ``max_rank`` or later, and returns ``i`` (rows ``< i`` of ``C`` are filled);
+    returns -1 once the factor is complete.
+    """
+    k = rows.shape[0]
+    for i in range(k):
+        for j in range(i + 1):
+            s = K[rows[i], rows[j]]
+            for q in range(j):
+                s -= C[i, q] * C[j, q]
+            if i == j:
+                if s <= pivot_tol or i >= max_rank:
+                    return i
+                C[i, i] = np.sqrt(s)
+            else:
+                C[i, j] = s / C[j, j]
+    return -1
+
+
+@numba.njit(cache=True)
+def _cholesky_solve(C, X):
+    """``X ← (C Cᵀ)⁻¹ X`` in place: two triangular solves, ``X`` of shape (k, ncol)."""
+    k, ncol = X.shape
+    for c in range(ncol):
+        for i in range(k):
+            v = X[i, c]
+            for q in range(i):
+                v -= C[i, q] * X[q, c]
+            X[i, c] = v / C[i, i]
+        for i in range(k - 1, -1, -1):
+            v = X[i, c]
+            for q in range(i + 1, k):
+                v -= C[q, i] * X[q, c]
+            X[i, c] = v / C[i, i]
+
+
+@numba.njit(cache=True)
 def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alpha):
     """Rows of the critical set of ``active``, or the linear dependency that breaks LICQ.
 
@@ -104,21 +144,12 @@ def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alph
     nt = D.shape[1] - 1
     k = active.shape[0]
     C = np.zeros((k, k))
-    for i in range(k):
-        ai = active[i]
-        for j in range(i + 1):
-            s = K[ai, active[j]]
-            for q in range(j):
-                s -= C[i, q] * C[j, q]
-            if i == j:
-                # more than nz rows in ℝ^nz are dependent whatever rounding says: the first
-                # nz (independent, or the factor would have stopped) span row nz
-                if s <= LICQ_TOL or i >= nz:
-                    _dependency(C, i, alpha)
-                    return DEPENDENT, i
-                C[i, i] = np.sqrt(s)
-            else:
-                C[i, j] = s / C[j, j]
+    # more than nz rows in ℝ^nz are dependent whatever rounding says: the first nz
+    # (independent, or the factor would have stopped) span row nz
+    stop = _cholesky(K, active, C, LICQ_TOL, nz)
+    if stop >= 0:
+        _dependency(C, stop, alpha)
+        return DEPENDENT, stop
     # LICQ holds, but is K_AA well enough conditioned for its multipliers to mean anything?
     # ‖C⁻¹‖_F² ≥ ‖K_AA⁻¹‖₂ = 1 / λ_min: a nearly dependent set is treated as dependent, its
     # last row taken as the combination of the others
@@ -139,17 +170,9 @@ def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alph
             return DEPENDENT, k - 1
     # X = K_AA⁻¹ D_A by two triangular solves, (k, nθ + 1)
     X = np.empty((k, nt + 1))
-    for c in range(nt + 1):
-        for i in range(k):
-            v = D[active[i], c]
-            for q in range(i):
-                v -= C[i, q] * X[q, c]
-            X[i, c] = v / C[i, i]
-        for i in range(k - 1, -1, -1):
-            v = X[i, c]
-            for q in range(i + 1, k):
-                v -= C[q, i] * X[q, c]
-            X[i, c] = v / C[i, i]
+    for i in range(k):
+        X[i, :] = D[active[i]]
+    _cholesky_solve(C, X)
     xnorm = np.empty(k)
     for i in range(k):
         v = 0.0
@@ -566,24 +589,12 @@ def region_laws(K, Rx, Rc, HinvGT, HinvF, Hinvc, H, F, Y, c, flat, ptr, Z, z0, L
         k = B.shape[0]
         # Cholesky of K_BB and two triangular solves for the k × (nx + 1) right-hand side
         C = np.zeros((k, k))
-        for a in range(k):
-            for b_ in range(a + 1):
-                s = K[B[a], B[b_]]
-                for t in range(b_):
-                    s -= C[a, t] * C[b_, t]
-                C[a, b_] = np.sqrt(s) if a == b_ else s / C[b_, b_]
+        _cholesky(K, B, C, 0.0, k)
         X = np.empty((k, nx + 1))
-        for col in range(nx + 1):
-            for a in range(k):
-                v = Rx[B[a], col] if col < nx else Rc[B[a]]
-                for t in range(a):
-                    v -= C[a, t] * X[t, col]
-                X[a, col] = v / C[a, a]
-            for a in range(k - 1, -1, -1):
-                v = X[a, col]
-                for t in range(a + 1, k):
-                    v -= C[t, a] * X[t, col]
-                X[a, col] = v / C[a, a]
+        for a in range(k):
+            X[a, :nx] = Rx[B[a]]
+            X[a, nx] = Rc[B[a]]
+        _cholesky_solve(C, X)
         for a in range(k):
             for col in range(nx):
                 L[ptr[i] + a, col] = -X[a, col]
