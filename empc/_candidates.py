@@ -187,8 +187,15 @@ class Workspace:
             except SolverError:
                 pass  # HiGHS gave up on one of its LPs (a 6-state problem): DAQP's rows stand
             Ak, bk = self.A_lp[keep], self.b_lp[keep]
+        # The radius the centre certifies on the rows kept (unit rows): DAQP's t can exceed it
+        # by DAQP's tolerance and cddlib's float LP by its rounding, and the region is stored
+        # with this ball.  Where it does not clear the thinness bound the set is thin.
+        certified = float(np.min(bk - Ak[:, :-1] @ theta))
+        if certified <= self.region_radius:
+            return self._thin(active, flags)
+        t = min(float(t), certified)
         identical = tuple(j for j in np.flatnonzero(flags == ROW_IDENTICAL).tolist() if j not in active)
-        rows = RegionRows(Ak[:, :-1], bk, keep, theta, float(t), identical)
+        rows = RegionRows(Ak[:, :-1], bk, keep, theta, t, identical)
         if identical:
             T = sorted(set(active).union(identical))
             if not is_independent(P, T):

@@ -248,16 +248,35 @@ def test_vertices_are_retried_from_a_fresh_centre(monkeypatch):
         assert V is not None and len(V) >= 3 and r.polytope.contains(V, tol=1e-7).all()
 
 
-@pytest.mark.slow
-def test_a_thin_region_does_not_break_the_first_lookup():
-    # region 255 of this partition: Qhull and cddlib both fail from its centre, 1.7e-7 from a facet
+@pytest.fixture(scope="module")
+def thin_six_state():
+    """A 6-state partition of about 4,500 regions, some of them thin."""
     q = empc.examples.random_mpc(0, nx=6, N=3).to_mpqp()
-    part = empc.solve_explicit(q)
+    return q, empc.solve_explicit(q)
+
+
+@pytest.mark.slow
+def test_a_thin_region_does_not_break_the_first_lookup(thin_six_state):
+    # region 255 of this partition: Qhull and cddlib both fail from its centre, 1.7e-7 from a facet
+    q, part = thin_six_state
     # states of the domain (in 6-D, sampling the feasible set by projection took 107 s)
     X = empc.hit_and_run(part.domain, 2_000, rng=np.random.default_rng(9))
     u = part.evaluate(X)
     assert not np.isnan(u).any()
     np.testing.assert_allclose(u[:200], q.solve_many(X[:200]), atol=1e-6, rtol=0)
+
+
+@pytest.mark.slow
+def test_every_stored_ball_lies_in_its_region_so_a_thin_partition_loads(thin_six_state, tmp_path):
+    # DAQP's Chebyshev radius exceeded the slack of its own centre by its tolerance, and
+    # cddlib's float LP put the centres of four regions 4e-8 outside a kept row: the file
+    # saved, and load refused it ("region 255: its Chebyshev ball does not lie in its polytope")
+    _, part = thin_six_state
+    for i, r in enumerate(part.regions):  # to the rounding of x = centre + s θ
+        assert np.min(r.polytope.b - r.polytope.A @ r.interior_point) >= r.radius * (1 - 1e-9) - 1e-12, i
+    part.save(tmp_path / "six.npz")
+    loaded = empc.Partition.load(tmp_path / "six.npz")
+    assert len(loaded.regions) == len(part.regions)
 
 
 # ----------------------------------------------------------------------------- files
