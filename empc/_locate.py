@@ -124,10 +124,88 @@ def tree_locate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, out):
 
 
 @numba.njit(cache=True)
-def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, d, leaf_law,
+def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol):
+    """Which rows of the domain a state of each leaf's cell must be tested against.
+
+    A leaf whose closed cell holds a vertex of one of its candidates (a point of the domain)
+    needs only the domain rows on which a candidate has a vertex: a state of the cell outside
+    the domain leaves it, on the segment from that vertex, through a point ``p`` of the row
+    it first crosses; the region holding ``p`` meets the cell, so it is a candidate, and its
+    face on that row holds one of its vertices.  Any other leaf keeps every row.
+
+    Parameters
+    ----------
+    h : ndarray, shape (n, nx)
+    beta : ndarray, shape (n,)
+        The inner nodes' unit hyperplanes ``hᵀx ≤ β`` (left) / ``≥`` (right).
+    children : ndarray of int64, shape (n, 2)
+        ``-1 - j`` is leaf ``j``.
+    leaf_candidates : ndarray of int64, shape (n_leaves, c_max)
+    V : ndarray, shape (n_vertices, nx)
+    V_ptr : ndarray of int64, shape (R + 1,)
+        Region ``r``'s vertices are ``V[V_ptr[r]:V_ptr[r + 1]]``; none where they are unknown.
+    touched : ndarray of bool, shape (R, m)
+        A vertex of region ``r`` lies on domain row ``i`` (every row where its vertices are
+        unknown).
+    tol : float
+        A vertex within ``tol`` of a hyperplane lies on both of its sides.
+
+    Returns
+    -------
+    ndarray of bool, shape (n_leaves, m)
+    """
+    n_leaves, m = leaf_candidates.shape[0], touched.shape[1]
+    need = np.zeros((n_leaves, m), dtype=np.bool_)  # a leaf met twice (a dummy root) needs both
+    path_node = np.empty(max(h.shape[0], 1), dtype=np.int64)
+    path_side = np.empty(max(h.shape[0], 1), dtype=np.int64)
+    # depth first: (node code, depth, parent, side taken there); a node's step is written to
+    # the path when it is popped, after its sibling's whole subtree, which writes deeper only
+    stack = [(0 if h.shape[0] else -1, 0, -1, 0)]
+    while len(stack):
+        code, depth, parent, side = stack.pop()
+        if depth:
+            path_node[depth - 1], path_side[depth - 1] = parent, side
+        if code >= 0:
+            for s in range(2):
+                stack.append((children[code, s], depth + 1, code, s))
+            continue
+        leaf = -1 - code
+        witness = False
+        for j in range(leaf_candidates.shape[1]):
+            r = leaf_candidates[leaf, j]
+            if r < 0 or witness:
+                break
+            for v in range(V_ptr[r], V_ptr[r + 1]):
+                inside = True
+                for e in range(depth):
+                    k = path_node[e]
+                    s = -beta[k]
+                    for a in range(V.shape[1]):
+                        s += h[k, a] * V[v, a]
+                    if (s > tol) if path_side[e] == 0 else (s < -tol):
+                        inside = False
+                        break
+                if inside:
+                    witness = True
+                    break
+        if not witness:
+            need[leaf] = True
+            continue
+        for j in range(leaf_candidates.shape[1]):
+            r = leaf_candidates[leaf, j]
+            if r < 0:
+                break
+            for i in range(m):
+                need[leaf, i] |= touched[r, i]
+    return need
+
+
+@numba.njit(cache=True)
+def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, d, row_ptr, rows, leaf_law,
                   law_ids, gains, offsets, law, u, J, want_u, want_J):
     """Law per state ``law`` (N,), -1 outside the domain ``D x ≤ d`` (unit rows, to ``tol``),
-    and ``u``, ``J`` as :func:`apply_laws` writes them.
+    and ``u``, ``J`` as :func:`apply_laws` writes them.  A state of leaf ``j`` is tested
+    against the domain rows ``rows[row_ptr[j]:row_ptr[j + 1]]`` only (:func:`leaf_domain_rows`).
 
     The leaf decides where its candidates share a law and the state is farther than ``tol``
     from every hyperplane on its path; elsewhere the exact test among the leaf's candidates.
@@ -143,7 +221,8 @@ def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, 
         for j in range(count):
             n = start + j
             worst = -np.inf
-            for i in range(D.shape[0]):
+            for e in range(row_ptr[leaf[j]], row_ptr[leaf[j] + 1]):
+                i = rows[e]
                 s = 0.0
                 for k in range(X.shape[1]):
                     s += D[i, k] * X[n, k]

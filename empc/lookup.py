@@ -32,6 +32,9 @@ __all__ = ["StackedHalfspaces", "BinarySearchTree", "RegionStack", "LOCATORS"]
 
 #: No bound on the tree's build (nodes, work).
 _BIG = 2**62
+#: A vertex this close to a row of the domain (relative to the domain's size) lies on it, for
+#: the rows a leaf of the tree tests: a row kept needlessly costs time, one dropped an answer.
+DOMAIN_TOUCH_TOL = 1e-7
 #: Row violations formed at once by :class:`RegionStack` (32 MiB).
 CHUNK_ENTRIES = 2**22
 
@@ -303,6 +306,65 @@ class BinarySearchTree(KeepsArraysReadOnly):
         M = np.vstack([self.h / norms[:, None], np.zeros((1, self.h.shape[1]))])
         return M, np.append(self.beta / norms, -np.inf), np.ascontiguousarray(np.vstack([child, absorbing]))
 
+    def domain_rows(self, D, d, regions, region_vertices):
+        """The rows a state of each leaf is tested against for the feasible set ``D x ≤ d``
+        (unit rows) where the leaf decides its law (:meth:`evaluate_laws`).
+
+        - A leaf with one candidate: that region's rows, where they are fewer than the
+          domain's.  A state of the leaf's cell lies in the domain exactly when it lies in
+          the region, the only one that can meet the cell.
+        - Another leaf whose cell holds a vertex or the centre of a candidate (a point of the
+          domain): the domain's rows on which a candidate has a vertex
+          (:func:`empc._locate.leaf_domain_rows` gives the argument).
+        - Any other leaf: every row of the domain.
+
+        Parameters
+        ----------
+        D : ndarray, shape (m, nx)
+        d : ndarray, shape (m,)
+        regions : sequence of Region
+        region_vertices : sequence of ndarray (nv_r, nx) or None
+
+        Returns
+        -------
+        A : ndarray, shape (m + total region rows, nx)
+        b : ndarray, shape (m + total region rows,)
+            The domain's rows, then every region's (unit rows).
+        row_ptr : ndarray of int64, shape (n_leaves + 1,)
+        rows : ndarray of int64, shape (row_ptr[-1],)
+            Leaf ``j`` tests the rows ``rows[row_ptr[j]:row_ptr[j + 1]]`` of ``(A, b)``.
+        """
+        touch = DOMAIN_TOUCH_TOL * (1.0 + np.max(np.abs(d), initial=0.0))
+        touched = np.ones((len(regions), len(d)), dtype=bool)
+        points = []
+        for r, (region, V) in enumerate(zip(regions, region_vertices)):
+            if V is not None and len(V):
+                touched[r] = np.any(d - V @ D.T <= touch, axis=0)
+                points.append(np.vstack([V, region.interior_point]))
+            else:  # unknown vertices: every row, and its centre alone can witness the cell
+                points.append(region.interior_point[None, :])
+        ptr = np.zeros(len(points) + 1, dtype=np.int64)
+        np.cumsum([len(p) for p in points], out=ptr[1:])
+        norms = np.linalg.norm(self.h, axis=1)
+        norms[norms == 0] = 1.0
+        need = _locate.leaf_domain_rows(self.h / norms[:, None], self.beta / norms, self.children,
+                                        self.leaf_candidates, np.vstack(points), ptr, touched, 0.0)
+        n_rows = np.array([r.polytope.n_constraints for r in regions], dtype=np.int64)
+        first_row = len(d) + np.cumsum(n_rows) - n_rows  # of each region in the stacked table
+        per_leaf = []
+        for j, cand in enumerate(self.leaf_candidates):
+            domain_rows = np.flatnonzero(need[j])
+            single = cand[0] if len(cand) == 1 or cand[1] < 0 else -1
+            if single >= 0 and n_rows[single] < len(domain_rows):
+                per_leaf.append(np.arange(first_row[single], first_row[single] + n_rows[single]))
+            else:
+                per_leaf.append(domain_rows)
+        row_ptr = np.zeros(len(per_leaf) + 1, dtype=np.int64)
+        np.cumsum([len(p) for p in per_leaf], out=row_ptr[1:])
+        A = np.vstack([D] + [r.polytope.A for r in regions])
+        b = np.concatenate([d] + [r.polytope.b for r in regions])
+        return A, b, row_ptr, np.concatenate(per_leaf).astype(np.int64)
+
     def evaluate_laws(self, X, tol, domain, law_ids, gains, offsets, u, J):
         """Law index per point (-1 outside), skipping the region test where the leaf decides,
         with the law's ``u`` and gain written in the same pass.
@@ -318,8 +380,8 @@ class BinarySearchTree(KeepsArraysReadOnly):
         ----------
         X : ndarray, shape (N, nx)
         tol : float
-        domain : (ndarray (m, nx), ndarray (m,))
-            The feasible set's unit-normalized rows.
+        domain : tuple
+            The rows each leaf tests for the feasible set, as :meth:`domain_rows` returns them.
         law_ids : ndarray of int, shape (n_regions,)
         gains : ndarray, shape (n_laws, nu, nx)
         offsets : ndarray, shape (n_laws, nu)
@@ -336,7 +398,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
         law = np.empty(len(X), dtype=np.int64)
         _locate.tree_evaluate(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
                               self.b_pad, float(tol), np.ascontiguousarray(domain[0], dtype=float),
-                              np.ascontiguousarray(domain[1], dtype=float), self.leaf_law,
+                              np.ascontiguousarray(domain[1], dtype=float), domain[2], domain[3], self.leaf_law,
                               np.asarray(law_ids, dtype=np.int64), gains, offsets, law, u, J,
                               len(u) > 0, len(J) > 0)
         return law

@@ -260,6 +260,12 @@ class Partition(KeepsArraysReadOnly):
         return region_vertices(self.regions)
 
     @cached_property
+    def _tree_domain(self):
+        """The rows each leaf of the tree tests for the feasible set (``domain_rows``)."""
+        D, d = self.feasible_set._unit[:2]
+        return self.locator("tree").domain_rows(D, d, self.regions, self._vertices)
+
+    @cached_property
     def _locators(self):
         return {}
 
@@ -365,7 +371,8 @@ class Partition(KeepsArraysReadOnly):
 
         With the tree on a complete partition the location stops at the *law*: where all
         regions a leaf of the tree may contain share one law, no region test is needed, only
-        the test against the feasible set (:meth:`BinarySearchTree.evaluate_laws`); points near
+        the test against the feasible set, on the rows that leaf needs (its single region's,
+        or those its regions touch: :meth:`BinarySearchTree.domain_rows`); points near
         a hyperplane of their search path still get the region :meth:`locate` gives.
 
         Parameters
@@ -389,8 +396,7 @@ class Partition(KeepsArraysReadOnly):
             u[:], J[:] = np.nan, np.nan
         elif self._law_lookup_is_exact(method):
             tol = as_positive(tol, "tol", strict=False)
-            dom = self.feasible_set._unit
-            law = self.locator("tree").evaluate_laws(X, tol, (dom[0], dom[1]), self.law_ids,
+            law = self.locator("tree").evaluate_laws(X, tol, self._tree_domain, self.law_ids,
                                                      *self._distinct_laws, u, J)
             if strict:
                 _raise_if_outside(law)

@@ -96,6 +96,18 @@ def test_tree_reports_structure(problem):
     assert tree.leaf_candidates.max() < len(part.regions)
 
 
+def test_tree_leaves_test_fewer_rows_than_the_feasible_set(problem):
+    # where a leaf decides the law, its states are tested against its single candidate's rows
+    # or the feasible set's rows its candidates touch (test_points_just_outside_are_outside and
+    # the box draws of the first test check the answers)
+    _, part = problem
+    A, b, row_ptr, rows = part._tree_domain
+    m = part.feasible_set.n_constraints
+    assert len(row_ptr) == len(part.locator("tree").leaf_law) + 1 and rows.max() < len(b)
+    if part.nx > 2:
+        assert np.diff(row_ptr).mean() < 0.5 * m
+
+
 def test_auto_uses_the_tree_within_its_node_budget_and_the_scan_beyond(monkeypatch):
     q = empc.examples.triple_integrator(N=5).to_mpqp()
     X = sample_feasible(q, 2_000, np.random.default_rng(3))
