@@ -124,8 +124,11 @@ def tree_locate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, out):
 
 
 @numba.njit(cache=True)
-def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol):
-    """Which rows of the domain a state of each leaf's cell must be tested against.
+def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol, first_row, n_rows):
+    """The rows a state of each leaf's cell is tested against for the domain.
+
+    A leaf with a single candidate tests that region's rows where they are fewer: in its
+    cell, only that region can hold a state of the domain.
 
     A leaf whose closed cell holds a vertex of one of its candidates (a point of the domain)
     needs only the domain rows on which a candidate has a vertex: a state of the cell outside
@@ -149,10 +152,14 @@ def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol)
         unknown).
     tol : float
         A vertex within ``tol`` of a hyperplane lies on both of its sides.
+    first_row, n_rows : ndarray of int64, shape (R,)
+        Region ``r``'s rows in the stacked table, after the ``m`` rows of the domain.
 
     Returns
     -------
-    ndarray of bool, shape (n_leaves, m)
+    row_ptr : ndarray of int64, shape (n_leaves + 1,)
+    rows : ndarray of int64, shape (row_ptr[-1],)
+        Leaf ``j`` tests rows ``rows[row_ptr[j]:row_ptr[j + 1]]`` of the stacked table.
     """
     n_leaves, m = leaf_candidates.shape[0], touched.shape[1]
     need = np.zeros((n_leaves, m), dtype=np.bool_)  # a leaf met twice (a dummy root) needs both
@@ -170,6 +177,13 @@ def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol)
                 stack.append((children[code, s], depth + 1, code, s))
             continue
         leaf = -1 - code
+        r = leaf_candidates[leaf, 0]
+        if leaf_candidates.shape[1] == 1 or leaf_candidates[leaf, 1] < 0:
+            touches = 0
+            for i in range(m):
+                touches += touched[r, i]
+            if n_rows[r] < touches:  # its own rows win with or without a witness
+                continue
         witness = False
         for j in range(leaf_candidates.shape[1]):
             r = leaf_candidates[leaf, j]
@@ -197,7 +211,28 @@ def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol)
                 break
             for i in range(m):
                 need[leaf, i] |= touched[r, i]
-    return need
+    single = np.full(n_leaves, -1, dtype=np.int64)
+    row_ptr = np.zeros(n_leaves + 1, dtype=np.int64)
+    for leaf in range(n_leaves):
+        count = 0
+        for i in range(m):
+            count += need[leaf, i]
+        r = leaf_candidates[leaf, 0]
+        if (leaf_candidates.shape[1] == 1 or leaf_candidates[leaf, 1] < 0) and n_rows[r] < count:
+            single[leaf], count = r, n_rows[r]
+        row_ptr[leaf + 1] = row_ptr[leaf] + count
+    rows = np.empty(row_ptr[-1], dtype=np.int64)
+    for leaf in range(n_leaves):
+        e = row_ptr[leaf]
+        if single[leaf] >= 0:
+            for i in range(n_rows[single[leaf]]):
+                rows[e + i] = first_row[single[leaf]] + i
+            continue
+        for i in range(m):
+            if need[leaf, i]:
+                rows[e] = i
+                e += 1
+    return row_ptr, rows
 
 
 @numba.njit(cache=True)

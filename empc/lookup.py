@@ -347,23 +347,14 @@ class BinarySearchTree(KeepsArraysReadOnly):
         np.cumsum([len(p) for p in points], out=ptr[1:])
         norms = np.linalg.norm(self.h, axis=1)
         norms[norms == 0] = 1.0
-        need = _locate.leaf_domain_rows(self.h / norms[:, None], self.beta / norms, self.children,
-                                        self.leaf_candidates, np.vstack(points), ptr, touched, 0.0)
         n_rows = np.array([r.polytope.n_constraints for r in regions], dtype=np.int64)
-        first_row = len(d) + np.cumsum(n_rows) - n_rows  # of each region in the stacked table
-        per_leaf = []
-        for j, cand in enumerate(self.leaf_candidates):
-            domain_rows = np.flatnonzero(need[j])
-            single = cand[0] if len(cand) == 1 or cand[1] < 0 else -1
-            if single >= 0 and n_rows[single] < len(domain_rows):
-                per_leaf.append(np.arange(first_row[single], first_row[single] + n_rows[single]))
-            else:
-                per_leaf.append(domain_rows)
-        row_ptr = np.zeros(len(per_leaf) + 1, dtype=np.int64)
-        np.cumsum([len(p) for p in per_leaf], out=row_ptr[1:])
+        first_row = len(d) + np.cumsum(n_rows) - n_rows
+        row_ptr, rows = _locate.leaf_domain_rows(self.h / norms[:, None], self.beta / norms, self.children,
+                                                 self.leaf_candidates, np.vstack(points), ptr, touched, 0.0,
+                                                 first_row, n_rows)
         A = np.vstack([D] + [r.polytope.A for r in regions])
         b = np.concatenate([d] + [r.polytope.b for r in regions])
-        return A, b, row_ptr, np.concatenate(per_leaf).astype(np.int64)
+        return A, b, row_ptr, rows
 
     def evaluate_laws(self, X, tol, domain, law_ids, gains, offsets, u, J):
         """Law index per point (-1 outside), skipping the region test where the leaf decides,
