@@ -7,6 +7,7 @@ or ragged shape, :class:`~empc.InvalidValueError` for NaN, inf and numbers out o
 """
 
 import numbers
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -168,6 +169,60 @@ def as_count(x, name, minimum=0):
     if x < minimum:
         raise InvalidValueError(f"{name} must be >= {minimum}, got {x}")
     return int(x)
+
+
+def as_fixed(fixed, dim, name="fixed", free=None):
+    """Check a map ``{coordinate index: value}`` of coordinates held fixed (a slice's plane).
+
+    Parameters
+    ----------
+    fixed : Mapping
+        Integer indices in ``[0, dim)`` (0-based) to finite real values.
+    dim : int
+        The ambient dimension.
+    name : str
+        The argument's name, for the error messages.
+    free : int, optional
+        Exactly this many coordinates must stay free; by default at least one.
+
+    Returns
+    -------
+    index : ndarray of int, shape (k,)
+        The fixed coordinates, increasing.
+    value : ndarray, shape (k,)
+        Their values.
+    free : ndarray of int, shape (dim - k,)
+        The other coordinates, increasing.
+
+    Raises
+    ------
+    ArgumentError
+        If ``fixed`` is not a mapping, a key is not an integer or a value not a real number.
+    InvalidValueError
+        If an index is out of range or a value is NaN or infinite.
+    DimensionError
+        If it leaves another number of coordinates free than ``free`` (or none).
+    """
+    if not isinstance(fixed, Mapping):
+        raise ArgumentError(f"{name} must be a dict {{state index: value}}, got {type(fixed).__name__}")
+    for key, val in fixed.items():
+        if isinstance(key, (bool, np.bool_)) or not isinstance(key, (int, np.integer)):
+            raise ArgumentError(f"{name}: every key must be an integer state index, got {key!r}")
+        if not 0 <= key < dim:
+            raise InvalidValueError(f"{name}: state index {key} is out of range [0, {dim})")
+        if not _is_real_number(val):
+            raise ArgumentError(f"{name}[{key}] must be a real number, got {val!r}")
+        if not np.isfinite(float(val)):
+            raise InvalidValueError(f"{name}[{key}] must be finite, got {val!r}")
+    index = np.array(sorted(int(k) for k in fixed), dtype=int)
+    n_free = dim - len(index)
+    if free is None and n_free < 1:
+        raise DimensionError(f"{name} must leave at least one of the {dim} states free, got all {dim} fixed")
+    if free is not None and n_free != free:
+        raise DimensionError(f"{name} must fix exactly {dim - free} of the {dim} states (leaving {free} free), "
+                             f"got {len(index)} fixed: {index.tolist()}")
+    value = np.array([float(fixed[k]) for k in index.tolist()])
+    return index, value, np.setdiff1d(np.arange(dim), index)
 
 
 def as_system(A, B):

@@ -512,6 +512,35 @@ class Partition(KeepsArraysReadOnly):
 
         return clipped(self, tol=tol)
 
+    def slice(self, fixed, *, tol=1e-9):
+        """The regions cut by the plane of fixed states, as polytopes in the free states.
+
+        Parameters
+        ----------
+        fixed : dict of int to float
+            0-based state indices and their values, e.g. ``{2: 0.5}`` for ``x[2] = 0.5``; at
+            least one state stays free.
+        tol : float
+            A region's section counts when it holds a ball of radius above ``tol``.
+
+        Returns
+        -------
+        PartitionSlice
+            The free states, the indices of the regions cut, their sections (exact polytopes
+            of dimension ``nx - len(fixed)``), the domain's section and ``lift`` from the
+            section's coordinates to full states; see :mod:`empc.slicing`.
+
+        Raises
+        ------
+        InvalidValueError
+            If the plane misses the feasible set, or a value or index is out of range.
+        ArgumentError, DimensionError
+            If ``fixed`` is not a dict of integer indices to real numbers, or fixes every state.
+        """
+        from .slicing import partition_slice
+
+        return partition_slice(self, fixed, tol=tol)
+
     def save(self, path):
         """Write the partition and its problem to a versioned ``.npz`` file (see :mod:`empc.io`)."""
         from .io import save_partition

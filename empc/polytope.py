@@ -11,11 +11,15 @@ import numpy as np
 
 from . import _qhull
 from ._hrep import DEFAULT_TOL, balanced, chebyshev_ball, fourier_motzkin, hull_rows, minimal_rows, unit_rows, vertices
-from ._validation import KeepsArraysReadOnly, as_matrix, as_points, as_positive, as_vector, readonly
+from ._validation import KeepsArraysReadOnly, as_fixed, as_matrix, as_points, as_positive, as_vector, readonly
 from .exceptions import ArgumentError, DimensionError, InfeasibleError, InvalidValueError, UnboundedError
 from .solvers import LPStatus, solve_lp
 
-__all__ = ["Polytope", "as_polytope"]
+__all__ = ["PARALLEL_TOL", "Polytope", "as_polytope"]
+
+#: :meth:`Polytope.slice` takes a unit row whose normal has a free part shorter than this for
+#: constant on the section.
+PARALLEL_TOL = 1e-12
 
 
 @dataclass(frozen=True, eq=False)
@@ -312,6 +316,48 @@ class Polytope(KeepsArraysReadOnly):
         kept = [j for j in range(self.dim) if j not in drop]
         order = [kept.index(d) for d in dims]
         return Polytope(A[:, order], b).minimal()
+
+    def slice(self, fixed, tol=DEFAULT_TOL):
+        """The section at fixed coordinates, in the free ones: ``{y : x ∈ P}`` where
+        ``x[free] = y`` and ``x[i] = v`` for each ``i: v`` of ``fixed``.
+
+        Parameters
+        ----------
+        fixed : dict of int to float
+            0-based coordinate indices and their values; at least one coordinate stays free.
+        tol : float
+            A row perpendicular to the free coordinates is constant on the section: it is
+            dropped where it holds to within ``tol`` (in distance), else it is kept as
+            ``0·y ≤ c`` with ``c < 0``, which makes the section empty.
+
+        Returns
+        -------
+        Polytope
+            Of dimension ``n - len(fixed)``, coordinate ``j`` being the ``j``-th free
+            coordinate in increasing order; rows scaled to unit normals in ``x`` (so a row that
+            cuts the section at a steep angle has a short normal in ``y``).  It may be empty or
+            lower-dimensional: see :meth:`is_empty` and :meth:`is_full_dimensional`.
+
+        Raises
+        ------
+        ArgumentError, InvalidValueError, DimensionError
+            On a bad ``fixed`` (see :func:`empc._validation.as_fixed`), or a bad ``tol``.
+
+        Notes
+        -----
+        Substitution of the fixed values, as :meth:`affine_preimage` with ``M`` the free
+        columns of the identity.  A row counts as perpendicular when the free part of its unit
+        normal is shorter than :data:`PARALLEL_TOL`: it then changes by less than that times
+        the section's extent across it, and dividing by it would turn rounding into a cut.
+        """
+        index, value, free = as_fixed(fixed, self.dim)
+        tol = as_positive(tol, "tol", strict=False)
+        An, bn, _ = self._unit
+        A, c = An[:, free], bn - An[:, index] @ value
+        flat = np.linalg.norm(A, axis=1) < PARALLEL_TOL
+        keep = ~flat | (c < -tol)  # a violated constant row keeps the section (correctly) empty
+        A[flat] = 0.0
+        return Polytope(A[keep], c[keep])
 
     def affine_preimage(self, M, t=None):
         """``{y : M y + t ∈ P}``: the rows become ``(A M) y ≤ b - A t``.
