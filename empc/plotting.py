@@ -34,7 +34,8 @@ def _axes(ax, projection=None):
 
 
 def _state_label(i):
-    return f"$x_{{{i + 1}}}$"
+    """``$x_{i+1}$`` for the 0-based state index ``i`` (braces only where TeX needs them)."""
+    return f"$x_{i + 1}$" if i < 9 else f"$x_{{{i + 1}}}$"
 
 
 def _label_axes(ax, free, fixed=None):

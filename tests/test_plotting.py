@@ -80,3 +80,117 @@ def test_bad_input(di_partition):
         plotting.plot_polytope(empc.Polytope.from_box([0, 0, 0], [1, 1, 1]))
     with pytest.raises(empc.InvalidValueError, match="kind"):
         plotting.plot_law(part, kind="contour")
+
+
+# ---------------------------------------------------------------- slices and 3-D (issue 15, item 5)
+SLICES = [("triple_integrator_N5", {2: 0.5}), ("triple_integrator_N5", {0: -1.0}),
+          ("coupled_masses_N3", {2: 0.5, 3: -0.5}), ("coupled_masses_N3", {0: 0.3, 1: -0.2})]
+
+
+@pytest.mark.parametrize("name, fixed", SLICES, ids=lambda v: str(v))
+def test_slice_areas_match_the_domain_slice_and_a_grid(example, name, fixed):
+    _, part = example(name)
+    cut = part.slice(fixed)
+    areas = np.array([P.volume() for P in cut.polytopes])
+    domain_area = cut.domain.volume()
+    assert len(cut.regions) > 1 and np.all(areas > 0)
+    assert areas.sum() == pytest.approx(domain_area, rel=1e-9)
+    # cell centres of a fine grid over the slice's box, located at the full states
+    n = 300
+    lo, hi = cut.domain.bounding_box()
+    g = [lo[j] + (np.arange(n) + 0.5) * (hi[j] - lo[j]) / n for j in range(2)]
+    Y = np.column_stack([a.ravel() for a in np.meshgrid(*g)])
+    X = cut.lift(Y)
+    assert np.array_equal(X[:, list(cut.free)], Y) and np.all(X[:, list(fixed)] == list(fixed.values()))
+    idx = part.locate(X)
+    cell = np.prod(hi - lo) / n**2
+    assert set(idx[idx >= 0]) <= set(cut.regions.tolist())
+    shares = np.array([np.count_nonzero(idx == i) for i in cut.regions]) * cell
+    # a grid's share differs from the area by at most the cells along the boundary
+    assert np.abs(shares - areas).max() <= 0.01 * domain_area
+    assert shares.sum() == pytest.approx(domain_area, rel=0.01)
+
+
+def test_slice_plots_draw_the_sections_and_name_the_free_states(example):
+    _, part = example("coupled_masses_N3")
+    fixed = {0: 0.3, 2: 0.5}
+    cut = part.slice(fixed)
+    fig, ax = plt.subplots()
+    patches = plotting.plot_partition(part, ax, fixed=fixed, labels=True, color_by="law")
+    assert len(patches) == len(cut.regions) == len(ax.texts)
+    assert [t.get_text() for t in ax.texts] == [str(i) for i in cut.regions]
+    for patch, P in zip(patches, cut.polytopes):
+        assert np.allclose(patch.get_xy()[:-1], P.vertices())
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("$x_2$", "$x_4$")
+    assert "x_1" in ax.get_title() and "x_3" in ax.get_title()
+    fig, ax = plt.subplots()
+    (mesh,) = plotting.plot_law(part, ax, fixed=fixed, resolution=20)
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("$x_2$", "$x_4$")
+    lo, hi = cut.domain.bounding_box()
+    g = [np.linspace(lo[j], hi[j], 20) for j in range(2)]
+    u = part.evaluate(cut.lift(np.column_stack([a.ravel() for a in np.meshgrid(*g)])))[:, 0]
+    drawn = mesh.get_array()
+    assert np.array_equal(drawn.mask.ravel(), np.isnan(u)) and np.allclose(drawn.compressed(), u[~np.isnan(u)])
+    assert len(plotting.plot_value(part, fixed=fixed, resolution=15)) == 1
+
+
+def test_slice_outside_the_domain_raises(example):
+    _, part = example("triple_integrator_N5")
+    for call in (lambda: part.slice({2: 4.5}), lambda: plotting.plot_partition(part, fixed={2: 4.5}),
+                 lambda: plotting.plot_law(part, fixed={0: -4.5}), lambda: plotting.plot_value(part, fixed={1: 9.0})):
+        with pytest.raises(empc.InvalidValueError, match="misses the partition's domain"):
+            call()
+
+
+@pytest.mark.parametrize("fixed, error", [
+    ([(2, 0.5)], empc.ArgumentError),          # not a dict
+    ({2.0: 0.5}, empc.ArgumentError),          # a float index
+    ({True: 0.5}, empc.ArgumentError),         # a bool index
+    ({2: "0.5"}, empc.ArgumentError),          # text for a value
+    ({3: 0.5}, empc.InvalidValueError),        # out of range
+    ({-1: 0.5}, empc.InvalidValueError),       # negative
+    ({2: np.nan}, empc.InvalidValueError),
+    ({2: np.inf}, empc.InvalidValueError),
+    ({1: 0.0, 2: 0.0}, empc.DimensionError),   # leaves one state free
+    ({}, empc.DimensionError),                 # leaves three
+], ids=repr)
+def test_bad_fixed_raises_a_typed_error_naming_it(example, fixed, error):
+    _, part = example("triple_integrator_N5")
+    for fn in (plotting.plot_partition, plotting.plot_law, plotting.plot_value):
+        with pytest.raises(error, match="fixed"):
+            fn(part, fixed=fixed)
+
+
+def test_more_than_two_states_need_fixed(example):
+    _, part = example("coupled_masses_N3")
+    for fn in (plotting.plot_partition, plotting.plot_law, plotting.plot_value):
+        with pytest.raises(empc.DimensionError, match="pass fixed"):
+            fn(part)
+    _, part3 = example("triple_integrator_N5")
+    for fn in (plotting.plot_law, plotting.plot_value):  # no 3-D picture of a law over 3 states
+        with pytest.raises(empc.DimensionError, match="pass fixed"):
+            fn(part3)
+
+
+def test_partition_3d_is_one_closed_polytope_per_region(example):
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    _, part = example("triple_integrator_N5")
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    colls = plotting.plot_partition(part, ax, color_by="law", cmap="viridis")  # tab20 has 20 colors
+    assert len(colls) == len(part.regions) == len(ax.collections)
+    assert all(isinstance(c, Poly3DCollection) for c in colls)
+    assert len({tuple(c.get_facecolor()[0]) for c in colls}) == part.n_laws
+    # the faces are planar loops that close each region: the pyramids from its interior point
+    # over them add up to its volume
+    for r in part.regions[::10]:
+        faces = plotting._faces(r.polytope.A, r.polytope.b, r.polytope.vertices())
+        vol = 0.0
+        for F in faces:
+            area = 0.5 * np.sum(np.cross(F - F[0], np.roll(F, -1, axis=0) - F[0]), axis=0)  # vector area
+            assert np.allclose((F - F[0]) @ area, 0.0, atol=1e-9)
+            vol += abs((F[0] - r.interior_point) @ area) / 3
+        assert vol == pytest.approx(r.polytope.volume(), rel=1e-9)
+    with pytest.raises(empc.ArgumentError, match="3-D axes"):
+        plotting.plot_partition(part, plt.subplots()[1])

@@ -160,3 +160,29 @@ def test_minimal_tolerance_drops_a_barely_cutting_row_only_when_asked():
     cut = Polytope(np.vstack([square.A, [1.0, 1.0]]), np.r_[square.b, 2.0 - 1e-5])  # clips a corner
     assert cut.minimal().n_constraints == 5
     assert cut.minimal(tol=1e-3).n_constraints == 4
+
+
+def test_slice_substitutes_the_fixed_coordinates():
+    # the simplex x ≥ 0, x₁ + x₂ + x₃ ≤ 1 at x₂ = 0.25 is a triangle of legs 0.75 in (x₁, x₃)
+    P = Polytope(np.vstack([-np.eye(3), np.ones((1, 3))]), np.array([0.0, 0.0, 0.0, 1.0]))
+    S = P.slice({1: 0.25})
+    assert S.dim == 2 and S.n_constraints == 3  # x₂ ≥ 0 holds there: dropped, not kept as 0 ≤ 0.25
+    assert S.volume() == pytest.approx(0.75**2 / 2)
+    assert S.contains([[0.7, 0.04], [0.5, 0.3]]).tolist() == [True, False]
+    assert P.slice({0: 0.0, 1: 0.0}).vertices().ravel().tolist() == [0.0, 1.0]
+    assert P.slice({1: -0.1}).is_empty()  # x₂ ≥ 0 violated: the section is empty, not the whole plane
+    assert P.slice({1: 1.0}).chebyshev_ball()[1] == pytest.approx(0.0, abs=1e-9)  # the apex only
+
+
+def test_slice_takes_a_row_perpendicular_to_the_free_coordinates_to_rounding_for_constant():
+    # x₁ + 1e-14 x₂ ≤ 1 at x₁ = 1 - 1e-16: taken literally it would cut at x₂ ≤ 0.01
+    P = Polytope(np.vstack([[1.0, 1e-14], np.eye(2)[1:], -np.eye(2)]), np.array([1.0, 5.0, 5.0, 5.0]))
+    S = P.slice({0: 1.0 - 1e-16})
+    assert S.vertices().ravel().tolist() == [-5.0, 5.0]
+
+
+@pytest.mark.parametrize("fixed, error", [({0: 0.5, 1: 0.5}, DimensionError), ({2: 0.0}, InvalidValueError),
+                                          ((0, 0.5), ArgumentError), ({0: None}, ArgumentError)], ids=repr)
+def test_slice_bad_fixed(fixed, error):
+    with pytest.raises(error, match="fixed"):
+        Polytope.from_box([0, 0], [1, 1]).slice(fixed)
