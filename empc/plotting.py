@@ -48,6 +48,8 @@ def _label_axes(ax, free, fixed=None):
 
 def _plane(partition, fixed, what):
     """The slice to draw: None for a 2-state partition drawn whole, else its PartitionSlice."""
+    if partition.nx < 2:
+        raise DimensionError(f"{what}: the partition has {partition.nx} state; a picture needs two")
     if fixed is None:
         if partition.nx == 2:
             return None

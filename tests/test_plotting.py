@@ -161,7 +161,14 @@ def test_bad_fixed_raises_a_typed_error_naming_it(example, fixed, error):
             fn(part, fixed=fixed)
 
 
-def test_more_than_two_states_need_fixed(example):
+def test_the_number_of_states_decides_what_needs_fixed(example, di_partition):
+    box = empc.Polytope.from_box([-1.0], [1.0])
+    one = empc.solve_explicit(empc.LinearMPC(np.array([[0.9]]), np.array([[1.0]]), np.eye(1), np.eye(1), N=2,
+                                             X=box, U=box).mpqp)
+    with pytest.raises(empc.DimensionError, match="1 state; a picture needs two"):
+        plotting.plot_partition(one)
+    _, two = di_partition
+    assert len(plotting.plot_partition(two, fixed={})) == len(two.regions)  # nothing to fix: the whole plane
     _, part = example("coupled_masses_N3")
     for fn in (plotting.plot_partition, plotting.plot_law, plotting.plot_value):
         with pytest.raises(empc.DimensionError, match="pass fixed"):
