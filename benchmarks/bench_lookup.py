@@ -6,18 +6,22 @@ Measures ``Partition.evaluate_and_jacobian`` on the same states with the stacked
 scan and the binary search tree (both compiled loops over states, :mod:`empc._locate`), then
 ``evaluate`` followed by ``jacobian`` with the default method, and the online QP per state
 with Clarabel (empc's reference, with polishing) and with daqp (dual active set, from the
-``bench`` extra).  Prints ratios.  ``--first-call`` adds the cost of the first ``evaluate`` of
-3,000 states (vertices, the choice of ``auto`` and its build) on the largest partitions, each
-solved first: coupled_masses N=10 (14,623 regions, 4-D) and random_mpc(0, nx=6, N=3) (6-D).
+``bench`` extra), and the generated C code (``Partition.to_c`` in double, compiled with the
+system compiler, one ctypes call over the batch) where a compiler exists.  Prints ratios.
+``--first-call`` adds the cost of the first ``evaluate`` of 3,000 states (vertices, the choice
+of ``auto`` and its build) on the largest partitions, each solved first: coupled_masses N=10
+(14,623 regions, 4-D), random_mpc(8, nx=6, N=2) and random_mpc(0, nx=6, N=3) (6-D).
 """
 
 import argparse
 import platform
+import tempfile
 import time
 
 import numpy as np
 
 import empc
+from empc.cbuild import compile_c, find_compiler
 
 
 def per_state_rate(solve, X):
@@ -59,6 +63,7 @@ def lookup_rate(part, X, method, repeats=3):
 def first_call():
     """Seconds of the first and second ``evaluate`` (auto) of 3,000 states on large partitions."""
     problems = {"coupled_masses N=10": lambda: empc.examples.coupled_masses(N=10),
+                "random_mpc(8, nx=6, N=2)": lambda: empc.examples.random_mpc(8, nx=6, N=2),
                 "random_mpc(0, nx=6, N=3)": lambda: empc.examples.random_mpc(0, nx=6, N=3)}
     print("\n| problem | regions | nx | auto | first evaluate s | second s |")
     print("|---|---|---|---|---|---|")
@@ -111,6 +116,12 @@ def main():
         split = best_rate(lambda part=part, X=X: (part.evaluate(X), part.jacobian(X)), len(X))
         print(f"| {name} | | | auto: evaluate, then jacobian | | | | {split:.3g} | {split / r_daqp:.2g}× | "
               f"{split / r_clar:.3g}× (fused/split {fused / split:.2f}) |")
+        if find_compiler() is not None:
+            with tempfile.TemporaryDirectory() as tmp:
+                law = compile_c(part.to_c(tmp, dtype="double"))
+                r_c = best_rate(lambda law=law, X=X: law(X), len(X))
+            print(f"| {name} | | | C code (to_c, double) | | | | {r_c:.3g} | {r_c / r_daqp:.2g}× | "
+                  f"{r_c / r_clar:.3g}× |")
         print(f"| {name} | | | daqp per state | | | | {r_daqp:.3g} | 1× | |")
         print(f"| {name} | | | clarabel per state | | | | {r_clar:.3g} | | 1× |", flush=True)
     if args.first_call:
