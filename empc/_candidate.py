@@ -43,6 +43,11 @@ LICQ_TOL = 1e-8
 #: Smallest eigenvalue of ``K_AA`` (bounded below through ``‖C⁻¹‖_F``) for the multipliers of
 #: ``A`` to be computed: below it, the set counts as violating LICQ.
 LICQ_EIG = 1e-9
+#: ... and with its multipliers formed from ``M`` by QR (the sets between this and
+#: ``LICQ_EIG``, whose critical regions are thin slivers): below it, LICQ counts as violated.
+#: Forming ``K_AA = M_A M_Aᵀ`` first squares the condition number, so that its Cholesky
+#: factor carries a relative error of ``ε / λ_min``; from ``M_A`` it is ``ε / √λ_min``.
+LICQ_EIG_QR = 1e-13
 #: A row of the set whose coefficients are this small relative to the terms that formed it is
 #: constant: ``0 ≤ b``.  With ``|b|`` as small too, the constraint is identically weakly active.
 ZERO_TOL = 1e-10
@@ -107,7 +112,79 @@ def _cholesky_solve(C, X):
 
 
 @numba.njit(cache=True)
-def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alpha):
+def _inverse_norm2(C):
+    """``‖C⁻¹‖_F²`` of a lower triangular ``C`` (k, k), a bound ``≥ 1 / σ_min(C)²``."""
+    k = C.shape[0]
+    inv2 = 0.0
+    Ci = np.zeros((k, k))
+    for i in range(k):
+        Ci[i, i] = 1.0 / C[i, i]
+        for j in range(i):
+            v = 0.0
+            for q in range(j, i):
+                v -= C[i, q] * Ci[q, j]
+            Ci[i, j] = v / C[i, i]
+        for j in range(i + 1):
+            inv2 += Ci[i, j] * Ci[i, j]
+    return inv2
+
+
+@numba.njit(cache=True)
+def _qr(M, rows):
+    """Thin QR ``M[rows]ᵀ = Q R`` by Gram–Schmidt with one reorthogonalization (Giraud et
+    al., "Rounding error analysis of the classical Gram–Schmidt orthogonalization process",
+    Numer. Math. 2005: twice is enough): ``Q`` (nz, k) orthonormal, ``R`` (k, k) upper."""
+    nz, k = M.shape[1], rows.shape[0]
+    Q = np.zeros((nz, k))
+    R = np.zeros((k, k))
+    v = np.empty(nz)
+    for i in range(k):
+        for a in range(nz):
+            v[a] = M[rows[i], a]
+        for _ in range(2):
+            for q in range(i):
+                dot = 0.0
+                for a in range(nz):
+                    dot += Q[a, q] * v[a]
+                R[q, i] += dot
+                for a in range(nz):
+                    v[a] -= dot * Q[a, q]
+        norm = 0.0
+        for a in range(nz):
+            norm += v[a] * v[a]
+        R[i, i] = np.sqrt(norm)
+        for a in range(nz):
+            Q[a, i] = v[a] / R[i, i]
+    return Q, R
+
+
+@numba.njit(cache=True)
+def _qr_solve(Q, R, X):
+    """``X ← (RᵀR)⁻¹ X`` in place and ``W = Q R⁻ᵀ X`` (nz, ncol) for the ``X`` given, which
+    is ``M_Aᵀ (M_A M_Aᵀ)⁻¹ X``: the product with ``M_A`` without forming ``M_A M_Aᵀ``."""
+    k, ncol = X.shape
+    W = np.zeros((Q.shape[0], ncol))
+    for c in range(ncol):
+        for i in range(k):  # Rᵀ y = x
+            v = X[i, c]
+            for q in range(i):
+                v -= R[q, i] * X[q, c]
+            X[i, c] = v / R[i, i]
+        for a in range(Q.shape[0]):
+            v = 0.0
+            for i in range(k):
+                v += Q[a, i] * X[i, c]
+            W[a, c] = v
+        for i in range(k - 1, -1, -1):  # R x = y
+            v = X[i, c]
+            for q in range(i + 1, k):
+                v -= R[i, q] * X[q, c]
+            X[i, c] = v / R[i, i]
+    return W
+
+
+@numba.njit(cache=True)
+def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alpha):
     """Rows of the critical set of ``active``, or the linear dependency that breaks LICQ.
 
     Parameters
@@ -151,42 +228,45 @@ def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alph
         _dependency(C, stop, alpha)
         return DEPENDENT, stop
     # LICQ holds, but is K_AA well enough conditioned for its multipliers to mean anything?
-    # ‖C⁻¹‖_F² ≥ ‖K_AA⁻¹‖₂ = 1 / λ_min: a nearly dependent set is treated as dependent, its
-    # last row taken as the combination of the others
-    if k > 1:
-        inv2 = 0.0
-        Ci = np.zeros((k, k))
-        for i in range(k):
-            Ci[i, i] = 1.0 / C[i, i]
-            for j in range(i):
-                v = 0.0
-                for q in range(j, i):
-                    v -= C[i, q] * Ci[q, j]
-                Ci[i, j] = v / C[i, i]
-            for j in range(i + 1):
-                inv2 += Ci[i, j] * Ci[i, j]
-        if inv2 * LICQ_EIG > 1.0:
-            _dependency(C, k - 1, alpha)
-            return DEPENDENT, k - 1
-    # X = K_AA⁻¹ D_A by two triangular solves, (k, nθ + 1)
+    # ‖C⁻¹‖_F² ≥ ‖K_AA⁻¹‖₂ = 1 / λ_min.  A nearly dependent set has its rows formed from M by
+    # QR; one nearly dependent even so is treated as dependent, its last row taken as the
+    # combination of the others
+    inv2 = _inverse_norm2(C)
+    from_m = inv2 * LICQ_EIG > 1.0
     X = np.empty((k, nt + 1))
     for i in range(k):
         X[i, :] = D[active[i]]
-    _cholesky_solve(C, X)
+    if from_m:
+        Q, R = _qr(M, active)
+        inv2 = _inverse_norm2(np.ascontiguousarray(R.T))
+        if inv2 * LICQ_EIG_QR > 1.0:
+            _dependency(C, k - 1, alpha)
+            return DEPENDENT, k - 1
+        W = _qr_solve(Q, R, X)  # X = K_AA⁻¹ D_A, W = M_Aᵀ X
+    else:
+        _cholesky_solve(C, X)  # X = K_AA⁻¹ D_A by two triangular solves, (k, nθ + 1)
+        W = np.zeros((0, nt + 1))
     xnorm = np.empty(k)
     for i in range(k):
         v = 0.0
         for c in range(nt + 1):
             v += X[i, c] * X[i, c]
         xnorm[i] = np.sqrt(v)
-    # rounding in X grows with ‖K_AA⁻¹‖ ≤ 1 / min pivot²: the scale of a zero λ row
+    wnorm = np.empty(W.shape[0])
+    for a in range(W.shape[0]):
+        v = 0.0
+        for c in range(nt + 1):
+            v += W[a, c] * W[a, c]
+        wnorm[a] = np.sqrt(v)
+    # rounding in X grows with ‖K_AA⁻¹‖, at most 1 / min pivot² (‖R⁻¹‖_F² from M): the
+    # scale of a zero λ row
     lam_size = 0.0
     min_pivot = 1.0
     for i in range(k):
         min_pivot = min(min_pivot, C[i, i])
         for c in range(nt + 1):
             lam_size += abs(D[active[i], c])
-    lam_size /= min_pivot * min_pivot
+    lam_size = lam_size * inv2 if from_m else lam_size / (min_pivot * min_pivot)
     row = np.empty(nt + 1)
     status = OK
     pos = 0  # position of j in the (sorted) active set
@@ -198,18 +278,27 @@ def candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alph
             pos += 1
             size = lam_size
         else:
-            # μ_j ≥ 0  ⇔  (K_jA X - D_j)[:nθ] θ ≤ (D_j - K_jA X)[nθ]
+            # μ_j ≥ 0  ⇔  (K_jA X - D_j)[:nθ] θ ≤ (D_j - K_jA X)[nθ], with K_jA X = M_j W
+            # for a set formed from M
             size = 0.0
             for c in range(nt + 1):
                 v = -D[j, c]
                 size += abs(D[j, c])
                 row[c] = v
-            for q in range(k):
-                kq = K[j, active[q]]
-                if kq != 0.0:
-                    for c in range(nt + 1):
-                        row[c] += kq * X[q, c]
-                    size += abs(kq) * xnorm[q]
+            if from_m:
+                for a in range(nz):
+                    mja = M[j, a]
+                    if mja != 0.0:
+                        for c in range(nt + 1):
+                            row[c] += mja * W[a, c]
+                        size += abs(mja) * wnorm[a]
+            else:
+                for q in range(k):
+                    kq = K[j, active[q]]
+                    if kq != 0.0:
+                        for c in range(nt + 1):
+                            row[c] += kq * X[q, c]
+                        size += abs(kq) * xnorm[q]
         a2 = 0.0
         for c in range(nt):
             a2 += row[c] * row[c]
@@ -481,8 +570,8 @@ def thin_moves(active, nz, flags, A_lp, b_lp, theta, has_point, exhaustive, out)
 
 
 @numba.njit(cache=True)
-def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, exhaustive, flat,
-                   ptr, kinds, flags, thetas, moves, n_adds, n_drops, live_A, live_b):
+def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, exhaustive,
+                   flat, ptr, kinds, flags, thetas, moves, n_adds, n_drops, live_A, live_b):
     """Test the candidates ``flat[ptr[c]:ptr[c + 1]]`` (sorted active sets), c = 0, 1, ...
 
     Per candidate: :func:`candidate_rows`, then the compiled least-distance test
@@ -517,7 +606,7 @@ def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, f
         active = flat[ptr[cand]:ptr[cand + 1]]
         for i in active:
             is_active[i] = True
-        status, pivot = candidate_rows(K, D, d_scale, nz, active, is_active, A_lp, b_lp, rowflags, alpha)
+        status, pivot = candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, rowflags, alpha)
         for i in active:
             is_active[i] = False
         flags[cand, :] = rowflags
@@ -530,36 +619,36 @@ def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, f
         if status == CONSTANT_INFEASIBLE:
             kinds[cand] = KIND_INFEASIBLE
             continue
-        M = 0
+        nr = 0
         for j in range(m):
             if rowflags[j] == ROW_LIVE:
-                rows[M, :] = A_lp[j, :nt]
-                rhs[M] = b_lp[j]
-                M += 1
+                rows[nr, :] = A_lp[j, :nt]
+                rhs[nr] = b_lp[j]
+                nr += 1
         for j in range(p):
-            rows[M, :] = theta_A[j]
-            rhs[M] = theta_b[j]
-            M += 1
+            rows[nr, :] = theta_A[j]
+            rhs[nr] = theta_b[j]
+            nr += 1
         for c in range(nt):
-            rows[M, :] = 0.0
-            rows[M, c] = 1.0
-            rhs[M] = hi[c]
-            rows[M + 1, :] = 0.0
-            rows[M + 1, c] = -1.0
-            rhs[M + 1] = -lo[c]
-            M += 2
-        for j in range(M):
+            rows[nr, :] = 0.0
+            rows[nr, c] = 1.0
+            rhs[nr] = hi[c]
+            rows[nr + 1, :] = 0.0
+            rows[nr + 1, c] = -1.0
+            rhs[nr + 1] = -lo[c]
+            nr += 2
+        for j in range(nr):
             shifted[j] = rhs[j] - region_radius
-        full = feasible(rows[:M], shifted[:M], theta, bound)
+        full = feasible(rows[:nr], shifted[:nr], theta, bound)
         if full == FEASIBLE:
             kinds[cand] = KIND_REGION
             thetas[cand, :] = theta
             live_A[cand] = A_lp
             live_b[cand] = b_lp
             continue
-        for j in range(M):
+        for j in range(nr):
             shifted[j] = rhs[j] + feasibility_tol
-        some = feasible(rows[:M], shifted[:M], theta, bound)
+        some = feasible(rows[:nr], shifted[:nr], theta, bound)
         if some == INFEASIBLE:
             kinds[cand] = KIND_INFEASIBLE
         elif some == FEASIBLE and full == INFEASIBLE:
@@ -572,7 +661,7 @@ def evaluate_batch(K, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, f
 
 
 @numba.njit(cache=True)
-def region_laws(K, Rx, Rc, HinvGT, HinvF, Hinvc, H, F, Y, c, flat, ptr, Z, z0, L, l, Pv, q, r):
+def region_laws(K, M, Rx, Rc, HinvGT, LinvT, HinvF, Hinvc, H, F, Y, c, flat, ptr, Z, z0, L, l, Pv, q, r):
     """The laws of the output regions with active sets ``flat[ptr[i]:ptr[i + 1]]`` (independent).
 
     For a basis ``B`` the scaled multipliers are ``λ̃_B(x) = L̃ x + l̃`` with
@@ -582,6 +671,9 @@ def region_laws(K, Rx, Rc, HinvGT, HinvF, Hinvc, H, F, Y, c, flat, ptr, Z, z0, L
 
     Outputs: ``Z`` (n, nz, nx), ``z0`` (n, nz), ``L`` and ``l`` (rows ``ptr[i]:ptr[i + 1]``:
     one per entry of ``flat``), ``Pv`` (n, nx, nx), ``q`` (n, nx), ``r`` (n,).
+
+    A nearly dependent basis (``LICQ_EIG``) has its laws formed from ``M`` by QR, as
+    :func:`candidate_rows` forms its rows: ``H⁻¹G̃_Bᵀ L̃ = LinvT M_Bᵀ L̃``.
     """
     nz, nx = HinvF.shape
     for i in range(ptr.shape[0] - 1):
@@ -594,21 +686,29 @@ def region_laws(K, Rx, Rc, HinvGT, HinvF, Hinvc, H, F, Y, c, flat, ptr, Z, z0, L
         for a in range(k):
             X[a, :nx] = Rx[B[a]]
             X[a, nx] = Rc[B[a]]
-        _cholesky_solve(C, X)
+        from_m = k > 0 and _inverse_norm2(C) * LICQ_EIG > 1.0
+        if from_m:
+            Q, R = _qr(M, B)
+            W = _qr_solve(Q, R, X)  # M_Bᵀ K_BB⁻¹ [Rx Rc]
+        else:
+            _cholesky_solve(C, X)
         for a in range(k):
             for col in range(nx):
                 L[ptr[i] + a, col] = -X[a, col]
             l[ptr[i] + a] = -X[a, nx]
         for row in range(nz):
-            for col in range(nx):
-                v = -HinvF[row, col]
-                for a in range(k):
-                    v += HinvGT[row, B[a]] * X[a, col]
-                Z[i, row, col] = v
-            v = -Hinvc[row]
-            for a in range(k):
-                v += HinvGT[row, B[a]] * X[a, nx]
-            z0[i, row] = v
+            for col in range(nx + 1):
+                v = -HinvF[row, col] if col < nx else -Hinvc[row]
+                if from_m:
+                    for t in range(nz):
+                        v += LinvT[row, t] * W[t, col]
+                else:
+                    for a in range(k):
+                        v += HinvGT[row, B[a]] * X[a, col]
+                if col < nx:
+                    Z[i, row, col] = v
+                else:
+                    z0[i, row] = v
         # value function: P = ZᵀHZ + FᵀZ + ZᵀF + Y, q = ZᵀH z0 + Fᵀz0 + Zᵀc, r = ½z0ᵀHz0 + cᵀz0
         HZ = np.zeros((nz, nx + 1))  # H [Z z0]
         for row in range(nz):

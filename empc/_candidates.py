@@ -121,7 +121,7 @@ class Workspace:
         idx = np.array(active, dtype=np.int64)
         self.is_active[idx] = True
         try:
-            status, pivot = candidate_rows(P.K, P.D, P.d_scale, P.nz, idx, self.is_active, self.A_lp, self.b_lp,
+            status, pivot = candidate_rows(P.K, P.M, P.D, P.d_scale, P.nz, idx, self.is_active, self.A_lp, self.b_lp,
                                            self.flags, self.alpha)
         finally:
             self.is_active[idx] = False
@@ -300,7 +300,7 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
     n_drops = np.zeros(n, dtype=np.int64)
     live_A = np.zeros((n, m, nt + 1))
     live_b = np.zeros((n, m))
-    evaluate_batch(P.K, P.D, P.d_scale, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL,
+    evaluate_batch(P.K, P.M, P.D, P.d_scale, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL,
                    exhaustive, flat, ptr, kinds, flags, thetas, moves, n_adds, n_drops, live_A, live_b)
     kinds, n_adds, n_ends = kinds.tolist(), n_adds.tolist(), (n_adds + n_drops).tolist()
     out = []

@@ -70,7 +70,7 @@ def build_regions(P, mpqp, items):
     Z, z0 = np.zeros((n, nz, nx)), np.zeros((n, nz))
     L, l = np.zeros((len(flat), nx)), np.zeros(len(flat))
     Pv, q, r = np.zeros((n, nx, nx)), np.zeros((n, nx)), np.zeros(n)
-    region_laws(P.K, P.Rx, P.Rc, P.HinvGT, P.HinvF, P.Hinvc, mpqp.H, mpqp.F, mpqp.Y, mpqp.c, flat, ptr,
+    region_laws(P.K, P.M, P.Rx, P.Rc, P.HinvGT, P.LinvT, P.HinvF, P.Hinvc, mpqp.H, mpqp.F, mpqp.Y, mpqp.c, flat, ptr,
                 Z, z0, L, l, Pv, q, r)
     return [_region(P, mpqp, active, rows, Z[i], z0[i], L[ptr[i]:ptr[i + 1]], l[ptr[i]:ptr[i + 1]], Pv[i], q[i],
                     float(r[i]))

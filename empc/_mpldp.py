@@ -67,6 +67,9 @@ class MPLDP:
         ``d(x) = Rx x + Rc`` in the physical parameter (for the laws).
     HinvGT : ndarray, shape (nz, m)
         ``H⁻¹ G̃ᵀ`` for the scaled rows ``G̃``; ``z(x) = -H⁻¹(F x + c) - H⁻¹ G̃_Aᵀ λ̃_A(x)``.
+    LinvT : ndarray, shape (nz, nz)
+        ``R⁻¹`` for ``H = RᵀR`` (the scaled objective's), so that ``HinvGT = LinvT Mᵀ``
+        (the laws of nearly dependent sets are formed from ``M``, not from ``K``).
     row_norm : ndarray, shape (m,)
         mpQP multipliers are ``λ̃ / row_norm`` (the factor each row was divided by, over the
         factor the objective was divided by).
@@ -86,6 +89,7 @@ class MPLDP:
     Rx: np.ndarray
     Rc: np.ndarray
     HinvGT: np.ndarray
+    LinvT: np.ndarray
     HinvF: np.ndarray
     Hinvc: np.ndarray
     row_norm: np.ndarray
@@ -211,5 +215,6 @@ def to_mpldp(mpqp):
     tA, tb = tA[nonzero] / tn[nonzero, None], tb[nonzero] / tn[nonzero]
     src = tuple(s_ for s_, nz_ in zip(src, nonzero) if nz_)
     return MPLDP(M=Mk, K=K, D=D[keep], origin=zr[keep], theta_A=tA, theta_b=tb, theta_source=src, lo=-half, hi=half,
-                 centre=centre, s=s, Rx=Rx[keep], Rc=Rc[keep], HinvGT=HinvGT[:, keep], HinvF=Hinv @ F,
+                 centre=centre, s=s, Rx=Rx[keep], Rc=Rc[keep], HinvGT=HinvGT[:, keep],
+                 LinvT=np.linalg.solve(L.T, np.eye(mpqp.nz)), HinvF=Hinv @ F,
                  Hinvc=Hinv @ c, row_norm=norm[keep] / alpha, nz=mpqp.nz)

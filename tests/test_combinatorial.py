@@ -262,3 +262,20 @@ def test_a_cost_of_any_scale_gives_the_same_partition(cost_scale, input_scale):
         assert sorted(r.active_set for r in part.regions) == sorted(r.active_set for r in base.regions)
     report = part.verify(n=500, rng=np.random.default_rng(3))
     assert report.ok, report.summary()
+
+
+def test_nearly_dependent_sets_get_their_regions_from_m(random_problem):
+    # random_mpc(143): the active sets of two slivers are nearly dependent (λ_min(K_AA) =
+    # 1.5e-10 < LICQ_EIG); with K_AA's Cholesky factor their rows carried errors of the
+    # slivers' width, so they were treated as dependent and the slivers held no region
+    from empc._candidate import LICQ_EIG
+    from empc._mpldp import to_mpldp
+
+    q, part = random_problem(143)
+    P = to_mpldp(q)
+    row_of = {int(o): j for j, o in enumerate(P.origin)}
+    nearly = [r for r in part.regions if len(r.active_set) > 1
+              and np.linalg.eigvalsh(P.K[np.ix_(*[[row_of[i] for i in r.active_set]] * 2)])[0] < LICQ_EIG]
+    assert nearly  # the QR route was taken
+    for r in nearly:
+        np.testing.assert_allclose(r.K @ r.interior_point + r.k, q.solve_at(r.interior_point).u, atol=1e-8)

@@ -29,13 +29,13 @@ from empc import (
 pytestmark = pytest.mark.xdist_group("solved_problems")
 
 
-def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False, domain_tol=1e-9):
+def cross_check(mpqp, n_samples, rng, fd_regions=40, part=None, check_area=False):
     part = empc.solve_explicit(mpqp) if part is None else part
     assert part.status is EnumerationStatus.COMPLETE
     if check_area:
         # completeness, exactly: the domain is the feasible set (LPs, independent of the
         # enumerator), and the regions' volumes add up to its volume
-        assert_domain_is_the_feasible_set(mpqp, part, tol=domain_tol)
+        assert_domain_is_the_feasible_set(mpqp, part)
         assert regions_volume(part) == pytest.approx(part.domain.volume(), rel=1e-6)
     elif "unresolved_pieces" in part.stats:  # the geometric walk's own admission of a gap
         assert part.stats["unresolved_pieces"] == 0
@@ -141,20 +141,18 @@ def test_facet_sources_name_real_constraints(di_partition):
 # the domain is proved to be the feasible set by LPs and the regions' volumes fill it, so
 # facet pieces left unresolved (stats) are slivers.
 # random_mpc(143): two slivers of the feasible set 3.7e-6 deep (4e-7 of the domain's size)
-# hold no region (the geometric walk finds them), which the Fourier–Motzkin area check
-# (rel. 1e-6) let pass: 1e-6 here, and exactly in the xfail below
-DOMAIN_TOL = {143: 1e-6}
+# held no region (the geometric walk finds them), which the Fourier–Motzkin area check
+# (rel. 1e-6) let pass.  Their active sets are nearly dependent (λ_min(K_AA) = 1.5e-10):
+# their rows are now formed from M by QR (empc._candidate.LICQ_EIG_QR), and the test below
+# proves the domain exact.
 
 
 @pytest.mark.parametrize("seed", range(200))
 def test_random_two_state_problem(seed, random_problem):
     q, part = random_problem(seed)
-    cross_check(q, 40, np.random.default_rng(seed), fd_regions=3, part=part, check_area=True,
-                domain_tol=DOMAIN_TOL.get(seed, 1e-9))
+    cross_check(q, 40, np.random.default_rng(seed), fd_regions=3, part=part, check_area=True)
 
 
-@pytest.mark.xfail(strict=True, reason="the combinatorial method leaves two slivers of the feasible set 3.7e-6 deep "
-                                       "without a region (found by this test; reported in issue 16)")
 def test_random_problem_143_covers_its_feasible_set(random_problem):
     q, part = random_problem(143)
     assert_domain_is_the_feasible_set(q, part)
