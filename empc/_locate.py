@@ -182,7 +182,8 @@ def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol,
             touches = 0
             for i in range(m):
                 touches += touched[r, i]
-            if n_rows[r] < touches:  # its own rows win with or without a witness
+            if n_rows[r] < touches:  # its own rows win with or without a witness (below)
+                need[leaf] = True
                 continue
         witness = False
         for j in range(leaf_candidates.shape[1]):

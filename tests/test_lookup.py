@@ -108,6 +108,23 @@ def test_tree_leaves_test_fewer_rows_than_the_feasible_set(problem):
         assert np.diff(row_ptr).mean() < 0.5 * m
 
 
+def test_tree_law_lookup_tests_each_leaf_against_enough_rows(example):
+    # coupled masses N=5: 146 rows of the feasible set, and leaves whose single candidate has
+    # fewer rows than it touches of the feasible set (a leaf that skipped its witness search
+    # tested no row at all, and 2.7 % of box draws outside the domain got an input)
+    _, part = example("coupled_masses_N5")
+    tree = part.locator("tree")
+    A, b, row_ptr, rows = part._tree_domain
+    m = part.feasible_set.n_constraints
+    single = (tree.leaf_candidates[:, 1] < 0) if tree.leaf_candidates.shape[1] > 1 else np.ones(len(row_ptr) - 1, bool)
+    # every region of this partition touches the feasible set's boundary, so every leaf tests
+    # a row; some single-candidate leaves test their region's rows (indices from m on)
+    assert (np.diff(row_ptr) > 0).all() and (rows[row_ptr[:-1][single]] >= m).any()
+    lb, ub = part.domain.bounding_box()
+    X = np.random.default_rng(5).uniform(lb - 0.2 * (ub - lb), ub + 0.2 * (ub - lb), size=(50_000, part.nx))
+    np.testing.assert_array_equal(part.evaluate(X, method="tree"), part.evaluate(X, method="scan"))
+
+
 def test_auto_uses_the_tree_within_its_node_budget_and_the_scan_beyond(monkeypatch):
     q = empc.examples.triple_integrator(N=5).to_mpqp()
     X = sample_feasible(q, 2_000, np.random.default_rng(3))
