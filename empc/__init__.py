@@ -28,6 +28,7 @@ from .invariant import (
 )
 from .mpc import LQR, LinearMPC
 from .mpqp import MPQP, ConstraintLabel, LabelKind, QPSolution
+from .online import OnlineSolutions, solve_online_batch
 from .partition import EnumerationStatus, FacetKind, FacetSource, Partition, PartitionKind, Region
 from .polytope import Polytope
 from .sampling import (
@@ -66,6 +67,7 @@ __all__ = [
     "LinearMPC",
     "LQR",
     "MPQP",
+    "OnlineSolutions",
     "Partition",
     "PartitionKind",
     "Polytope",
@@ -78,6 +80,7 @@ __all__ = [
     "plotting",
     "simulate",
     "solve_explicit",
+    "solve_online_batch",
 ]
 
 __version__ = "0.1.0"

@@ -92,3 +92,26 @@ def lp_min(c, A, b):
     _, fval, flag, _ = daqp.solve(None, _buffer(c), _buffer(A), _buffer(b), np.full(len(b), -1e30),
                                   np.zeros(len(b), dtype=np.int32), iter_limit=LP_ITERATIONS)
     return float(fval) if flag in _SOLVED else None
+
+
+def qp(H, f, A, b):
+    """``min ½xᵀHx + fᵀx  s.t.  A x ≤ b`` (``H`` positive definite): minimizer and multipliers.
+
+    Returns
+    -------
+    (x, lam) : ndarray, shape (n,), and ndarray, shape (p,)
+        ``lam ≥ 0`` on the rows of DAQP's final working set, zero elsewhere; or None if the
+        problem is infeasible.
+
+    Raises
+    ------
+    SolverError
+        If DAQP stops without an answer (iteration limit, cycling).
+    """
+    x, _, flag, info = daqp.solve(_buffer(H), _buffer(f), _buffer(A), _buffer(b), np.full(len(b), -1e30),
+                                  np.zeros(len(b), dtype=np.int32))
+    if flag == _INFEASIBLE:
+        return None
+    if flag not in _SOLVED:
+        raise SolverError(f"DAQP returned exit flag {flag} on a QP")
+    return np.asarray(x), np.asarray(info["lam"])

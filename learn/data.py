@@ -6,6 +6,7 @@ import numpy as np
 
 from empc import InfeasibleError, Partition
 from empc.exceptions import ArgumentError
+from empc.online import solve_online_batch
 from empc.validation import KeepsArraysReadOnly, as_array, as_matrix, as_points, readonly
 
 __all__ = ["Dataset", "label_by_lookup", "label_by_online_qp"]
@@ -83,18 +84,25 @@ def label_by_lookup(partition, x, *, tol=1e-9):
     return Dataset(x, u, du)
 
 
-def label_by_online_qp(mpqp, x, *, tol=1e-10, active_tol=1e-7):
+def label_by_online_qp(mpqp, x, *, active_tol=1e-7, executor=None, chunk_size=2000):
     """Label states by solving the online QP and differentiating its KKT system.
 
-    This is the paper's route (cvxpylayers); it is a loop over states and much slower than
-    :func:`label_by_lookup`, which it cross-checks.
+    This is the paper's route (cvxpylayers), for problems whose partition is too large to
+    compute: each state's QP is solved by DAQP, and ``u′`` comes from the KKT system of its
+    strongly active rows, once per distinct active set
+    (:func:`empc.online.solve_online_batch`, which says which Jacobian a degenerate, LICQ-failing
+    active set gets).  In a critical region's interior the labels equal those of
+    :func:`label_by_lookup`.
 
     Parameters
     ----------
     mpqp : empc.MPQP
     x : array_like, shape (n, nx)
-    tol, active_tol : float
-        See :meth:`empc.MPQP.jacobian_at`.
+    active_tol : float
+        Multipliers above this count as strongly active.
+    executor : concurrent.futures.Executor, optional
+        Solve chunks of ``chunk_size`` states on it; the labels are identical to the serial ones.
+    chunk_size : int
 
     Returns
     -------
@@ -103,9 +111,7 @@ def label_by_online_qp(mpqp, x, *, tol=1e-10, active_tol=1e-7):
     Raises
     ------
     InfeasibleError
-        If the QP is infeasible at any state.
+        If the QP is infeasible at any state, or a state lies outside ``mpqp.domain``.
     """
-    x = as_points(x, mpqp.nx, "x", allow_single=False)
-    u = np.array([mpqp.solve_at(xi, tol=tol).u for xi in x]).reshape(len(x), mpqp.nu)
-    du = np.array([mpqp.jacobian_at(xi, tol=tol, active_tol=active_tol) for xi in x]).reshape(len(x), mpqp.nu, mpqp.nx)
-    return Dataset(x, u, du)
+    sol = solve_online_batch(mpqp, x, active_tol=active_tol, executor=executor, chunk_size=chunk_size)
+    return Dataset(as_points(x, mpqp.nx, "x", allow_single=False), sol.u, sol.du)
