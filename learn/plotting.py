@@ -2,7 +2,7 @@
 
 import numpy as np
 
-__all__ = ["plot_nmse_vs_gamma", "plot_cost_per_trajectory", "plot_net_regions"]
+__all__ = ["plot_nmse_vs_gamma", "plot_nmse_vs_samples", "plot_cost_per_trajectory", "plot_net_regions"]
 
 
 def _axes(ax):
@@ -39,6 +39,39 @@ def plot_nmse_vs_gamma(results, ax=None):
         lines.append(line)
     ax.set_xscale("symlog", linthresh=0.1)
     ax.set_xlabel("γ")
+    ax.set_ylabel("test NMSE [dB]")
+    ax.legend()
+    return lines
+
+
+def plot_nmse_vs_samples(results, ax=None):
+    """Test NMSE (dB, averaged over the nets) against the training-set size, one line per γ.
+
+    The band spans ± one standard deviation of the per-net NMSE in dB.
+
+    Parameters
+    ----------
+    results : dict
+        As returned by :func:`learn.experiments.run_experiment`.
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        One per γ.
+    """
+    ax = _axes(ax)
+    sizes = sorted(results["nmse_db"], key=int)
+    n = np.array([int(s) for s in sizes])
+    lines = []
+    for g in sorted(results["nmse_db"][sizes[0]], key=float):
+        mean = np.array([results["nmse_db"][s][g]["mean"] for s in sizes])
+        std = np.array([results["nmse_db"][s][g]["std"] for s in sizes])
+        (line,) = ax.plot(n, mean, marker="o", label=f"γ = {g}")
+        ax.fill_between(n, mean - std, mean + std, color=line.get_color(), alpha=0.15)
+        lines.append(line)
+    ax.set_xscale("log")
+    ax.set_xlabel("training samples")
     ax.set_ylabel("test NMSE [dB]")
     ax.legend()
     return lines

@@ -4,6 +4,7 @@ Usage::
 
     empc-reproduce                 # the paper's full protocol (120 nets, ≤ 50,000 epochs)
     empc-reproduce --quick         # a small version (seconds)
+    empc-reproduce --system coupled_masses --quick   # the same protocol on the 4-state masses
     python -m learn.reproduce --out results/ --seed 0
 """
 
@@ -15,7 +16,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from .experiments import PAPER_RESULTS, ExperimentConfig, gamma_key, run_experiment
+from .experiments import SYSTEMS, ExperimentConfig, gamma_key, run_experiment
 from .models import DEFAULT_HIDDEN
 
 __all__ = ["main", "markdown_tables", "write_outputs"]
@@ -26,8 +27,9 @@ def _fmt(x, digits=2):
 
 
 def markdown_tables(results):
-    """The paper's two tables with ours beside them, as Markdown."""
-    paper1, paper2 = PAPER_RESULTS["table1"], PAPER_RESULTS["table2"]
+    """The paper's two tables with ours beside them (on the paper's problem), as Markdown."""
+    paper = results.get("paper") or {"table1": {}, "table2": {}}
+    paper1, paper2 = paper["table1"], paper["table2"]
     out = ["## Table 1: test NMSE [dB] (mean over the nets of each set)", "",
            "| Set | γ = 0 (ours) | γ = 0 (paper) | best γ > 0 (ours) | best γ (ours) | best γ > 0 (paper) |",
            "|---|---|---|---|---|---|"]
@@ -52,6 +54,8 @@ def markdown_tables(results):
             viol += f" → {proj['state_violations']} / {proj['input_violations']}"
         out.append(f"| {label} | {_fmt(entry['mean'], 4)} | {_fmt(proj['mean'], 4) if proj else '–'} | "
                    f"{_fmt(paper2.get(label), 4) if label in paper2 else '–'} | {viol} |")
+    if not results.get("linear_regions"):
+        return "\n".join(out) + "\n"
     part = results["partition"]
     out += ["", f"## Linear regions of the trained nets on C∞ (the exact law: {part['regions']} critical regions, "
                 f"{part['laws']} distinct laws)", "",
@@ -72,7 +76,8 @@ def _mean(nets, key):
 
 
 def write_outputs(results, out):
-    """Write ``results.json``, ``tables.md``, ``nmse_vs_gamma.png`` and ``cost_per_trajectory.png``.
+    """Write ``results.json``, ``tables.md`` and the figures ``nmse_vs_gamma.png``,
+    ``nmse_vs_samples.png`` and ``cost_per_trajectory.png``.
 
     Returns
     -------
@@ -84,14 +89,16 @@ def write_outputs(results, out):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plotting import plot_cost_per_trajectory, plot_nmse_vs_gamma
+    from .plotting import plot_cost_per_trajectory, plot_nmse_vs_gamma, plot_nmse_vs_samples
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    files = [out / "results.json", out / "tables.md", out / "nmse_vs_gamma.png", out / "cost_per_trajectory.png"]
+    figures = {"nmse_vs_gamma.png": plot_nmse_vs_gamma, "nmse_vs_samples.png": plot_nmse_vs_samples,
+               "cost_per_trajectory.png": plot_cost_per_trajectory}
+    files = [out / "results.json", out / "tables.md", *(out / name for name in figures)]
     files[0].write_text(json.dumps(results, indent=1))
     files[1].write_text(markdown_tables(results))
-    for path, plot in zip(files[2:], (plot_nmse_vs_gamma, plot_cost_per_trajectory)):
+    for path, plot in zip(files[2:], figures.values()):
         fig, ax = plt.subplots(figsize=(6, 4))
         plot(results, ax=ax)
         fig.tight_layout()
@@ -122,6 +129,8 @@ def main(argv=None):
     parser.add_argument("--out", default="results", help="output folder (default: results/)")
     parser.add_argument("--quick", action="store_true", help="a small, fast version of the experiment")
     parser.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    parser.add_argument("--system", choices=sorted(SYSTEMS), default="double_integrator",
+                        help="the MPC problem (default: the paper's double integrator)")
     parser.add_argument("--sampler", choices=["paper", "uniform"], default="paper",
                         help="state sampler: the paper's Algorithm 1 (default) or uniform hit-and-run")
     parser.add_argument("--hidden", type=int, nargs="+", default=None, metavar="WIDTH",
@@ -138,7 +147,9 @@ def main(argv=None):
                     keep_best=args.keep_best)
     config = make(seed=args.seed, sampler=args.sampler, train=train)
     steps = max(-(-s // config.train.batch_size) for s in config.set_sizes) * config.train.max_epochs
-    results = run_experiment(config, callback=None if args.no_progress else _ProgressBar(steps))
+    # the paper's problem is run as run_experiment's default, so its paper columns are kept
+    mpc = None if args.system == "double_integrator" else SYSTEMS[args.system]()
+    results = run_experiment(config, mpc=mpc, callback=None if args.no_progress else _ProgressBar(steps))
     files = write_outputs(results, args.out)
     print(markdown_tables(results))
     print(f"wall time {results['wall_time_s']:.1f} s; wrote " + ", ".join(str(f) for f in files))

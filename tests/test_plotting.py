@@ -16,6 +16,7 @@ from learn.plotting import (  # noqa: E402
     plot_cost_per_trajectory,
     plot_net_regions,
     plot_nmse_vs_gamma,
+    plot_nmse_vs_samples,
 )
 
 
@@ -70,6 +71,16 @@ def test_experiment_figures():
                "cost": {"S25_gamma1": {"per_trajectory": [1.0, 2.0, 3.0]}, "mpc": {"per_trajectory": [1.0, 1.5, 2]}}}
     assert len(plot_nmse_vs_gamma(results)) == 2
     assert len(plot_cost_per_trajectory(results)) == 2
+
+
+def test_nmse_vs_samples_has_one_line_per_gamma_in_size_order():
+    cell = {"std": 1.0}
+    results = {"nmse_db": {"1000": {"0": {**cell, "mean": -20.0}, "1": {**cell, "mean": -30.0}},
+                           "25": {"0": {**cell, "mean": -3.0}, "1": {**cell, "mean": -9.0}}}}
+    lines = plot_nmse_vs_samples(results)
+    assert [line.get_label() for line in lines] == ["γ = 0", "γ = 1"]
+    np.testing.assert_array_equal(lines[1].get_xdata(), [25, 1000])
+    np.testing.assert_array_equal(lines[1].get_ydata(), [-9.0, -30.0])
 
 
 def test_bad_input(di_partition):

@@ -1,13 +1,16 @@
 """`empc-reproduce --quick` end to end: every promised file and key."""
 
 import json
+from functools import partial
 
+import empc
+from learn.experiments import SYSTEMS
 from learn.reproduce import main
 
 
 def test_quick_reproduce_writes_everything(tmp_path, capsys):
     assert main(["--quick", "--out", str(tmp_path), "--no-progress"]) == 0
-    for name in ("results.json", "tables.md", "nmse_vs_gamma.png", "cost_per_trajectory.png"):
+    for name in ("results.json", "tables.md", "nmse_vs_gamma.png", "nmse_vs_samples.png", "cost_per_trajectory.png"):
         assert (tmp_path / name).stat().st_size > 0
     res = json.loads((tmp_path / "results.json").read_text())
     for size in ("25", "100"):
@@ -29,3 +32,16 @@ def test_training_options_reach_the_recorded_config(tmp_path):
     assert main(argv) == 0
     train = json.loads((tmp_path / "results.json").read_text())["config"]["train"]
     assert train["keep_best"] is True and train["lr_final"] == 1e-4 and train["hidden"] == [8, 8]
+
+
+def test_system_option_runs_the_protocol_on_another_problem(tmp_path, monkeypatch):
+    # the 4-state masses at N = 3 (31 regions) stand in for N = 5, to keep the test quick
+    monkeypatch.setitem(SYSTEMS, "coupled_masses", partial(empc.examples.coupled_masses, N=3))
+    assert main(["--quick", "--system", "coupled_masses", "--out", str(tmp_path), "--no-progress"]) == 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert res["problem"] == {"nx": 4, "nu": 1, "N": 3, "sample_set": "feasible", "labels": "lookup",
+                              "sample_set_constraints": res["problem"]["sample_set_constraints"]}
+    assert res["paper"] is None and res["linear_regions"] == {}
+    tables = (tmp_path / "tables.md").read_text()
+    assert "-9.89" not in tables and "Linear regions" not in tables
+    assert (tmp_path / "nmse_vs_samples.png").stat().st_size > 0
