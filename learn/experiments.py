@@ -53,7 +53,7 @@ COST_SETTINGS = (("S25_gamma1", 25, 1.0), ("S100_gamma0", 100, 0.0))
 
 #: Where states are drawn: C∞ (the paper), the mpQP's N-step feasible set, or ``"auto"``:
 #: C∞ for nx ≤ 2 and the feasible set above (C∞ of the 4-state coupled masses did not
-#: converge within 15 minutes, against 11 s for its whole partition; see ExperimentConfig).
+#: converge within 15 minutes, against 1-11 s for its whole partition; see ExperimentConfig).
 SAMPLE_SETS = ("auto", "c_inf", "feasible")
 
 #: How states are labelled: by the partition, by the online QP (DAQP + KKT), or ``"auto"``:
@@ -99,8 +99,9 @@ class ExperimentConfig:
         :meth:`empc.MPQP.feasible_set` without a partition), or ``"auto"``: C∞ for nx ≤ 2, the
         feasible set above.  C∞ is an iteration of projections whose size grows with each
         step: for the 4-state :func:`empc.examples.coupled_masses` it had not converged after
-        15 minutes (2 GB), while the partition, and with it the feasible set, takes 11 s.  The
-        feasible set need not be control invariant, so a projected policy can find no safe
+        15 minutes (2 GB, a loaded 2-core machine), while the partition, and with it the
+        feasible set, takes 1-11 s.  The feasible set need not be control invariant (without a
+        terminal set even the exact law can leave it), so a projected policy can find no safe
         input; such a trajectory ends there and is counted (``projection_infeasible``).
     labels : str
         ``"lookup"`` (the explicit law; the partition is computed if not given),
