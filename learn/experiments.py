@@ -27,7 +27,8 @@ from .metrics import nmse, to_db
 from .regions import compare_with_partition, linear_regions
 from .train import TrainConfig, train_ensemble
 
-__all__ = ["ExperimentConfig", "LABELS", "PAPER_RESULTS", "SAMPLERS", "SAMPLE_SETS", "SYSTEMS", "gamma_key", "run_experiment"]
+__all__ = ["ExperimentConfig", "LABELS", "PAPER_RESULTS", "SAMPLERS", "SAMPLE_SETS", "SYSTEMS", "gamma_key",
+           "run_experiment"]
 
 #: The paper's reported numbers (Tables 1 and 2).
 PAPER_RESULTS = {

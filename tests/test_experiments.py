@@ -27,10 +27,11 @@ def test_the_default_is_still_the_papers_experiment():
                                 t1["100"]["best_db"]],
                                [-14.919096074521239, -14.182501158132531, -24.800471740474705,
                                 -22.708853330302347], rtol=1e-6)
-    np.testing.assert_allclose([res["cost"]["S25_gamma1"]["mean"], res["cost"]["S25_gamma1"]["with_projection"]["mean"]],
-                               [5.641716388216574, 5.66321205155509], rtol=1e-6)
+    cost = res["cost"]["S25_gamma1"]
+    np.testing.assert_allclose([cost["mean"], cost["with_projection"]["mean"]], [5.641716388216574, 5.66321205155509],
+                               rtol=1e-6)
     assert set(res["linear_regions"]) == {"25", "100"} and res["paper"]["table1"]["25"]["best_db"] == -9.8901
-    assert res["cost"]["S25_gamma1"]["with_projection"]["projection_infeasible"] == 0
+    assert cost["with_projection"]["projection_infeasible"] == 0
 
 
 def test_end_to_end_on_the_four_state_masses_with_lookup_labels():
