@@ -137,3 +137,16 @@ def test_bad_arguments():
         empc.paper_hit_and_run(empc.Polytope(np.vstack([np.eye(2), -np.eye(2)]), np.r_[1, 0, 0, 0.0]), 5, rng=rng)
     with pytest.raises(empc.InvalidValueError, match="points_per_dim"):
         empc.grid(P, 1)
+
+
+@pytest.mark.slow  # 400,000 steps on 146 facets
+def test_hit_and_run_is_uniform_on_the_four_state_feasible_set(example):
+    # the set the 4-state learning experiment draws from (C∞ is too costly there)
+    _, part = example("coupled_masses_N5")
+    P = part.domain
+    centre = P.chebyshev_ball()[0]
+    S = empc.hit_and_run(P, N_SAMPLES, rng=np.random.default_rng(2), thin=20)
+    assert np.all(P.contains(S, 1e-9))
+    for s in (0.5, 0.8):  # exact volume fractions s⁴
+        ok, p_hat = within_3_se(S, scaled(P, s, centre), s**4)
+        assert ok, (s, p_hat)
