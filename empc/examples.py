@@ -107,7 +107,7 @@ def random_mpc(seed, nx=2, N=None):
 
     Examples
     --------
-    The 6-state problem with 4,516 regions of ``benchmarks/RESULTS.md``:
+    The 6-state problem of ``benchmarks/RESULTS.md`` (4,514 regions):
 
     >>> q = random_mpc(0, nx=6, N=3).to_mpqp()  # doctest: +SKIP
     """
