@@ -6,6 +6,7 @@ Imports :mod:`empc` (never the other way round) and torch.
 from .codegen import to_c
 from .data import Dataset, label_by_lookup, label_by_online_qp
 from .experiments import ExperimentConfig, run_experiment
+from .horizon import first_input_policy
 from .losses import sobolev_loss
 from .metrics import nmse, to_db
 from .models import DEFAULT_HIDDEN, input_jacobian, mlp
@@ -29,6 +30,7 @@ __all__ = [
     "ExperimentConfig",
     "TrainConfig",
     "TrainedNets",
+    "first_input_policy",
     "input_jacobian",
     "label_by_lookup",
     "label_by_online_qp",

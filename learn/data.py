@@ -4,11 +4,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from empc import InfeasibleError, Partition
-from empc.exceptions import ArgumentError
+from empc import InfeasibleError, Partition, PartitionKind
+from empc.exceptions import ArgumentError, InvalidValueError
 from empc.validation import KeepsArraysReadOnly, as_array, as_matrix, as_points, readonly
 
-__all__ = ["Dataset", "label_by_lookup", "label_by_online_qp"]
+__all__ = ["Dataset", "OUTPUTS", "label_by_lookup", "label_by_online_qp"]
+
+#: What :func:`label_by_lookup` labels a state with: the first input ``u_0`` (the paper's
+#: choice), or the whole optimal sequence ``u_0 … u_{N-1}`` (the paper's future work).
+OUTPUTS = ("first", "sequence")
 
 
 @dataclass(frozen=True, eq=False)
@@ -20,9 +24,11 @@ class Dataset(KeepsArraysReadOnly):
     x : ndarray, shape (n, nx)
         States.
     u : ndarray, shape (n, nu)
-        Optimal first inputs :math:`u^*(x)`.
+        Optimal first inputs :math:`u^*(x)`, or with ``outputs="sequence"`` the whole
+        optimal input sequence (then ``nu`` is ``N·nu`` of the MPC).
     du : ndarray, shape (n, nu, nx)
-        Their Jacobians :math:`\\partial u^*/\\partial x` (the region's gain ``K``).
+        Their Jacobians :math:`\\partial u^*/\\partial x` (the region's gain ``K``, or its
+        whole ``Z``).
     """
 
     x: np.ndarray
@@ -53,13 +59,19 @@ class Dataset(KeepsArraysReadOnly):
         return Dataset(self.x[index], self.u[index], self.du[index])
 
 
-def label_by_lookup(partition, x, *, tol=1e-9):
+def label_by_lookup(partition, x, *, outputs="first", tol=1e-9):
     """Label states with the explicit law: ``u = K x + k`` and ``u′ = K`` of their region.
 
     Parameters
     ----------
     partition : empc.Partition
     x : array_like, shape (n, nx)
+    outputs : {"first", "sequence"}
+        ``"first"``: the applied input, ``u`` of shape (n, nu).  ``"sequence"``: the whole
+        optimizer ``z* = Z x + z0`` of each state's region, ``u`` of shape (n, nz) and ``du``
+        of shape (n, nz, nx).  For the condensed MPC of :meth:`empc.LinearMPC.to_mpqp`,
+        ``z = [u_0; …; u_{N-1}]`` holds inputs only, so ``nz = N·nu`` and the first ``nu``
+        columns are the ``"first"`` labels.
     tol : float
         Point-location tolerance.
 
@@ -71,12 +83,31 @@ def label_by_lookup(partition, x, *, tol=1e-9):
     ------
     InfeasibleError
         If any state lies outside the partition's feasible set (nothing is dropped silently).
+    InvalidValueError
+        If ``outputs`` is not one of :data:`OUTPUTS`, or it is ``"sequence"`` and the
+        partition holds the input law only (:meth:`empc.Partition.merged` or ``clipped``: the
+        rest of ``z*`` is not stored there).
     """
     if not isinstance(partition, Partition):
         raise ArgumentError(f"partition must be an empc.Partition, got {type(partition).__name__}")
+    if outputs not in OUTPUTS:
+        raise InvalidValueError(f"outputs must be one of {OUTPUTS}, got {outputs!r}")
     x = as_points(x, partition.nx, "x", allow_single=False)
-    u, du = partition.evaluate_and_jacobian(x, tol=tol)
-    outside = np.flatnonzero(np.isnan(u[:, 0]))
+    if outputs == "first":
+        u, du = partition.evaluate_and_jacobian(x, tol=tol)
+        outside = np.flatnonzero(np.isnan(u[:, 0]))
+    else:
+        if partition.kind is not PartitionKind.OPTIMIZER:
+            raise InvalidValueError(f"outputs='sequence' needs the optimizer law on every region; this partition "
+                                    f"is {partition.kind.value!r} (merged or clipped): label with the partition "
+                                    f"before merging")
+        idx = partition.locate(x, tol=tol)
+        outside = np.flatnonzero(idx < 0)
+        if not len(outside):
+            Z = np.stack([r.Z for r in partition.regions])      # (R, nz, nx)
+            z0 = np.stack([r.z0 for r in partition.regions])    # (R, nz)
+            du = Z[idx]
+            u = np.einsum("nij,nj->ni", du, x) + z0[idx]
     if len(outside):
         raise InfeasibleError(f"{len(outside)} states lie outside the feasible set, first x[{outside[0]}] = "
                               f"{x[outside[0]]}")
