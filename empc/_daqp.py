@@ -3,6 +3,7 @@
 Three calls serve the combinatorial enumerator: the Chebyshev LP of a candidate's critical
 set, the minimal representation of an output region, and the least-distance problem at one
 parameter (its start set).  Each costs 10–80 µs from Python (``benchmarks/RESULTS.md``).
+A batch of least-distance problems serves the safety projection of several inputs.
 
 Notes
 -----
@@ -85,6 +86,44 @@ def least_distance(M, d):
     if flag not in _SOLVED:
         raise SolverError(f"DAQP returned exit flag {flag} on a least-distance problem")
     return u, np.asarray(info["lam"])
+
+
+#: Primal feasibility tolerance of the projections (DAQP's default is 1e-6), in the unit
+#: rows' metric: the projected input may violate a row by this distance at most.
+PROJECTION_PRIMAL_TOL = 1e-12
+
+
+def least_distance_many(M, D):
+    """``min ½‖v‖²  s.t.  M v ≤ D[t]`` for every row ``t`` of ``D``, one DAQP solve each.
+
+    Parameters
+    ----------
+    M : ndarray, shape (p, n)
+        Unit rows (the tolerance :data:`PROJECTION_PRIMAL_TOL` is a distance).
+    D : ndarray, shape (T, p)
+
+    Returns
+    -------
+    V : ndarray, shape (T, n)
+        The minimizers; NaN rows where the problem is infeasible.
+
+    Raises
+    ------
+    SolverError
+        If DAQP stops without an answer on some row.
+    """
+    n = M.shape[1]
+    H, f, A = np.eye(n), np.zeros(n), _buffer(M)
+    lower, sense = np.full(M.shape[0], -1e30), np.zeros(M.shape[0], dtype=np.int32)
+    V = np.full((len(D), n), np.nan)
+    for t, d in enumerate(D):
+        v, _, flag, _ = daqp.solve(H, f, A, _buffer(d), lower, sense, primal_tol=PROJECTION_PRIMAL_TOL)
+        if flag == _INFEASIBLE:
+            continue
+        if flag not in _SOLVED:
+            raise SolverError(f"DAQP returned exit flag {flag} on least-distance problem {t}")
+        V[t] = v
+    return V
 
 
 def lp_min(c, A, b):

@@ -8,7 +8,7 @@ from ._validation import KeepsArraysReadOnly, as_count, as_points, as_positive, 
 from .exceptions import ArgumentError, DimensionError, InfeasibleError, InvalidValueError
 from .mpc import LinearMPC
 from .polytope import as_polytope
-from .solvers import LPStatus, solve_qp
+from . import _daqp
 
 __all__ = ["Trajectories", "simulate", "normalized_cost", "SafetyProjection"]
 
@@ -167,7 +167,10 @@ class SafetyProjection:
 
     With :math:`\mathcal C` control invariant (e.g. C∞) the projected policy never leaves it.
     For a scalar input the feasible inputs form an interval and the projection is a clip,
-    computed exactly for the whole batch; otherwise one small QP per state.
+    computed exactly for the whole batch.  For several inputs it is the least-distance
+    problem :math:`\min \tfrac12\|v\|^2` s.t. :math:`G v \le h(x) - G\hat u`,
+    :math:`u = \hat u + v`, solved per state by the active-set solver DAQP (exact to
+    rounding: its answer satisfies the KKT conditions on its final active set).
 
     Parameters
     ----------
@@ -176,7 +179,9 @@ class SafetyProjection:
     safe_set : Polytope, dimension nx
     U : Polytope, dimension nu
     tol : float
-        Slack (in the rows' units) below which an empty interval still counts as a point.
+        Slack (in the rows' units) below which an empty interval still counts as a point;
+        with several inputs, a state whose constraints are infeasible by at most this much
+        gets the projection onto the rows relaxed by ``tol``.
 
     Notes
     -----
@@ -227,11 +232,23 @@ class SafetyProjection:
                 i = np.flatnonzero(bad)[0]
                 raise InfeasibleError(f"no admissible input keeps x[{i}] = {X[i]} in the safe set")
             return np.clip(Uh, lo[:, None], np.maximum(lo, hi)[:, None])
-        out = np.empty_like(Uh)
-        I = np.eye(Uh.shape[1])
-        for i in range(len(X)):
-            res = solve_qp(2 * I, -2 * Uh[i], self._G, h[i])
-            if res.status is LPStatus.INFEASIBLE:
-                raise InfeasibleError(f"no admissible input keeps x[{i}] = {X[i]} in the safe set")
-            out[i] = res.z
-        return out
+        return self._project(X, Uh, h)
+
+    def _project(self, X, Uh, h):
+        """Several inputs: one least-distance QP per state on the unit rows of ``G``."""
+        norm = np.linalg.norm(self._G, axis=1)
+        # a row that does not involve u (to rounding) either holds at x or makes it hopeless
+        live = norm > 1e-12 * norm.max()
+        hopeless = np.any(h[:, ~live] < -self.tol, axis=1)
+        G, h = self._G[live] / norm[live, None], h[:, live] / norm[live]
+        slack = h - Uh @ G.T
+        V = np.full_like(Uh, np.nan)
+        V[~hopeless] = _daqp.least_distance_many(G, slack[~hopeless])
+        near = np.flatnonzero(~hopeless & np.isnan(V[:, 0]))
+        if len(near):  # infeasible by rounding only: allowed up to tol, as for a scalar input
+            V[near] = _daqp.least_distance_many(G, slack[near] + self.tol / norm[live])
+        bad = np.isnan(V[:, 0])
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InfeasibleError(f"no admissible input keeps x[{i}] = {X[i]} in the safe set")
+        return Uh + V

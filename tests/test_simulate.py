@@ -70,6 +70,68 @@ def test_projection_with_several_inputs_is_a_qp():
     np.testing.assert_allclose(u, [[0.2, -0.5], [0.1, 0.2]], atol=1e-7)
 
 
+@pytest.fixture(scope="module")
+def two_inputs():
+    """coupled masses with two forces and the LQR's O∞ as safe set (its rows couple u_1 and u_2)."""
+    mpc = empc.examples.coupled_masses(N=5, n_inputs=2)
+    K = mpc.lqr.K
+    O = empc.max_positive_invariant_set(mpc.A + mpc.B @ K, mpc.X, K=K, U=mpc.U)
+    return mpc, O
+
+
+def test_projection_with_two_inputs_is_the_qp_an_independent_solver_finds(two_inputs):
+    from empc.solvers import solve_qp
+
+    mpc, O = two_inputs
+    proj = SafetyProjection(mpc.A, mpc.B, O, mpc.U)
+    rng = np.random.default_rng(2)
+    x = empc.hit_and_run(O, 300, rng=rng, thin=3)
+    u_hat = rng.uniform(-3, 3, size=(300, 2))
+    u = proj(x, u_hat)
+    assert np.all(mpc.U.contains(u, 1e-9)) and np.all(O.contains(x @ mpc.A.T + u @ mpc.B.T, 1e-9))
+    moved = 0
+    for i in range(300):
+        res = solve_qp(2 * np.eye(2), -2 * u_hat[i], proj._G, proj._rhs(x[i:i + 1])[0])
+        np.testing.assert_allclose(u[i], res.z, atol=1e-7)
+        moved += not np.allclose(u[i], u_hat[i])
+    assert moved > 100  # most proposals were unsafe: the test is about the projection
+    safe = mpc.U.contains(u_hat, 0.0) & O.contains(x @ mpc.A.T + u_hat @ mpc.B.T, 0.0)
+    assert safe.sum() > 5
+    np.testing.assert_array_equal(u[safe], u_hat[safe])
+
+
+def test_projection_with_two_inputs_refuses_nan_and_unsafe_states(two_inputs):
+    mpc, O = two_inputs
+    proj = SafetyProjection(mpc.A, mpc.B, O, mpc.U)
+    x = np.array([[0.1, 0.0, 0.0, 0.0], [0.0, 0.2, 0.0, 0.0]])
+    with pytest.raises(empc.InvalidValueError):
+        proj(x, np.array([[0.0, np.nan], [0.0, 0.0]]))
+    with pytest.raises(empc.InvalidValueError):
+        proj(np.array([[np.nan, 0, 0, 0], [0, 0, 0, 0]]), np.zeros((2, 2)))
+    with pytest.raises(empc.InfeasibleError, match=r"x\[1\]"):
+        proj(np.array([[0.1, 0, 0, 0], [2.0, -2.0, 3.0, -3.0]]), np.zeros((2, 2)))
+
+
+def test_projection_with_two_inputs_allows_infeasibility_up_to_tol():
+    # x⁺ = x + u, |x⁺| ≤ 1, |u| ≤ 0.5: from x_1 = 1.5 + δ the only candidate is u_1 = -0.5, δ off
+    proj = SafetyProjection(np.eye(2), np.eye(2), empc.Polytope.from_box([-1, -1], [1, 1]),
+                            empc.Polytope.from_box([-0.5, -0.5], [0.5, 0.5]), tol=1e-9)
+    u = proj(np.array([[1.5 + 5e-10, 0.2]]), np.array([[0.3, 0.4]]))
+    np.testing.assert_allclose(u, [[-0.5, 0.4]], atol=1e-9)
+    with pytest.raises(empc.InfeasibleError):
+        proj(np.array([[1.5 + 1e-6, 0.2]]), np.array([[0.3, 0.4]]))
+
+
+def test_projection_with_rows_free_of_u_checks_them_at_x():
+    # the third state is not actuated: its safe-set rows hold or fail whatever the input
+    B = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    safe = empc.Polytope.from_box([-1, -1, -1], [1, 1, 1])
+    proj = SafetyProjection(np.eye(3), B, safe, empc.Polytope.from_box([-0.5, -0.5], [0.5, 0.5]))
+    np.testing.assert_allclose(proj(np.array([[0.9, 0.0, 0.5]]), np.array([[0.3, 0.1]])), [[0.1, 0.1]], atol=1e-12)
+    with pytest.raises(empc.InfeasibleError):
+        proj(np.array([[0.0, 0.0, 1.5]]), np.zeros((1, 2)))
+
+
 def test_projection_reports_states_with_no_safe_input(di):
     mpc, _, C = di
     proj = SafetyProjection(mpc.A, mpc.B, C, mpc.U)
