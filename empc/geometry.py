@@ -18,12 +18,12 @@ Examples
 1.0
 """
 
-from . import _hrep
+from . import _hrep, _qhull
 from ._validation import as_matrix, as_positive, as_vector
 from .exceptions import DimensionError, InfeasibleError, InvalidValueError
 from .polytope import as_polytope
 
-__all__ = ["DEFAULT_TOL", "as_polytope", "chebyshev_ball", "facet_ball", "minimal_rows"]
+__all__ = ["DEFAULT_TOL", "as_polytope", "chebyshev_ball", "facet_ball", "hull_volume", "minimal_rows", "vertices"]
 
 #: Default redundancy tolerance of :func:`minimal_rows`, in units of distance.
 DEFAULT_TOL = _hrep.DEFAULT_TOL
@@ -159,3 +159,66 @@ def minimal_rows(A, b, tol=DEFAULT_TOL):
     """
     A, b = _rows(A, b)
     return _hrep.minimal_rows(A, b, as_positive(tol, "tol", strict=False))
+
+
+def vertices(A, b, interior=None):
+    """Vertices of the bounded polytope ``{x : A x ≤ b}``.
+
+    What :meth:`empc.Polytope.vertices` computes, without its boundedness LPs: for callers
+    that know the set is bounded (a cut of a bounded polytope) and may hold a point inside.
+
+    Parameters
+    ----------
+    A : array_like, shape (m, n)
+    b : array_like, shape (m,)
+        Rows of a bounded set (an unbounded one has no vertex representation: its rays are
+        not returned).
+    interior : array_like, shape (n,), optional
+        A point strictly inside, e.g. the centre from :func:`chebyshev_ball`; computed when
+        omitted.
+
+    Returns
+    -------
+    ndarray, shape (nv, n)
+        Empty when the set is.
+
+    Raises
+    ------
+    DimensionError
+        On mismatched shapes.
+    InvalidValueError
+        On non-finite entries.
+    SolverError
+        If Qhull and cddlib both fail.
+    """
+    A, b = _rows(A, b)
+    if interior is not None:
+        interior = as_vector(interior, "interior", size=A.shape[1])
+    return _hrep.vertices(A, b, interior)
+
+
+def hull_volume(V):
+    """Volume of the convex hull of the points ``V`` (Qhull).
+
+    Parameters
+    ----------
+    V : array_like, shape (k, n)
+        Finite points, ``n ≥ 2``, spanning a full-dimensional hull.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    DimensionError
+        If ``V`` has fewer than two columns.
+    InvalidValueError
+        On non-finite entries, or points that span a lower-dimensional set.
+    SolverError
+        If Qhull fails on full-dimensional points.
+    """
+    V = as_matrix(V, "V")
+    if V.shape[1] < 2:
+        raise DimensionError(f"V must have at least two columns, got {V.shape[1]}")
+    return _qhull.convex_hull(V, "V").volume

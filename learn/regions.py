@@ -22,7 +22,7 @@ import numpy as np
 
 import empc
 from empc.exceptions import ArgumentError, DimensionError, InfeasibleError, InvalidValueError
-from empc.geometry import as_polytope, chebyshev_ball, facet_ball, minimal_rows
+from empc.geometry import as_polytope, chebyshev_ball, facet_ball, hull_volume, minimal_rows, vertices
 from empc.lookup import StackedHalfspaces
 from empc.validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
 
@@ -539,14 +539,17 @@ def compare_with_partition(net_regions, partition, *, grad_tol=1e-6, tol=1e-9):
                 if vol <= tol * max(1.0, R.volume):
                     continue
             else:
-                cell = R.polytope.intersect(P)
+                # both are bounded: the cell's vertices need no boundedness LPs, and its
+                # Chebyshev centre is the interior point Qhull needs
+                A, b = np.vstack([R.polytope.A, P.A]), np.concatenate([R.polytope.b, P.b])
                 try:
-                    radius = chebyshev_ball(cell.A, cell.b)[1]
+                    centre, radius = chebyshev_ball(A, b)
                 except InfeasibleError:
                     continue
                 if radius <= tol:
                     continue
-                V, vol = cell.vertices(), cell.volume()
+                V = vertices(A, b, centre)
+                vol = hull_volume(V)
             err = np.linalg.norm(V @ (R.W - K).T + (R.c - k), axis=1)
             i = int(np.argmax(err))
             if err[i] > worst:

@@ -165,3 +165,55 @@ def test_a_merged_partition_compares_as_the_original_and_a_clipped_one_is_refuse
     assert merged.worst_case_error == pytest.approx(original.worst_case_error, rel=1e-9)
     with pytest.raises(empc.InvalidValueError, match="before clipped"):
         compare_with_partition(regs, part.clipped())
+
+
+def _exact_error_check(part, hidden, seed, n_samples=20_000):
+    """The exact worst case against 20,000 uniform states of the partition's feasible set."""
+    D = part.feasible_set
+    net = random_net(seed, hidden, nx=part.nx)
+    with torch.no_grad():
+        net[-1].weight.mul_(0.3)
+    regs = linear_regions(net, D)
+    assert regs.engine == "traversal"
+    assert abs(regs.volumes().sum() - D.volume()) <= 1e-9 * D.volume()
+    cmp = compare_with_partition(regs, part)
+    assert abs(cmp.volume - D.volume()) <= 1e-9 * D.volume()
+    X = empc.uniform_rejection(D, n_samples, rng=np.random.default_rng(seed))
+    with torch.no_grad():
+        err = np.linalg.norm(net(torch.tensor(X)).numpy() - part.evaluate(X), axis=1)
+        at = np.linalg.norm(net(torch.tensor(cmp.worst_case_point[None])).numpy()
+                            - part.evaluate(cmp.worst_case_point[None], tol=1e-7), axis=1)[0]
+    assert D.contains(cmp.worst_case_point, 1e-9)
+    assert cmp.worst_case_error >= err.max()
+    assert abs(at - cmp.worst_case_error) <= 1e-9
+    return cmp
+
+
+def test_exact_worst_case_error_in_three_states():
+    mpc = empc.examples.triple_integrator(N=3)
+    part = empc.solve_explicit(mpc.mpqp)
+    cmp = _exact_error_check(part, (8, 8), 0)
+    assert cmp.n_regions > 100 and cmp.n_cells > cmp.n_regions and cmp.n_critical_regions == len(part.regions)
+
+
+@pytest.mark.slow
+def test_exact_worst_case_error_in_four_states():
+    mpc = empc.examples.coupled_masses(N=5)
+    part = empc.solve_explicit(mpc.mpqp)
+    cmp = _exact_error_check(part, (4, 4), 1)
+    assert cmp.n_regions > 10 and cmp.n_cells > len(part.regions)
+
+
+def test_public_vertices_and_hull_volume_of_a_cut_cube():
+    from empc.geometry import hull_volume, vertices
+
+    cube = empc.Polytope.from_box([0, 0, 0], [1, 1, 1])
+    A, b = np.vstack([cube.A, [[1.0, 1.0, 1.0]]]), np.concatenate([cube.b, [1.0]])  # the corner simplex
+    V = vertices(A, b)
+    assert len(V) == 4 and hull_volume(V) == pytest.approx(1 / 6, rel=1e-12)
+    W = vertices(A, b, interior=[0.1, 0.1, 0.1])
+    np.testing.assert_allclose(W[np.lexsort(np.round(W, 9).T)], V[np.lexsort(np.round(V, 9).T)], atol=1e-12)
+    with pytest.raises(empc.InvalidValueError, match="lower-dimensional"):
+        hull_volume(V[:3])
+    with pytest.raises(empc.DimensionError, match="interior"):
+        vertices(A, b, interior=[0.1, 0.1])
