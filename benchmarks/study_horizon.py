@@ -2,6 +2,7 @@
 
 Run:  python benchmarks/study_horizon.py [--quick] [--problem di|cm5] [--set-sizes 25 50]
                                          [--gammas 0 1] [--nets 5] [--epochs 3000] [--seed 0]
+                                         [--hidden 16 16] [--batch-size 5]
 
 For each set size, ``--nets`` training sets are drawn and labelled twice by lookup: with the
 first input only (``outputs="first"``, the paper's nets) and with the whole optimal sequence
@@ -73,6 +74,7 @@ def main(argv=None):
     ap.add_argument("--nets", type=int, default=5)
     ap.add_argument("--epochs", type=int, default=3000)
     ap.add_argument("--hidden", type=int, nargs="+", default=[16, 16])
+    ap.add_argument("--batch-size", type=int, default=5)
     ap.add_argument("--test-size", type=int, default=1000)
     ap.add_argument("--trajectories", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
@@ -84,7 +86,7 @@ def main(argv=None):
     rng = np.random.default_rng(args.seed)
     test = label_by_lookup(part, sample(args.test_size, rng))
     x0 = sample(args.trajectories, rng)
-    config = TrainConfig(hidden=tuple(args.hidden), max_epochs=args.epochs, stop_loss=0.0)
+    config = TrainConfig(hidden=tuple(args.hidden), batch_size=args.batch_size, max_epochs=args.epochs, stop_loss=0.0)
     out = {"problem": args.problem, "N": mpc.N, "nu": mpc.nu, "config": vars(args),
            "mpc": closed_loop(mpc, [part.evaluate], x0), "cells": {}}
     for si, s in enumerate(args.set_sizes):
