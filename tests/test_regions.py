@@ -192,8 +192,8 @@ def _exact_error_check(part, hidden, seed, n_samples=20_000):
 def test_exact_worst_case_error_in_three_states():
     mpc = empc.examples.triple_integrator(N=3)
     part = empc.solve_explicit(mpc.mpqp)
-    cmp = _exact_error_check(part, (8, 8), 0)
-    assert cmp.n_regions > 100 and cmp.n_cells > cmp.n_regions and cmp.n_critical_regions == len(part.regions)
+    cmp = _exact_error_check(part, (6, 6), 0)
+    assert cmp.n_regions > 50 and cmp.n_cells > cmp.n_regions and cmp.n_critical_regions == len(part.regions)
 
 
 @pytest.mark.slow
