@@ -25,10 +25,18 @@ from .ensemble import (
     stack_inputs,
     stack_targets,
 )
+from .lbfgs import lbfgs
 from .losses import sobolev_loss
 from .models import DEFAULT_HIDDEN, init_parameters, mlp, set_parameters
 
 __all__ = ["TrainConfig", "TrainedNets", "train_ensemble", "train_reference"]
+
+#: Values of ``TrainConfig.polish``.
+POLISHERS = (None, "lbfgs")
+#: L-BFGS curvature pairs kept per net in the polish (torch.optim.LBFGS's default history).
+_POLISH_MEMORY = 10
+#: The settings of :meth:`TrainConfig.improved` (measured in benchmarks/study_stalls.py).
+IMPROVED = dict(restarts=4, polish="lbfgs")
 
 
 @dataclass(frozen=True)
@@ -59,6 +67,17 @@ class TrainConfig:
         Return each net's parameters at the end of the epoch with the lowest loss on its
         training set, instead of those at the end of training (the paper's protocol, and the
         default).  Decided on training data only.
+    restarts : int
+        Initial weights drawn per net (1, the paper's).  Each draw is trained (and polished)
+        in full, and the one with the lowest final loss on the net's training set is
+        returned: a choice on training data only.  Draw 0 is the paper's (the net's seed
+        alone); draw ``r > 0`` starts from ``numpy.random.default_rng([seed, r])``.
+    polish : str or None
+        ``"lbfgs"``: after Adam, minimize each net's loss on its whole training set with
+        L-BFGS (Liu & Nocedal 1989) for at most ``polish_steps`` iterations; the result never
+        has a higher training loss than Adam's.  ``None`` (the paper's): no polish.
+    polish_steps : int
+        L-BFGS iterations at most (used only with ``polish``).
     """
 
     hidden: tuple = DEFAULT_HIDDEN
@@ -70,6 +89,9 @@ class TrainConfig:
     betas: tuple = (0.9, 0.999)
     eps: float = 1e-8
     keep_best: bool = False
+    restarts: int = 1
+    polish: str | None = None
+    polish_steps: int = 2000
 
     def __post_init__(self):
         try:
@@ -89,6 +111,19 @@ class TrainConfig:
         betas = as_vector(self.betas, "betas", size=2)
         if not np.all((0 <= betas) & (betas < 1)):
             raise InvalidValueError(f"betas must be two numbers in [0, 1), got {self.betas}")
+        as_count(self.restarts, "restarts", minimum=1)
+        if self.polish not in POLISHERS:
+            raise InvalidValueError(f"polish must be one of {POLISHERS}, got {self.polish!r}")
+        as_count(self.polish_steps, "polish_steps", minimum=1)
+
+    @classmethod
+    def improved(cls, **overrides):
+        """The paper's protocol with restarts chosen by training loss and an L-BFGS polish.
+
+        See ``benchmarks/study_stalls.py`` and ``benchmarks/RESULTS.md`` for the measurement
+        behind the settings; keywords override them.
+        """
+        return cls(**{**IMPROVED, **overrides})
 
     def lr_at(self, epoch):
         """Step size during (0-based) ``epoch``; ``epoch`` may be an integer array."""
@@ -296,10 +331,37 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
         raise ArgumentError(f"config must be a TrainConfig, got {type(config).__name__}")
     chunk_steps = as_count(chunk_steps, "chunk_steps", minimum=1)
     start = time.perf_counter()
-    E, nx, nu = len(datasets), datasets[0].nx, datasets[0].nu
-    widths = (nx, *config.hidden, nu)
+    k, E = config.restarts, len(datasets)
+    # restart r of net i is row i k + r, trained like any other net
+    datasets = [d for d in datasets for _ in range(k)]
+    gammas = np.repeat(gammas, k)
+    rngs = [_restart_rng(s, r) for s in seeds for r in range(k)]
+    widths = (datasets[0].nx, *config.hidden, datasets[0].nu)
     layout = ParameterLayout(widths)
-    rngs = [np.random.default_rng(s) for s in seeds]
+    theta, epochs, final_loss, converged = _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps)
+    if k > 1:
+        pick = np.arange(E) * k + np.argmin(final_loss.reshape(E, k), axis=1)
+        theta, epochs, final_loss, converged = theta[pick], epochs[pick], final_loss[pick], converged[pick]
+    params = [layout.unpack(theta[i]) for i in range(E)]
+    return TrainedNets(widths, params, epochs, final_loss, converged, time.perf_counter() - start)
+
+
+def _restart_rng(seed, r):
+    """The generator of restart ``r`` of the net with ``seed``: restart 0 is the paper's net."""
+    return np.random.default_rng(seed if r == 0 else [seed, r])
+
+
+def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
+    """The Adam phase of :func:`train_ensemble` (then the polish), one row per dataset.
+
+    Returns
+    -------
+    theta : ndarray, shape (E, P)
+    epochs : ndarray of int, shape (E,)
+    final_loss : ndarray, shape (E,)
+    converged : ndarray of bool, shape (E,)
+    """
+    E, nx, nu = len(datasets), datasets[0].nx, datasets[0].nu
     theta = layout.pack([init_parameters(nx, nu, config.hidden, r) for r in rngs])
     sizes = np.array([len(d) for d in datasets])
     n_pad = sizes.max() + 1                      # the last column is a weight-0 dummy sample
@@ -378,8 +440,20 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
                 break
         if callback is not None:
             callback(t, len(active), E)
-    params = [layout.unpack(theta[i]) for i in range(E)]
-    return TrainedNets(widths, params, epochs, final_loss, converged, time.perf_counter() - start)
+    if config.polish == "lbfgs":
+        def loss_and_grad(th_rows, nets):
+            # always every column, so that a net's arithmetic does not depend on its neighbours
+            return sobolev_loss_and_grad(layout, th_rows, S_full[nets].reshape(len(nets), nx, -1),
+                                         T[nets].reshape(len(nets), nu, -1), Wt[nets].reshape(len(nets), 1, -1),
+                                         n_pad)
+
+        polished, loss, _ = lbfgs(loss_and_grad, theta, config.polish_steps, _POLISH_MEMORY)
+        if not np.all(np.isfinite(loss)):
+            raise _diverged(np.flatnonzero(~np.isfinite(loss)), int(epochs.max()), datasets, config.lr)
+        better = loss < final_loss
+        theta[better], final_loss[better] = polished[better], loss[better]
+        converged |= final_loss <= config.stop_loss
+    return theta, epochs, final_loss, converged
 
 
 def train_reference(dataset, gamma, seed, config=TrainConfig()):
@@ -387,7 +461,9 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
 
     The Jacobian in the loss is :func:`learn.models.input_jacobian` differentiated by autograd.
     Slow by design of the setting (one tiny net, batches of five); it is the cross-check of
-    :func:`train_ensemble` and the peer its benchmark is measured against.
+    :func:`train_ensemble` and the peer its benchmark is measured against.  The polish is
+    ``torch.optim.LBFGS`` with its strong-Wolfe line search, so with ``polish`` the two
+    trainers agree on the Adam phase but not step for step after it.
 
     Parameters
     ----------
@@ -411,12 +487,23 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
     if not isinstance(config, TrainConfig):
         raise ArgumentError(f"config must be a TrainConfig, got {type(config).__name__}")
     start = time.perf_counter()
-    rng = np.random.default_rng(seed)
+    runs = [_reference_run(dataset, float(gammas[0]), _restart_rng(seed, r), config) for r in range(config.restarts)]
+    params, epoch, loss, converged = min(runs, key=lambda run: run[2])  # the first of equal losses
+    return TrainedNets((dataset.nx, *config.hidden, dataset.nu), [params], np.array([epoch]), np.array([loss]),
+                       np.array([converged]), time.perf_counter() - start)
+
+
+def _net_params(net):
+    return [(lin.weight.detach().numpy().copy(), lin.bias.detach().numpy().copy()) for lin in net[::2]]
+
+
+def _reference_run(dataset, gamma, rng, config):
+    """One initialization of :func:`train_reference`: ``(params, epochs, final loss, converged)``."""
     net = set_parameters(mlp(dataset.nx, dataset.nu, config.hidden),
                          init_parameters(dataset.nx, dataset.nu, config.hidden, rng))
     opt = torch.optim.Adam(net.parameters(), lr=config.lr, betas=config.betas, eps=config.eps)
     x, u, du = (torch.tensor(a) for a in (dataset.x, dataset.u, dataset.du))
-    n, B, gamma = len(dataset), config.batch_size, float(gammas[0])
+    n, B = len(dataset), config.batch_size
     full, best, best_params = np.nan, np.inf, None
     for epoch in range(1, config.max_epochs + 1):
         for group in opt.param_groups:
@@ -432,14 +519,26 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
         if not np.isfinite(full):
             raise _diverged([0], epoch, [dataset], float(config.lr_at(epoch - 1)))
         if full < best:
-            best = full
-            best_params = [(lin.weight.detach().numpy().copy(), lin.bias.detach().numpy().copy()) for lin in net[::2]]
+            best, best_params = full, _net_params(net)
         if full <= config.stop_loss:
             break
-    params = [(lin.weight.detach().numpy().copy(), lin.bias.detach().numpy().copy()) for lin in net[::2]]
-    if config.keep_best:
-        params, full_reported = best_params, best
-    else:
-        full_reported = full
-    return TrainedNets((dataset.nx, *config.hidden, dataset.nu), [params], np.array([epoch]),
-                       np.array([full_reported]), np.array([full <= config.stop_loss]), time.perf_counter() - start)
+    params, loss = (best_params, best) if config.keep_best else (_net_params(net), full)
+    converged = full <= config.stop_loss
+    if config.polish == "lbfgs":
+        set_parameters(net, params)
+        lbfgs = torch.optim.LBFGS(net.parameters(), lr=1.0, max_iter=config.polish_steps,
+                                  history_size=_POLISH_MEMORY, line_search_fn="strong_wolfe")
+
+        def closure():
+            lbfgs.zero_grad()
+            loss = sobolev_loss(net, x, u, du, gamma)
+            loss.backward()
+            return loss
+
+        lbfgs.step(closure)
+        with torch.no_grad():
+            polished = float(sobolev_loss(net, x, u, du, gamma))
+        if polished < loss:
+            params, loss = _net_params(net), polished
+        converged = converged or loss <= config.stop_loss
+    return params, epoch, loss, converged
