@@ -31,8 +31,9 @@ from .models import DEFAULT_HIDDEN, init_parameters, mlp, set_parameters
 
 __all__ = ["TrainConfig", "TrainedNets", "train_ensemble", "train_reference"]
 
-#: Values of ``TrainConfig.polish``.
+#: Values of ``TrainConfig.polish`` and ``TrainConfig.init``.
 POLISHERS = (None, "lbfgs")
+INITS = ("torch", "data")
 #: L-BFGS curvature pairs kept per net in the polish (torch.optim.LBFGS's default history).
 _POLISH_MEMORY = 10
 #: The settings of :meth:`TrainConfig.improved` (measured in benchmarks/study_stalls.py).
@@ -78,6 +79,11 @@ class TrainConfig:
         has a higher training loss than Adam's.  ``None`` (the paper's): no polish.
     polish_steps : int
         L-BFGS iterations at most (used only with ``polish``).
+    init : str
+        ``"torch"`` (the paper's): torch's default uniform weights and biases.  ``"data"``:
+        the same draws, then each first-layer unit's bias set so that its hyperplane (its
+        kink) passes through a training state drawn at random by the net's generator, so that
+        no first-layer kink starts away from the data, where no sample constrains it.
     """
 
     hidden: tuple = DEFAULT_HIDDEN
@@ -92,6 +98,7 @@ class TrainConfig:
     restarts: int = 1
     polish: str | None = None
     polish_steps: int = 2000
+    init: str = "torch"
 
     def __post_init__(self):
         try:
@@ -115,6 +122,8 @@ class TrainConfig:
         if self.polish not in POLISHERS:
             raise InvalidValueError(f"polish must be one of {POLISHERS}, got {self.polish!r}")
         as_count(self.polish_steps, "polish_steps", minimum=1)
+        if self.init not in INITS:
+            raise InvalidValueError(f"init must be one of {INITS}, got {self.init!r}")
 
     @classmethod
     def improved(cls, **overrides):
@@ -351,6 +360,16 @@ def _restart_rng(seed, r):
     return np.random.default_rng(seed if r == 0 else [seed, r])
 
 
+def _initial(dataset, config, rng):
+    """A net's initial ``[(W, b), …]`` by ``config.init`` (see :class:`TrainConfig`)."""
+    params = init_parameters(dataset.nx, dataset.nu, config.hidden, rng)
+    if config.init == "data":
+        W, _ = params[0]
+        through = dataset.x[rng.integers(0, len(dataset), len(W))]
+        params[0] = (W, -np.sum(W * through, axis=1))
+    return params
+
+
 def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
     """The Adam phase of :func:`train_ensemble` (then the polish), one row per dataset.
 
@@ -362,7 +381,7 @@ def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
     converged : ndarray of bool, shape (E,)
     """
     E, nx, nu = len(datasets), datasets[0].nx, datasets[0].nu
-    theta = layout.pack([init_parameters(nx, nu, config.hidden, r) for r in rngs])
+    theta = layout.pack([_initial(d, config, r) for d, r in zip(datasets, rngs)])
     sizes = np.array([len(d) for d in datasets])
     n_pad = sizes.max() + 1                      # the last column is a weight-0 dummy sample
     X = np.zeros((E, nx, n_pad))
@@ -499,8 +518,7 @@ def _net_params(net):
 
 def _reference_run(dataset, gamma, rng, config):
     """One initialization of :func:`train_reference`: ``(params, epochs, final loss, converged)``."""
-    net = set_parameters(mlp(dataset.nx, dataset.nu, config.hidden),
-                         init_parameters(dataset.nx, dataset.nu, config.hidden, rng))
+    net = set_parameters(mlp(dataset.nx, dataset.nu, config.hidden), _initial(dataset, config, rng))
     opt = torch.optim.Adam(net.parameters(), lr=config.lr, betas=config.betas, eps=config.eps)
     x, u, du = (torch.tensor(a) for a in (dataset.x, dataset.u, dataset.du))
     n, B = len(dataset), config.batch_size
