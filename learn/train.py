@@ -37,7 +37,7 @@ INITS = ("torch", "data")
 #: L-BFGS curvature pairs kept per net in the polish (torch.optim.LBFGS's default history).
 _POLISH_MEMORY = 10
 #: The settings of :meth:`TrainConfig.improved` (measured in benchmarks/study_stalls.py).
-IMPROVED = dict(restarts=4, polish="lbfgs")
+IMPROVED = dict(init="data", polish="lbfgs")
 
 
 @dataclass(frozen=True)
