@@ -4,6 +4,7 @@ Usage::
 
     empc-reproduce                 # the paper's full protocol (120 nets, ≤ 50,000 epochs)
     empc-reproduce --quick         # a small version (seconds)
+    empc-reproduce --training improved   # data-placed kinks and an L-BFGS polish (TrainConfig.improved)
     python -m learn.reproduce --out results/ --seed 0
 """
 
@@ -17,6 +18,7 @@ from pathlib import Path
 
 from .experiments import PAPER_RESULTS, ExperimentConfig, gamma_key, run_experiment
 from .models import DEFAULT_HIDDEN
+from .train import IMPROVED
 
 __all__ = ["main", "markdown_tables", "write_outputs"]
 
@@ -130,12 +132,17 @@ def main(argv=None):
                         help="decay Adam's step size geometrically to this by the epoch cap (default: constant)")
     parser.add_argument("--keep-best", action="store_true",
                         help="keep each net's iterate with the lowest training loss (default: the last)")
+    parser.add_argument("--training", choices=["paper", "improved"], default="paper",
+                        help="the paper's protocol (default) or TrainConfig.improved()'s settings on top of it")
     parser.add_argument("--no-progress", action="store_true", help="do not draw the progress bar")
     args = parser.parse_args(argv)
     make = ExperimentConfig.quick if args.quick else ExperimentConfig
     train = make().train
-    train = replace(train, hidden=tuple(args.hidden) if args.hidden else train.hidden, lr_final=args.lr_final,
-                    keep_best=args.keep_best)
+    if args.training == "improved":
+        train = replace(train, **IMPROVED)  # on top of --quick's epoch cap
+    given = dict(hidden=tuple(args.hidden) if args.hidden else None, lr_final=args.lr_final,
+                 keep_best=args.keep_best or None)
+    train = replace(train, **{k: v for k, v in given.items() if v is not None})
     config = make(seed=args.seed, sampler=args.sampler, train=train)
     steps = max(-(-s // config.train.batch_size) for s in config.set_sizes) * config.train.max_epochs
     results = run_experiment(config, callback=None if args.no_progress else _ProgressBar(steps))

@@ -461,10 +461,14 @@ def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
             callback(t, len(active), E)
     if config.polish == "lbfgs":
         def loss_and_grad(th_rows, nets):
-            # always every column, so that a net's arithmetic does not depend on its neighbours
-            return sobolev_loss_and_grad(layout, th_rows, S_full[nets].reshape(len(nets), nx, -1),
-                                         T[nets].reshape(len(nets), nu, -1), Wt[nets].reshape(len(nets), 1, -1),
-                                         n_pad)
+            # nets grouped by set size, each with exactly its own columns: a net's sums then do not
+            # depend on the nets beside it (padding would change their rounding)
+            f, g = np.empty(len(nets)), np.empty_like(th_rows)
+            for n in np.unique(sizes[nets]):
+                rows = np.flatnonzero(sizes[nets] == n)
+                S, Tn, Wn = (A[nets[rows]][..., :n].reshape(len(rows), A.shape[1], -1) for A in (S_full, T, Wt))
+                f[rows], g[rows] = sobolev_loss_and_grad(layout, th_rows[rows], S, Tn, Wn, n)
+            return f, g
 
         polished, loss, _ = lbfgs(loss_and_grad, theta, config.polish_steps, _POLISH_MEMORY)
         if not np.all(np.isfinite(loss)):

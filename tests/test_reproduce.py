@@ -17,6 +17,7 @@ def test_quick_reproduce_writes_everything(tmp_path, capsys):
     for label in ("S25_gamma1", "S100_gamma0", "mpc"):
         assert "mean" in res["cost"][label]
     assert res["config"]["train"]["max_epochs"] == 300 and res["config"]["train"]["keep_best"] is False
+    assert res["config"]["train"]["polish"] is None and res["config"]["train"]["init"] == "torch"
     assert {"numpy", "torch", "python"} <= set(res["versions"]) and res["wall_time_s"] > 0
     tables = (tmp_path / "tables.md").read_text()
     assert "Table 1" in tables and "-9.89" in tables and "13.3483" in tables
@@ -25,7 +26,8 @@ def test_quick_reproduce_writes_everything(tmp_path, capsys):
 
 def test_training_options_reach_the_recorded_config(tmp_path):
     argv = ["--quick", "--out", str(tmp_path), "--no-progress", "--keep-best", "--lr-final", "1e-4",
-            "--hidden", "8", "8"]
+            "--hidden", "8", "8", "--training", "improved"]
     assert main(argv) == 0
     train = json.loads((tmp_path / "results.json").read_text())["config"]["train"]
     assert train["keep_best"] is True and train["lr_final"] == 1e-4 and train["hidden"] == [8, 8]
+    assert train["polish"] == "lbfgs" and train["init"] == "data" and train["max_epochs"] == 300

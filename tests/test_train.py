@@ -1,0 +1,120 @@
+"""learn.train's options beyond the paper's protocol: restarts, the L-BFGS polish, data-placed kinks."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import empc
+from learn import Dataset, TrainConfig, label_by_lookup, train_ensemble, train_reference
+from learn.experiments import SAMPLERS
+from learn.train import IMPROVED
+
+
+def affine_data(rng, n):
+    x = rng.normal(size=(n, 2))
+    g = np.array([[1.0, -0.5]])
+    return Dataset(x, x @ g.T + 0.3, np.broadcast_to(g, (n, 1, 2)))
+
+
+def random_data(rng, n):
+    return Dataset(rng.normal(size=(n, 2)), rng.normal(size=(n, 1)), rng.normal(size=(n, 1, 2)))
+
+
+@pytest.fixture(scope="module")
+def small_problem():
+    rng = np.random.default_rng(7)
+    return [affine_data(rng, 10), affine_data(rng, 25), random_data(rng, 12)]
+
+
+def recomputed_loss(nets, i, data, gamma):
+    """The Sobolev loss of net ``i`` on ``data``, from its returned parameters (numpy)."""
+    h, J = data.x, np.broadcast_to(np.eye(2), (len(data), 2, 2))
+    for l, (W, b) in enumerate(nets.params[i]):
+        h, J = h @ W.T + b, np.einsum("oi,nij->noj", W, J)
+        if l < len(nets.params[i]) - 1:
+            h, J = h * (h > 0), J * (h > 0)[:, :, None]
+    return ((h - data.u) ** 2).sum() + gamma * ((J - data.du) ** 2).sum()
+
+
+def test_the_paper_protocol_is_unchanged(small_problem):
+    """Pinned from the code before restarts, polish and init existed (it gave these to the last bit)."""
+    assert (TrainConfig().restarts, TrainConfig().polish, TrainConfig().init) == (1, None, "torch")
+    res = train_ensemble(small_problem, [0.0, 1.0, 0.5], [11, 12, 13], TrainConfig(hidden=(8, 8), max_epochs=60))
+    assert res.final_loss.tolist() == pytest.approx([2.2539805846421817, 4.2992795752670485, 23.677555199591637],
+                                                    rel=1e-12)
+    sums = [sum(W.sum() + b.sum() for W, b in net) for net in res.params]
+    assert sums == pytest.approx([-2.3023098069360186, 6.493898621312217, 6.314669689026261], rel=1e-12)
+
+
+def test_options_are_validated():
+    with pytest.raises(empc.InvalidValueError, match="restarts"):
+        TrainConfig(restarts=0)
+    with pytest.raises(empc.ArgumentError, match="restarts"):
+        TrainConfig(restarts=2.5)
+    with pytest.raises(empc.InvalidValueError, match="polish"):
+        TrainConfig(polish="adam")
+    with pytest.raises(empc.InvalidValueError, match="polish_steps"):
+        TrainConfig(polish_steps=0)
+    with pytest.raises(empc.InvalidValueError, match="init"):
+        TrainConfig(init="xavier")
+    assert TrainConfig.improved() == TrainConfig(**IMPROVED)
+    assert TrainConfig.improved(max_epochs=7).max_epochs == 7
+
+
+@pytest.mark.parametrize("options", [dict(restarts=3), dict(polish="lbfgs", polish_steps=50),
+                                     dict(init="data", restarts=2, polish="lbfgs", polish_steps=50)])
+def test_each_net_is_the_same_alone_or_beside_others(small_problem, options):
+    config = TrainConfig(hidden=(8, 8), max_epochs=30, **options)
+    gammas, seeds = [0.0, 1.0, 0.5], [11, 12, 13]
+    together = train_ensemble(small_problem, gammas, seeds, config)
+    for i in range(3):
+        alone = train_ensemble([small_problem[i]], gammas[i], [seeds[i]], config)
+        for (W, b), (W1, b1) in zip(together.params[i], alone.params[0]):
+            assert np.array_equal(W, W1) and np.array_equal(b, b1)
+        # Adam's epoch losses sum over as many columns as the largest set beside the net: rounding
+        assert together.final_loss[i] == pytest.approx(alone.final_loss[0], rel=1e-12)
+        assert together.final_loss[i] == pytest.approx(recomputed_loss(together, i, small_problem[i], gammas[i]),
+                                                       rel=1e-10)
+
+
+def test_restarts_keep_the_lowest_training_loss_and_match_the_plain_loop(small_problem):
+    config = TrainConfig(hidden=(8, 8), max_epochs=30)
+    one = train_ensemble(small_problem, 1.0, [1, 2, 3], config)
+    three = train_ensemble(small_problem, 1.0, [1, 2, 3], replace(config, restarts=3))
+    assert np.all(three.final_loss <= one.final_loss) and np.any(three.final_loss < one.final_loss)
+    plain = train_reference(small_problem[1], 1.0, 2, replace(config, restarts=3))  # net 1 changes restart
+    assert three.final_loss[1] < one.final_loss[1]
+    assert three.final_loss[1] == pytest.approx(plain.final_loss[0], rel=1e-8)
+    for (W, b), (W1, b1) in zip(three.params[1], plain.params[0]):
+        np.testing.assert_allclose(W, W1, atol=1e-10)
+
+
+def test_the_polish_lowers_the_training_loss_in_both_trainers(small_problem):
+    config = TrainConfig(hidden=(8, 8), max_epochs=30)
+    adam = train_ensemble(small_problem, 1.0, [4, 5, 6], config)
+    polished = train_ensemble(small_problem, 1.0, [4, 5, 6], replace(config, polish="lbfgs", polish_steps=200))
+    assert np.all(polished.final_loss <= adam.final_loss)
+    # an 8-8 net can fit the two affine targets exactly: L-BFGS gets >100× closer than Adam's 30 epochs
+    assert np.all(polished.final_loss[:2] < 1e-2 * adam.final_loss[:2])
+    plain = train_reference(small_problem[0], 1.0, 4, replace(config, polish="lbfgs", polish_steps=200))
+    assert plain.final_loss[0] < 0.1 * adam.final_loss[0]  # torch's LBFGS (strong Wolfe) stops earlier here
+
+
+def test_improved_training_converges_where_the_paper_protocol_stalls(di_partition):
+    """Training set 1 of the paper's pipeline (seed 0, S25, γ = 1), 300 epochs.
+
+    The paper's protocol ends at a loss of 0.96 there, the improved one at 0.058 (16× lower).
+    Not a general law: benchmarks/study_stalls.py measures how often and how much.
+    """
+    mpc, part = di_partition
+    C = empc.max_control_invariant_set(mpc.A, mpc.B, mpc.X, mpc.U)
+    rng = np.random.default_rng(0)
+    sets = []
+    for _ in range(2):
+        x0 = empc.uniform_rejection(C, 1, rng=rng)[0]
+        sets.append(label_by_lookup(part, SAMPLERS["paper"](C, 25, rng=rng, x0=x0)))
+    paper = train_ensemble(sets[1:], 1.0, [1], TrainConfig(max_epochs=300))
+    improved = train_ensemble(sets[1:], 1.0, [1], TrainConfig.improved(max_epochs=300))
+    assert not paper.converged[0] and paper.final_loss[0] > 0.5
+    assert improved.final_loss[0] < 0.1 * paper.final_loss[0]
