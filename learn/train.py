@@ -5,7 +5,8 @@ mini-batch, and training until the loss on the whole training set is at most 0.0
 most 50,000 epochs.  :func:`train_ensemble` runs that protocol for many nets in lock-step,
 each with its own data, seed, batch order, optimizer state and stopping epoch;
 :func:`train_reference` is the same protocol as an ordinary PyTorch loop over one net, kept as
-the cross-check and as the benchmark's peer.
+the cross-check and as the benchmark's peer.  :class:`TrainConfig` also holds options beyond
+the paper (restarts, an L-BFGS polish, data-placed initial kinks), all off by default.
 """
 
 import time
@@ -127,10 +128,22 @@ class TrainConfig:
 
     @classmethod
     def improved(cls, **overrides):
-        """The paper's protocol with restarts chosen by training loss and an L-BFGS polish.
+        """The paper's protocol with first-layer kinks through the data and an L-BFGS polish.
 
-        See ``benchmarks/study_stalls.py`` and ``benchmarks/RESULTS.md`` for the measurement
-        behind the settings; keywords override them.
+        Chosen with ``benchmarks/study_stalls.py``: on the paper's problem the polish lowers
+        the training loss (the γ = 1 nets' median by about half at 5,000 epochs) and the
+        data-placed kinks gave the best S25 cells, while restarts chosen by training loss did
+        not help the test NMSE (its rank correlation with the training loss over
+        initializations of one training set is about zero) and are left at 1.
+
+        Parameters
+        ----------
+        **overrides
+            :class:`TrainConfig` fields that replace the preset's (e.g. ``max_epochs``).
+
+        Returns
+        -------
+        TrainConfig
         """
         return cls(**{**IMPROVED, **overrides})
 
@@ -306,6 +319,11 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
     to floating-point rounding).  Nets stop independently; stopped nets leave the working
     arrays, so the cost of a step falls as they finish.
 
+    With ``config.restarts = k`` each net is trained from ``k`` initializations side by side
+    (``k`` times the work) and the one of lowest final training loss is kept; with
+    ``config.polish = "lbfgs"`` every net then goes through :func:`learn.lbfgs.lbfgs` on its
+    whole training set, all nets at once and each with its own history and line search.
+
     Parameters
     ----------
     datasets : sequence of Dataset
@@ -316,7 +334,8 @@ def train_ensemble(datasets, gammas, seeds, config=TrainConfig(), *, callback=No
         One per net.
     config : TrainConfig
     callback : callable, optional
-        ``callback(step, n_active, n_nets)``, called every ``chunk_steps`` steps and at the end.
+        ``callback(step, n_active, n_nets)``, called every ``chunk_steps`` steps and at the end
+        of Adam (``n_nets`` counts every restart).
     chunk_steps : int
         Steps between batch-schedule refills and callbacks.
 
