@@ -131,8 +131,9 @@ class TrainConfig:
         """The paper's protocol with first-layer kinks through the data and an L-BFGS polish.
 
         Chosen with ``benchmarks/study_stalls.py``: on the paper's problem the polish lowers
-        the training loss (the γ = 1 nets' median by about half at 5,000 epochs) and the
-        data-placed kinks gave the best S25 cells, while restarts chosen by training loss did
+        the training loss (at 5,000 epochs the γ = 1 nets' median from 0.15 to 0.07 at S25, by
+        15 % at S50) and the data-placed kinks gave the best S25 cells, while restarts chosen
+        by training loss did
         not help the test NMSE (its rank correlation with the training loss over
         initializations of one training set is about zero) and are left at 1.
 
