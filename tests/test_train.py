@@ -83,10 +83,10 @@ def test_restarts_keep_the_lowest_training_loss_and_match_the_plain_loop(small_p
     one = train_ensemble(small_problem, 1.0, [1, 2, 3], config)
     three = train_ensemble(small_problem, 1.0, [1, 2, 3], replace(config, restarts=3))
     assert np.all(three.final_loss <= one.final_loss) and np.any(three.final_loss < one.final_loss)
-    plain = train_reference(small_problem[1], 1.0, 2, replace(config, restarts=3))  # net 1 changes restart
-    assert three.final_loss[1] < one.final_loss[1]
-    assert three.final_loss[1] == pytest.approx(plain.final_loss[0], rel=1e-8)
-    for (W, b), (W1, b1) in zip(three.params[1], plain.params[0]):
+    plain = train_reference(small_problem[0], 1.0, 1, replace(config, restarts=3))  # net 0 changes restart
+    assert three.final_loss[0] < one.final_loss[0]
+    assert three.final_loss[0] == pytest.approx(plain.final_loss[0], rel=1e-8)
+    for (W, b), (W1, b1) in zip(three.params[0], plain.params[0]):
         np.testing.assert_allclose(W, W1, atol=1e-10)
 
 
