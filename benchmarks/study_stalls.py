@@ -112,13 +112,13 @@ def anatomy(train, test, epochs):
                   f"{part(grad, stalled, lambda a: f'{np.median(a):.3f}')} | "
                   f"{part(dead, stalled, lambda a: str(np.round(a.mean(axis=0), 1).tolist()))} / "
                   f"{part(dead, ~stalled, lambda a: str(np.round(a.mean(axis=0), 1).tolist()))} | "
-                  f"{part(db, stalled, lambda a: f'{a.mean():.1f}')} / {part(db, ~stalled, lambda a: f'{a.mean():.1f}')}"
-                  f" | {cell:.1f} |", flush=True)
+                  f"{part(db, stalled, lambda a: f'{a.mean():.1f}')} / "
+                  f"{part(db, ~stalled, lambda a: f'{a.mean():.1f}')} | {cell:.1f} |", flush=True)
 
 
 def trajectory(train, epochs):
     marks = sorted({e for e in (10, 100, 300, 1000, 3000, 10_000, epochs) if e <= epochs})
-    print(f"\n## Training loss along Adam's trajectory (γ = 1): median / largest over the ten nets\n")
+    print("\n## Training loss along Adam's trajectory (γ = 1): median / largest over the ten nets\n")
     print("| set | " + " | ".join(f"epoch {e}" for e in marks) + " |")
     print("|---|" + "---|" * len(marks))
     for s in train:
@@ -174,7 +174,8 @@ def targets(problem, sizes, draws, test_draws, paper_epochs, improved):
                 beat, total = beat + int((cells < paper).sum()), total + len(cells)
                 print(f"| S{s} | {label} | {d} | {cell:.1f} | {(cells < paper).sum()} / {len(cells)} | "
                       f"{db.max() - db.min():.1f} | {seconds:.0f} |", flush=True)
-            print(f"| S{s} | {label} | all | – | **{beat} / {total} ({100 * beat / total:.0f} %)** | – | – |", flush=True)
+            print(f"| S{s} | {label} | all | – | **{beat} / {total} ({100 * beat / total:.0f} %)** | – | – |",
+                  flush=True)
 
 
 def main():

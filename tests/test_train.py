@@ -88,6 +88,7 @@ def test_restarts_keep_the_lowest_training_loss_and_match_the_plain_loop(small_p
     assert three.final_loss[0] == pytest.approx(plain.final_loss[0], rel=1e-8)
     for (W, b), (W1, b1) in zip(three.params[0], plain.params[0]):
         np.testing.assert_allclose(W, W1, atol=1e-10)
+        np.testing.assert_allclose(b, b1, atol=1e-10)
 
 
 def test_the_polish_lowers_the_training_loss_in_both_trainers(small_problem):
