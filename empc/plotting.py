@@ -207,7 +207,9 @@ def _plot_partition_3d(partition, ax, keys, colors, labels, edgecolor, alpha):
             V = region.polytope.vertices()
         coll = Poly3DCollection(_faces(region.polytope.A, region.polytope.b, V), facecolor=colors[key],
                                 edgecolor=edgecolor, linewidth=0.3, alpha=alpha)
-        ax.add_collection3d(coll)
+        # no autolim: matplotlib pads ragged faces with np.empty and scales to that padding
+        # (3.11: NaN or huge limits now and then); the domain's box sets the limits below
+        ax.add_collection3d(coll, autolim=False)
         collections.append(coll)
         if labels:
             ax.text(*region.interior_point, str(i), ha="center", va="center", fontsize=8)

@@ -190,6 +190,31 @@ def test_the_number_of_states_decides_what_needs_fixed(example, di_partition):
             fn(part3)
 
 
+def test_partition_3d_limits_are_the_domains_box_whatever_unused_memory_holds(example, monkeypatch):
+    # matplotlib 3.11 pads a Poly3DCollection's ragged faces with np.empty and autoscaled to
+    # that padding: now and then NaN limits ("Axis limits cannot be NaN or Inf", notebook 06);
+    # here the padding is the largest float every time
+    from mpl_toolkits.mplot3d import art3d
+
+    _, part = example("triple_integrator_N5")
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    real_empty = np.empty
+
+    def nan_empty(*args, **kwargs):
+        out = real_empty(*args, **kwargs)
+        if np.issubdtype(out.dtype, np.floating):
+            out.fill(np.finfo(out.dtype).max)
+        return out
+
+    monkeypatch.setattr(art3d.np, "empty", nan_empty)
+    plotting.plot_partition(part, ax)
+    monkeypatch.undo()
+    lb, ub = part.domain.bounding_box()
+    for get, lo, hi in zip((ax.get_xlim, ax.get_ylim, ax.get_zlim), lb, ub):
+        assert get() == pytest.approx((lo, hi))
+
+
 def test_partition_3d_is_one_closed_polytope_per_region(example):
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
