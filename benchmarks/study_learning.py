@@ -3,6 +3,7 @@
 Run:  python benchmarks/study_learning.py [--quick] [--system coupled_masses|six_state]
                                           [--training paper|<TrainConfig preset>] [--epochs E]
                                           [--hidden W ...] [--batch-size B] [--nets K]
+                                          [--gradient-weights uniform|capped]
                                           [--set-sizes S ...] [--gammas G ...] [--test-size T]
                                           [--seed S] [--out DIR]
 
@@ -69,6 +70,8 @@ def main(argv=None):
     parser.add_argument("--epochs", type=int, default=None, help="epoch cap (default: the preset's)")
     parser.add_argument("--hidden", type=int, nargs="+", default=None, metavar="WIDTH")
     parser.add_argument("--batch-size", type=int, default=None)
+    parser.add_argument("--gradient-weights", choices=["uniform", "capped"], default=None,
+                        help="each sample's weight in the gradient term (TrainConfig.gradient_weights)")
     parser.add_argument("--nets", type=int, default=None, help="nets per cell")
     parser.add_argument("--set-sizes", type=int, nargs="+", default=None)
     parser.add_argument("--gammas", type=float, nargs="+", default=None)
@@ -82,7 +85,7 @@ def main(argv=None):
         parser.error(str(exc))
     plan = {**FULL, **(QUICK if args.quick else {})}
     overrides = {"max_epochs": args.epochs or plan.get("epochs"), "hidden": args.hidden and tuple(args.hidden),
-                 "batch_size": args.batch_size}
+                 "batch_size": args.batch_size, "gradient_weights": args.gradient_weights}
     train = replace(train, **{k: v for k, v in overrides.items() if v})
     sizes = tuple(args.set_sizes or plan["set_sizes"])
     gammas = tuple(args.gammas or plan["gammas"])

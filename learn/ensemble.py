@@ -78,16 +78,17 @@ def stack_inputs(X):
     return S.reshape(E, nx, (1 + nx) * B)
 
 
-def stack_targets(U, DU, weight, gamma):
+def stack_targets(U, DU, weight, gamma, grad_weight=None):
     """Targets ``[u | u′_{:,1} | … | u′_{:,nx}]`` (E, nu, (1+nx) B) and loss weights (E, 1, (1+nx) B).
 
     ``U`` is (E, nu, B), ``DU`` (E, nu, B, nx), ``weight`` (E, B) and ``gamma`` (E,): a value
-    column weighs ``w``, a Jacobian column ``γ w``.
+    column weighs ``w``, a Jacobian column ``γ w`` (``γ w g`` with ``grad_weight`` g, (E, B)).
     """
     E, nu, B = U.shape
     T = np.concatenate([U[:, :, None, :], DU.transpose(0, 1, 3, 2)], axis=2).reshape(E, nu, -1)
     nx = DU.shape[3]
-    Wt = np.concatenate([weight[:, None, :], np.repeat((gamma[:, None] * weight)[:, None, :], nx, axis=1)],
+    gw = gamma[:, None] * weight if grad_weight is None else gamma[:, None] * weight * grad_weight
+    Wt = np.concatenate([weight[:, None, :], np.repeat(gw[:, None, :], nx, axis=1)],
                         axis=1).reshape(E, 1, -1)
     return T, Wt
 

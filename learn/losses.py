@@ -1,20 +1,62 @@
 """The gradient-regularized (Sobolev) training loss of the paper."""
 
+import numpy as np
 from empc.validation import as_positive
-from empc.exceptions import DimensionError
+from empc.exceptions import DimensionError, InvalidValueError
 
 from .models import input_jacobian
 
-__all__ = ["sobolev_loss"]
+__all__ = ["GRADIENT_WEIGHTS", "gradient_weights", "sobolev_loss"]
+
+#: How the gradient term weighs each sample (:func:`gradient_weights`).
+GRADIENT_WEIGHTS = ("uniform", "capped")
 
 
-def sobolev_loss(net, x, u, du, gamma):
+def gradient_weights(du, how="uniform"):
+    r"""Each sample's weight in the gradient term of the loss.
+
+    ``"uniform"`` (the paper's): 1 for every sample.  ``"capped"``: the weight of sample ``i``
+    is :math:`\min(1, m / \|u'_i\|_F^2)`, with :math:`m` the median of
+    :math:`\|u'\|_F^2` over the samples of the set where it is not zero (a saturated input
+    has a zero gain, and such states can be most of a set).  No sample's gradient term then
+    counts for more than a typical sample's.  The gains of an MPC law are heavy-tailed: on the 4-state coupled masses
+    (``coupled_masses(N=5)``) the median :math:`\|K\|_F` of uniformly drawn states is 0.82,
+    and 0.8 % of them lie in thin regions where it reaches 20 to 585.  One such sample
+    outweighs the rest of a training set, and the net fits that gain at the cost of the values
+    (``benchmarks/RESULTS.md``, issue 17).
+
+    Parameters
+    ----------
+    du : ndarray, shape (n, nu, nx)
+        The gradient labels.
+    how : {"uniform", "capped"}
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    if how not in GRADIENT_WEIGHTS:
+        raise InvalidValueError(f"gradient_weights must be one of {GRADIENT_WEIGHTS}, got {how!r}")
+    du = np.asarray(du, dtype=float)
+    if how == "uniform" or not len(du):
+        return np.ones(len(du))
+    g2 = (du ** 2).sum(axis=(1, 2))
+    if not np.any(g2 > 0):
+        return np.ones(len(du))
+    m = np.median(g2[g2 > 0])  # saturated states (K = 0) are many and constrain nothing here
+    with np.errstate(divide="ignore"):
+        return np.where(g2 > m, m / g2, 1.0)
+
+
+def sobolev_loss(net, x, u, du, gamma, weight=None):
     r"""The paper's training loss on a batch, eq. (7):
 
     .. math::
 
         \mathcal L_{tr}(\theta) = \sum_i \|u_i - \mu(x_i)\|_2^2
-            + \gamma \Big\|u'_i - \frac{\partial\mu}{\partial x}(x_i)\Big\|_F^2 .
+            + \gamma\, w_i \Big\|u'_i - \frac{\partial\mu}{\partial x}(x_i)\Big\|_F^2 ,
+
+    with :math:`w_i = 1` (the paper's) unless ``weight`` gives them (:func:`gradient_weights`).
 
     Parameters
     ----------
@@ -25,6 +67,8 @@ def sobolev_loss(net, x, u, du, gamma):
     du : torch.Tensor, shape (N, nu, nx)
     gamma : float
         Non-negative weight of the gradient term.
+    weight : torch.Tensor, shape (N,), optional
+        Each sample's weight in the gradient term.
 
     Returns
     -------
@@ -54,4 +98,8 @@ def sobolev_loss(net, x, u, du, gamma):
     value = ((u - y) ** 2).sum()
     if gamma == 0:
         return value
-    return value + gamma * ((du - J) ** 2).sum()
+    if weight is None:
+        return value + gamma * ((du - J) ** 2).sum()
+    if weight.shape != (len(x),):
+        raise DimensionError(f"weight must have shape ({len(x)},), got {tuple(weight.shape)}")
+    return value + gamma * (weight[:, None, None] * (du - J) ** 2).sum()

@@ -27,7 +27,7 @@ from .ensemble import (
     stack_targets,
 )
 from .lbfgs import lbfgs
-from .losses import sobolev_loss
+from .losses import GRADIENT_WEIGHTS, gradient_weights, sobolev_loss
 from .models import DEFAULT_HIDDEN, init_parameters, mlp, set_parameters
 
 __all__ = ["TrainConfig", "TrainedNets", "train_ensemble", "train_reference"]
@@ -85,6 +85,11 @@ class TrainConfig:
         the same draws, then each first-layer unit's bias set so that its hyperplane (its
         kink) passes through a training state drawn at random by the net's generator, so that
         no first-layer kink starts away from the data, where no sample constrains it.
+    gradient_weights : str
+        ``"uniform"`` (the paper's): every sample's gradient term weighs γ.  ``"capped"``:
+        sample ``i``'s weighs ``γ min(1, m / ‖u′_i‖²_F)``, with ``m`` the median over the
+        net's training set (:func:`learn.losses.gradient_weights`), so that the few states
+        with very large gains do not decide the fit.
     """
 
     hidden: tuple = DEFAULT_HIDDEN
@@ -100,6 +105,7 @@ class TrainConfig:
     polish: str | None = None
     polish_steps: int = 2000
     init: str = "torch"
+    gradient_weights: str = "uniform"
 
     def __post_init__(self):
         try:
@@ -125,6 +131,9 @@ class TrainConfig:
         as_count(self.polish_steps, "polish_steps", minimum=1)
         if self.init not in INITS:
             raise InvalidValueError(f"init must be one of {INITS}, got {self.init!r}")
+        if self.gradient_weights not in GRADIENT_WEIGHTS:
+            raise InvalidValueError(f"gradient_weights must be one of {GRADIENT_WEIGHTS}, "
+                                    f"got {self.gradient_weights!r}")
 
     @classmethod
     def improved(cls, **overrides):
@@ -408,12 +417,14 @@ def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
     U = np.zeros((E, nu, n_pad))
     DU = np.zeros((E, nu, n_pad, nx))
     weight = np.zeros((E, n_pad))
+    grad_weight = np.zeros((E, n_pad))
     for i, d in enumerate(datasets):
         X[i, :, : len(d)] = d.x.T
         U[i, :, : len(d)] = d.u.T
         DU[i, :, : len(d)] = d.du.transpose(1, 0, 2)
         weight[i, : len(d)] = 1.0
-    T, Wt = stack_targets(U, DU, weight, gammas)
+        grad_weight[i, : len(d)] = gradient_weights(d.du, config.gradient_weights)
+    T, Wt = stack_targets(U, DU, weight, gammas, None if config.gradient_weights == "uniform" else grad_weight)
     T, Wt = T.reshape(E, nu, 1 + nx, n_pad), Wt.reshape(E, 1, 1 + nx, n_pad)
     S_full = stack_inputs(X).reshape(E, nx, 1 + nx, n_pad)
     schedule = _BatchSchedule(rngs, sizes, config.batch_size, n_pad - 1)
@@ -545,6 +556,8 @@ def _reference_run(dataset, gamma, rng, config):
     net = set_parameters(mlp(dataset.nx, dataset.nu, config.hidden), _initial(dataset, config, rng))
     opt = torch.optim.Adam(net.parameters(), lr=config.lr, betas=config.betas, eps=config.eps)
     x, u, du = (torch.tensor(a) for a in (dataset.x, dataset.u, dataset.du))
+    w = (None if config.gradient_weights == "uniform"
+         else torch.tensor(gradient_weights(dataset.du, config.gradient_weights)))
     n, B = len(dataset), config.batch_size
     full, best, best_params = np.nan, np.inf, None
     for epoch in range(1, config.max_epochs + 1):
@@ -554,10 +567,10 @@ def _reference_run(dataset, gamma, rng, config):
         for s in range(0, n, B):
             b = perm[s: s + B]
             opt.zero_grad()
-            sobolev_loss(net, x[b], u[b], du[b], gamma).backward()
+            sobolev_loss(net, x[b], u[b], du[b], gamma, None if w is None else w[b]).backward()
             opt.step()
         with torch.no_grad():
-            full = float(sobolev_loss(net, x, u, du, gamma))
+            full = float(sobolev_loss(net, x, u, du, gamma, w))
         if not np.isfinite(full):
             raise _diverged([0], epoch, [dataset], float(config.lr_at(epoch - 1)))
         if full < best:
@@ -573,13 +586,13 @@ def _reference_run(dataset, gamma, rng, config):
 
         def closure():
             lbfgs.zero_grad()
-            loss = sobolev_loss(net, x, u, du, gamma)
+            loss = sobolev_loss(net, x, u, du, gamma, w)
             loss.backward()
             return loss
 
         lbfgs.step(closure)
         with torch.no_grad():
-            polished = float(sobolev_loss(net, x, u, du, gamma))
+            polished = float(sobolev_loss(net, x, u, du, gamma, w))
         if polished < loss:
             params, loss = _net_params(net), polished
         converged = converged or loss <= config.stop_loss

@@ -1,4 +1,5 @@
-"""learn.train's options beyond the paper's protocol: restarts, the L-BFGS polish, data-placed kinks."""
+"""learn.train's options beyond the paper's protocol: restarts, the L-BFGS polish, data-placed kinks,
+capped gradient weights."""
 
 from dataclasses import replace
 
@@ -8,6 +9,7 @@ import pytest
 import empc
 from learn import Dataset, TrainConfig, label_by_lookup, train_ensemble, train_reference
 from learn.experiments import SAMPLERS
+from learn.losses import gradient_weights
 from learn.train import IMPROVED
 
 
@@ -27,14 +29,15 @@ def small_problem():
     return [affine_data(rng, 10), affine_data(rng, 25), random_data(rng, 12)]
 
 
-def recomputed_loss(nets, i, data, gamma):
+def recomputed_loss(nets, i, data, gamma, weights="uniform"):
     """The Sobolev loss of net ``i`` on ``data``, from its returned parameters (numpy)."""
     h, J = data.x, np.broadcast_to(np.eye(2), (len(data), 2, 2))
     for l, (W, b) in enumerate(nets.params[i]):
         h, J = h @ W.T + b, np.einsum("oi,nij->noj", W, J)
         if l < len(nets.params[i]) - 1:
             h, J = h * (h > 0), J * (h > 0)[:, :, None]
-    return ((h - data.u) ** 2).sum() + gamma * ((J - data.du) ** 2).sum()
+    w = gradient_weights(data.du, weights)
+    return ((h - data.u) ** 2).sum() + gamma * (w[:, None, None] * (J - data.du) ** 2).sum()
 
 
 def test_the_paper_protocol_is_unchanged(small_problem):
@@ -58,12 +61,15 @@ def test_options_are_validated():
         TrainConfig(polish_steps=0)
     with pytest.raises(empc.InvalidValueError, match="init"):
         TrainConfig(init="xavier")
+    with pytest.raises(empc.InvalidValueError, match="gradient_weights"):
+        TrainConfig(gradient_weights="huber")
     assert TrainConfig.improved() == TrainConfig(**IMPROVED)
     assert TrainConfig.improved(max_epochs=7).max_epochs == 7
 
 
 @pytest.mark.parametrize("options", [dict(restarts=3), dict(polish="lbfgs", polish_steps=50),
-                                     dict(init="data", restarts=2, polish="lbfgs", polish_steps=50)])
+                                     dict(init="data", restarts=2, polish="lbfgs", polish_steps=50),
+                                     dict(gradient_weights="capped", polish="lbfgs", polish_steps=20)])
 def test_each_net_is_the_same_alone_or_beside_others(small_problem, options):
     config = TrainConfig(hidden=(8, 8), max_epochs=30, **options)
     gammas, seeds = [0.0, 1.0, 0.5], [11, 12, 13]
@@ -74,8 +80,8 @@ def test_each_net_is_the_same_alone_or_beside_others(small_problem, options):
             assert np.array_equal(W, W1) and np.array_equal(b, b1)
         # Adam's epoch losses sum over as many columns as the largest set beside the net: rounding
         assert together.final_loss[i] == pytest.approx(alone.final_loss[0], rel=1e-12)
-        assert together.final_loss[i] == pytest.approx(recomputed_loss(together, i, small_problem[i], gammas[i]),
-                                                       rel=1e-10)
+        assert together.final_loss[i] == pytest.approx(
+            recomputed_loss(together, i, small_problem[i], gammas[i], config.gradient_weights), rel=1e-10)
 
 
 def test_restarts_keep_the_lowest_training_loss_and_match_the_plain_loop(small_problem):
@@ -119,3 +125,29 @@ def test_improved_training_converges_where_the_paper_protocol_stalls(di_partitio
     improved = train_ensemble(sets[1:], 1.0, [1], TrainConfig.improved(max_epochs=300))
     assert not paper.converged[0] and paper.final_loss[0] > 0.5
     assert improved.final_loss[0] < 0.1 * paper.final_loss[0]
+
+
+def test_capped_gradient_weights_bound_each_samples_share():
+    rng = np.random.default_rng(3)
+    du = rng.normal(size=(9, 1, 2))
+    du[0] *= 100.0  # a state of a thin, steep region
+    du[1:4] = 0.0  # saturated states: zero gain
+    w = gradient_weights(du, "capped")
+    g2 = (du ** 2).sum(axis=(1, 2))
+    m = np.median(g2[g2 > 0])
+    np.testing.assert_allclose(w * g2, np.minimum(g2, m))  # no weighted term above the typical one
+    assert w[0] < 1e-3 and np.all(w[1:4] == 1.0)
+    assert np.all(gradient_weights(du) == 1.0)
+    assert np.all(gradient_weights(np.zeros((4, 1, 2)), "capped") == 1.0)
+    with pytest.raises(empc.InvalidValueError, match="gradient_weights"):
+        gradient_weights(du, "capped ")
+
+
+def test_capped_gradient_weights_train_as_the_plain_loop(small_problem):
+    data = small_problem[2]
+    steep = Dataset(data.x, data.u, data.du * np.where(np.arange(len(data)) == 0, 50.0, 1.0)[:, None, None])
+    config = TrainConfig(hidden=(8, 8), max_epochs=30, gradient_weights="capped")
+    ens = train_ensemble([steep], 1.0, [5], config)
+    plain = train_reference(steep, 1.0, 5, config)
+    assert ens.final_loss[0] == pytest.approx(plain.final_loss[0], rel=1e-8)
+    assert ens.final_loss[0] == pytest.approx(recomputed_loss(ens, 0, steep, 1.0, "capped"), rel=1e-10)
