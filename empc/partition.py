@@ -37,6 +37,11 @@ AUTO_TREE_WORK_PER_SECOND = 5e8
 #: ... and does not start it when its table of region sides (distinct hyperplanes × regions,
 #: one byte each) would be larger: 14,623 regions in 4-D have about 10⁹ entries.
 AUTO_TREE_SIDE_ENTRIES = 2**25
+#: ... or when filling that table would take more multiply-adds than this (distinct hyperplanes
+#: × the regions' vertices × nx; about 0.3 s): a 905-region 6-D partition needs 1.6·10⁹ and
+#: spent 0.9 s of its first call filling the table of a tree it then gave up, coupled_masses
+#: N=5 needs 5.8·10⁷.
+AUTO_TREE_SIDE_FLOPS = 5e8
 
 
 class FacetKind(str, Enum):
@@ -282,8 +287,9 @@ class Partition(KeepsArraysReadOnly):
             hyperplanes and about one region, the scan against every region's box), but where
             many hyperplanes cut many regions, as in higher dimensions, its build explodes
             (842,524 nodes and about 60 s for 905 regions in 6-D; 627 s for 6,400 regions in
-            4-D).  So ``auto`` predicts the size of the build's table of region sides and does
-            not start it beyond ``AUTO_TREE_SIDE_ENTRIES``, and stops it past
+            4-D).  So ``auto`` predicts the size of the build's table of region sides and the
+            work of filling it, and does not start it beyond ``AUTO_TREE_SIDE_ENTRIES`` entries
+            or ``AUTO_TREE_SIDE_FLOPS`` multiply-adds; it stops it past
             ``AUTO_TREE_NODES_PER_REGION`` inner nodes per region or a budget of
             ``AUTO_TREE_SECONDS + AUTO_TREE_SECONDS_PER_REGION · R`` seconds (a deadline while
             it fills that table, then as much work for the compiled greedy split at
@@ -315,6 +321,9 @@ class Partition(KeepsArraysReadOnly):
         if len(distinct_hyperplanes(self.regions)[1]) * R > AUTO_TREE_SIDE_ENTRIES:
             return "scan"
         vertices = self._vertices  # shared with the scan: not part of the tree's budget
+        n_vertices = sum(len(V) for V in vertices if V is not None)
+        if len(distinct_hyperplanes(self.regions)[1]) * n_vertices * self.nx > AUTO_TREE_SIDE_FLOPS:
+            return "scan"
         seconds = AUTO_TREE_SECONDS + AUTO_TREE_SECONDS_PER_REGION * R
         tree = BinarySearchTree.build(self.regions, vertices, self.law_ids,
                                       max_nodes=AUTO_TREE_NODES_PER_REGION * R,

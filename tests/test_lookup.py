@@ -220,6 +220,18 @@ def test_auto_does_not_start_a_tree_whose_side_table_is_too_large(monkeypatch):
     assert not calls  # predicted, not tried
 
 
+def test_auto_does_not_start_a_tree_whose_side_table_costs_too_much(monkeypatch):
+    # the 905-region 6-D partition spent 0.9 s of its first call filling the side table of a
+    # tree it then gave up; its cost (hyperplanes × vertices × nx) is predicted from the vertices
+    q = empc.examples.triple_integrator(N=5).to_mpqp()
+    part = empc.solve_explicit(q)
+    monkeypatch.setattr(empc.partition, "AUTO_TREE_SIDE_FLOPS", 1e5)  # TI5 needs 8.7e5
+    calls = []
+    monkeypatch.setattr(empc.lookup.BinarySearchTree, "build", lambda *a, **k: calls.append(1))
+    assert part._auto_method == "scan"
+    assert not calls
+
+
 def test_auto_bounds_the_tree_build_by_its_work():
     q = empc.examples.triple_integrator(N=5).to_mpqp()
     part = empc.solve_explicit(q)
