@@ -6,6 +6,7 @@ Usage::
     empc-reproduce --quick         # a small version (seconds)
     empc-reproduce --system coupled_masses --quick   # the same protocol on the 4-state masses
     empc-reproduce --training improved   # data-placed kinks and an L-BFGS polish (TrainConfig.improved)
+    empc-reproduce --system coupled_masses --gradient-weights capped   # no steep state decides the fit
     python -m learn.reproduce --out results/ --seed 0
 """
 
@@ -143,6 +144,9 @@ def main(argv=None):
                         help="keep each net's iterate with the lowest training loss (default: the last)")
     parser.add_argument("--training", choices=["paper", "improved"], default="paper",
                         help="the paper's protocol (default) or TrainConfig.improved()'s settings on top of it")
+    parser.add_argument("--gradient-weights", choices=["uniform", "capped"], default=None,
+                        help="each sample's weight in the gradient term: uniform (the paper's) or capped at a "
+                             "typical sample's (TrainConfig.gradient_weights)")
     parser.add_argument("--no-progress", action="store_true", help="do not draw the progress bar")
     args = parser.parse_args(argv)
     make = ExperimentConfig.quick if args.quick else ExperimentConfig
@@ -150,7 +154,7 @@ def main(argv=None):
     if args.training == "improved":
         train = replace(train, **IMPROVED)  # on top of --quick's epoch cap
     given = dict(hidden=tuple(args.hidden) if args.hidden else None, lr_final=args.lr_final,
-                 keep_best=args.keep_best or None)
+                 keep_best=args.keep_best or None, gradient_weights=args.gradient_weights)
     train = replace(train, **{k: v for k, v in given.items() if v is not None})
     config = make(seed=args.seed, sampler=args.sampler, train=train)
     steps = max(-(-s // config.train.batch_size) for s in config.set_sizes) * config.train.max_epochs
