@@ -86,7 +86,7 @@ def main(argv=None):
     plan = {**FULL, **(QUICK if args.quick else {})}
     overrides = {"max_epochs": args.epochs or plan.get("epochs"), "hidden": args.hidden and tuple(args.hidden),
                  "batch_size": args.batch_size, "gradient_weights": args.gradient_weights}
-    train = replace(train, **{k: v for k, v in overrides.items() if v})
+    train = replace(train, **{k: v for k, v in overrides.items() if v is not None})
     sizes = tuple(args.set_sizes or plan["set_sizes"])
     gammas = tuple(args.gammas or plan["gammas"])
     cost = tuple((f"S{s}_gamma{gamma_key(g)}", s, g) for s in sizes for g in (0.0, 1.0) if g in gammas)

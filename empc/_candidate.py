@@ -41,10 +41,11 @@ import numpy as np
 #: span of the earlier ones) means the rows violate LICQ.
 LICQ_TOL = 1e-8
 #: Smallest eigenvalue of ``K_AA`` (bounded below through ``‖C⁻¹‖_F``) for the multipliers of
-#: ``A`` to be computed: below it, the set counts as violating LICQ.
+#: ``A`` to be computed from ``K_AA``'s Cholesky factor: below it, from ``M`` by QR.
 LICQ_EIG = 1e-9
-#: ... and with its multipliers formed from ``M`` by QR (the sets between this and
-#: ``LICQ_EIG``, whose critical regions are thin slivers): below it, LICQ counts as violated.
+#: Smallest eigenvalue of ``K_AA`` (bounded below through ``‖R⁻¹‖_F``) for the multipliers to
+#: be computed from ``M`` by QR (the sets between this and ``LICQ_EIG``, whose critical regions
+#: are thin slivers): below it, the set counts as violating LICQ.
 #: Forming ``K_AA = M_A M_Aᵀ`` first squares the condition number, so that its Cholesky
 #: factor carries a relative error of ``ε / λ_min``; from ``M_A`` it is ``ε / √λ_min``.
 LICQ_EIG_QR = 1e-13
@@ -130,6 +131,12 @@ def _inverse_norm2(C):
 
 
 @numba.njit(cache=True)
+def _needs_qr(C):
+    """Whether the set whose ``K_AA`` has the Cholesky factor ``C`` is formed from ``M``."""
+    return C.shape[0] > 0 and _inverse_norm2(C) * LICQ_EIG > 1.0
+
+
+@numba.njit(cache=True)
 def _qr(M, rows):
     """Thin QR ``M[rows]ᵀ = Q R`` by Gram–Schmidt with one reorthogonalization (Giraud et
     al., "Rounding error analysis of the classical Gram–Schmidt orthogonalization process",
@@ -190,6 +197,8 @@ def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, a
     Parameters
     ----------
     K : ndarray, shape (m, m)
+    M : ndarray, shape (m, nz)
+        The unit rows with ``K = M Mᵀ`` (a nearly dependent set is formed from them).
     D : ndarray, shape (m, nθ + 1)
     d_scale : float
         ``max |D|``: the floor of the scale against which a row counts as zero.
@@ -231,8 +240,8 @@ def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, a
     # ‖C⁻¹‖_F² ≥ ‖K_AA⁻¹‖₂ = 1 / λ_min.  A nearly dependent set has its rows formed from M by
     # QR; one nearly dependent even so is treated as dependent, its last row taken as the
     # combination of the others
-    inv2 = _inverse_norm2(C)
-    from_m = inv2 * LICQ_EIG > 1.0
+    from_m = _needs_qr(C)
+    inv2 = 1.0  # ‖R⁻¹‖_F² where formed from M
     X = np.empty((k, nt + 1))
     for i in range(k):
         X[i, :] = D[active[i]]
@@ -672,8 +681,9 @@ def region_laws(K, M, Rx, Rc, HinvGT, LinvT, HinvF, Hinvc, H, F, Y, c, flat, ptr
     Outputs: ``Z`` (n, nz, nx), ``z0`` (n, nz), ``L`` and ``l`` (rows ``ptr[i]:ptr[i + 1]``:
     one per entry of ``flat``), ``Pv`` (n, nx, nx), ``q`` (n, nx), ``r`` (n,).
 
-    A nearly dependent basis (``LICQ_EIG``) has its laws formed from ``M`` by QR, as
-    :func:`candidate_rows` forms its rows: ``H⁻¹G̃_Bᵀ L̃ = LinvT M_Bᵀ L̃``.
+    A nearly dependent basis (``LICQ_EIG``) has its laws formed from ``M`` (m, nz) by QR, as
+    :func:`candidate_rows` forms its rows: ``H⁻¹G̃_Bᵀ L̃ = LinvT M_Bᵀ L̃``, with ``LinvT``
+    (nz, nz) of :class:`empc._mpldp.MPLDP`.
     """
     nz, nx = HinvF.shape
     for i in range(ptr.shape[0] - 1):
@@ -686,7 +696,7 @@ def region_laws(K, M, Rx, Rc, HinvGT, LinvT, HinvF, Hinvc, H, F, Y, c, flat, ptr
         for a in range(k):
             X[a, :nx] = Rx[B[a]]
             X[a, nx] = Rc[B[a]]
-        from_m = k > 0 and _inverse_norm2(C) * LICQ_EIG > 1.0
+        from_m = _needs_qr(C)
         if from_m:
             Q, R = _qr(M, B)
             W = _qr_solve(Q, R, X)  # M_Bᵀ K_BB⁻¹ [Rx Rc]

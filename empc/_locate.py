@@ -127,10 +127,12 @@ def tree_locate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, out):
 def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol, first_row, n_rows):
     """The rows a state of each leaf's cell is tested against for the domain.
 
-    A leaf with a single candidate tests that region's rows where they are fewer: in its
-    cell, only that region can hold a state of the domain.
+    A leaf with a single candidate tests that region's rows where they are fewer than the
+    domain rows it would test otherwise: in its cell, only that region can hold a state of
+    the domain.
 
-    A leaf whose closed cell holds a vertex of one of its candidates (a point of the domain)
+    A leaf whose closed cell holds a vertex or the centre of one of its candidates (a point of
+    the domain, given in ``V``)
     needs only the domain rows on which a candidate has a vertex: a state of the cell outside
     the domain leaves it, on the segment from that vertex, through a point ``p`` of the row
     it first crosses; the region holding ``p`` meets the cell, so it is a candidate, and its
@@ -239,9 +241,12 @@ def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol,
 @numba.njit(cache=True)
 def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, d, row_ptr, rows, leaf_law,
                   law_ids, gains, offsets, law, u, J, want_u, want_J):
-    """Law per state ``law`` (N,), -1 outside the domain ``D x ≤ d`` (unit rows, to ``tol``),
-    and ``u``, ``J`` as :func:`apply_laws` writes them.  A state of leaf ``j`` is tested
-    against the domain rows ``rows[row_ptr[j]:row_ptr[j + 1]]`` only (:func:`leaf_domain_rows`).
+    """Law per state ``law`` (N,), -1 outside the domain (to ``tol``), and ``u``, ``J`` as
+    :func:`apply_laws` writes them.  A state of leaf ``j`` is tested against the unit rows
+    ``rows[row_ptr[j]:row_ptr[j + 1]]`` of the table ``D x ≤ d`` (the domain's rows, then the
+    regions': :func:`leaf_domain_rows`).  Those rows are exact for a state strictly inside
+    them; a state within ``tol`` of one of them, like one within ``tol`` of a hyperplane on its
+    path, takes the exact test among the leaf's candidates.
 
     The leaf decides where its candidates share a law and the state is farther than ``tol``
     from every hyperplane on its path; elsewhere the exact test among the leaf's candidates.
@@ -265,7 +270,7 @@ def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, 
                 worst = max(worst, s - d[i])
             if not worst <= tol:
                 law[n] = -1
-            elif leaf_law[leaf[j]] < 0 or margin[j] <= tol:
+            elif leaf_law[leaf[j]] < 0 or margin[j] <= tol or worst > -tol:
                 law[n] = -2 - leaf[j]
             else:
                 law[n] = leaf_law[leaf[j]]

@@ -68,7 +68,8 @@ class MPLDP:
     HinvGT : ndarray, shape (nz, m)
         ``H⁻¹ G̃ᵀ`` for the scaled rows ``G̃``; ``z(x) = -H⁻¹(F x + c) - H⁻¹ G̃_Aᵀ λ̃_A(x)``.
     LinvT : ndarray, shape (nz, nz)
-        ``R⁻¹`` for ``H = RᵀR`` (the scaled objective's), so that ``HinvGT = LinvT Mᵀ``
+        ``L⁻ᵀ`` for the Cholesky factor ``H = L Lᵀ`` of the scaled objective, so that
+        ``HinvGT = LinvT Mᵀ``
         (the laws of nearly dependent sets are formed from ``M``, not from ``K``).
     row_norm : ndarray, shape (m,)
         mpQP multipliers are ``λ̃ / row_norm`` (the factor each row was divided by, over the

@@ -311,7 +311,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
         (unit rows) where the leaf decides its law (:meth:`evaluate_laws`).
 
         - A leaf with one candidate: that region's rows, where they are fewer than the
-          domain's.  A state of the leaf's cell lies in the domain exactly when it lies in
+          domain rows it would test otherwise.  A state of the leaf's cell lies in the domain exactly when it lies in
           the region, the only one that can meet the cell.
         - Another leaf whose cell holds a vertex or the centre of a candidate (a point of the
           domain): the domain's rows on which a candidate has a vertex

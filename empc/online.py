@@ -78,7 +78,7 @@ def solve_online_batch(mpqp, X, *, active_tol=1e-7, domain_tol=1e-9, executor=No
         = \begin{bmatrix} -F \\ S_{\mathcal A} \end{bmatrix},
 
     solved once per distinct :math:`\mathcal A` in the batch.  In the interior of a critical
-    region this is the gain ``K`` of the explicit law ``z = K x + k``; on a boundary where a
+    region this is the gain ``Z`` of the explicit law ``z = Z x + z0``; on a boundary where a
     constraint is weakly active it is the gain of the region whose active set is
     :math:`\mathcal A`.
 
@@ -157,5 +157,5 @@ def solve_online_batch(mpqp, X, *, active_tol=1e-7, domain_tol=1e-9, executor=No
     for g, key in enumerate(keys):
         dz[g] = _kkt_jacobian(mpqp, np.flatnonzero(key))
     du = dz[group.reshape(-1), : mpqp.nu]
-    active.setflags(write=False)
+    active.setflags(write=False)  # bool: readonly() would make it float
     return OnlineSolutions(readonly(Z), readonly(Z[:, : mpqp.nu]), readonly(du), active)

@@ -318,11 +318,12 @@ class Partition(KeepsArraysReadOnly):
     def _auto_method(self):
         """"tree" when the tree's build stays within its budgets (it is then cached), else "scan"."""
         R = len(self.regions)
-        if len(distinct_hyperplanes(self.regions)[1]) * R > AUTO_TREE_SIDE_ENTRIES:
+        n_hyperplanes = len(distinct_hyperplanes(self.regions)[1])
+        if n_hyperplanes * R > AUTO_TREE_SIDE_ENTRIES:
             return "scan"
         vertices = self._vertices  # shared with the scan: not part of the tree's budget
         n_vertices = sum(len(V) for V in vertices if V is not None)
-        if len(distinct_hyperplanes(self.regions)[1]) * n_vertices * self.nx > AUTO_TREE_SIDE_FLOPS:
+        if n_hyperplanes * n_vertices * self.nx > AUTO_TREE_SIDE_FLOPS:
             return "scan"
         seconds = AUTO_TREE_SECONDS + AUTO_TREE_SECONDS_PER_REGION * R
         tree = BinarySearchTree.build(self.regions, vertices, self.law_ids,

@@ -4,11 +4,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _daqp
 from ._validation import KeepsArraysReadOnly, as_count, as_points, as_positive, as_real_array, as_system
 from .exceptions import ArgumentError, DimensionError, InfeasibleError, InvalidValueError
 from .mpc import LinearMPC
 from .polytope import as_polytope
-from . import _daqp
 
 __all__ = ["Trajectories", "simulate", "normalized_cost", "SafetyProjection"]
 

@@ -1,6 +1,7 @@
 """The gradient-regularized (Sobolev) training loss of the paper."""
 
 import numpy as np
+
 from empc.validation import as_positive
 from empc.exceptions import DimensionError, InvalidValueError
 
@@ -34,9 +35,14 @@ def gradient_weights(du, how="uniform"):
     Returns
     -------
     ndarray, shape (n,)
+
+    Raises
+    ------
+    InvalidValueError
+        If ``how`` is not one of :data:`GRADIENT_WEIGHTS`.
     """
     if how not in GRADIENT_WEIGHTS:
-        raise InvalidValueError(f"gradient_weights must be one of {GRADIENT_WEIGHTS}, got {how!r}")
+        raise InvalidValueError(f"how must be one of {GRADIENT_WEIGHTS}, got {how!r}")
     du = np.asarray(du, dtype=float)
     if how == "uniform" or not len(du):
         return np.ones(len(du))

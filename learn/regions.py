@@ -549,7 +549,7 @@ def compare_with_partition(net_regions, partition, *, grad_tol=1e-6, tol=1e-9):
                 if radius <= tol:
                     continue
                 V = vertices(A, b, centre)
-                vol = hull_volume(V)
+                vol = float(V.max() - V.min()) if V.shape[1] == 1 else hull_volume(V)
             err = np.linalg.norm(V @ (R.W - K).T + (R.c - k), axis=1)
             i = int(np.argmax(err))
             if err[i] > worst:

@@ -266,10 +266,12 @@ def _check_inputs(datasets, gammas, seeds):
     return datasets, gammas, seeds
 
 
-def _diverged(nets, epoch, datasets, lr):
-    """The error for nets whose loss on their training set stopped being finite."""
-    i = int(nets[0])
-    top = max(float(np.abs(datasets[i].u).max()), float(np.abs(datasets[i].du).max()))
+def _diverged(rows, epoch, datasets, lr, restarts=1):
+    """The error for nets whose loss on their training set stopped being finite; ``rows`` index
+    ``datasets``, in which each net has ``restarts`` consecutive rows."""
+    top = max(float(np.abs(datasets[int(rows[0])].u).max()), float(np.abs(datasets[int(rows[0])].du).max()))
+    nets = sorted({int(r) // restarts for r in rows})
+    i = nets[0]
     return DivergenceError(f"training diverged: the loss of net {i} on its training set is not finite after "
                            f"epoch {epoch} (nets {[int(n) for n in nets]}); its targets reach {top:.3g} in "
                            f"magnitude, whose squares overflow above about 1e154, and lr = {lr:g}: scale the "
@@ -468,7 +470,8 @@ def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
             ep = t // nba[ends]
             if not np.all(np.isfinite(full)):
                 bad = ~np.isfinite(full)
-                raise _diverged(active[ends[bad]], int(ep[bad][0]), datasets, float(config.lr_at(ep[bad][0] - 1)))
+                raise _diverged(active[ends[bad]], int(ep[bad][0]), datasets, float(config.lr_at(ep[bad][0] - 1)),
+                                config.restarts)
             if config.keep_best:
                 better = full < best_loss[active[ends]]
                 best_loss[active[ends[better]]] = full[better]
@@ -503,7 +506,7 @@ def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
 
         polished, loss, _ = lbfgs(loss_and_grad, theta, config.polish_steps, _POLISH_MEMORY)
         if not np.all(np.isfinite(loss)):
-            raise _diverged(np.flatnonzero(~np.isfinite(loss)), int(epochs.max()), datasets, config.lr)
+            raise _diverged(np.flatnonzero(~np.isfinite(loss)), int(epochs.max()), datasets, config.lr, config.restarts)
         better = loss < final_loss
         theta[better], final_loss[better] = polished[better], loss[better]
         converged |= final_loss <= config.stop_loss

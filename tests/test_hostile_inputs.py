@@ -1,6 +1,7 @@
 """Hostile inputs (issue 16): each gets a typed error that says what is wrong, or a documented result."""
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -211,6 +212,10 @@ def test_training_on_overflowing_targets_raises_divergence_error(tiny_data):
     assert info.value.indices == (1,)
     with pytest.raises(empc.DivergenceError, match="1.5e"):
         learn.train_reference(huge, 0.1, 0, config)
+    # with restarts each net has several rows: the error names the net, not the row
+    with pytest.raises(empc.DivergenceError, match="loss of net 1 ") as info:
+        _strict(learn.train_ensemble, [tiny_data, huge], 0.1, [0, 1], replace(config, restarts=3))
+    assert info.value.indices == (1,)
 
 
 def test_a_nan_in_du_is_not_reported_as_a_shape_error(tiny_data):

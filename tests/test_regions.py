@@ -217,3 +217,17 @@ def test_public_vertices_and_hull_volume_of_a_cut_cube():
         hull_volume(V[:3])
     with pytest.raises(empc.DimensionError, match="interior"):
         vertices(A, b, interior=[0.1, 0.1])
+
+
+def test_compare_with_partition_of_a_one_state_law():
+    # a cell of a 1-state net is an interval: its length, where the 3-D path's hull refused it
+    mpc = empc.LinearMPC(A=[[1.2]], B=[[1.0]], Q=[[1.0]], R=[[1.0]], N=3, X=empc.Polytope.from_box([-5], [5]),
+                         U=empc.Polytope.from_box([-1], [1]))
+    part = empc.solve_explicit(mpc.mpqp)
+    net = mlp(1, 1, (4, 4))
+    cmp = compare_with_partition(linear_regions(net, part.domain), part)
+    X = np.linspace(*part.domain.bounding_box(), 20_001).reshape(-1, 1)
+    with torch.no_grad():
+        y = net(torch.tensor(X)).numpy()
+    sampled = np.abs(y - part.evaluate(X)).max()
+    assert sampled <= cmp.worst_case_error + 1e-9 and cmp.worst_case_error <= sampled + 1e-3

@@ -139,7 +139,7 @@ def test_capped_gradient_weights_bound_each_samples_share():
     assert w[0] < 1e-3 and np.all(w[1:4] == 1.0)
     assert np.all(gradient_weights(du) == 1.0)
     assert np.all(gradient_weights(np.zeros((4, 1, 2)), "capped") == 1.0)
-    with pytest.raises(empc.InvalidValueError, match="gradient_weights"):
+    with pytest.raises(empc.InvalidValueError, match="how must be one of"):
         gradient_weights(du, "capped ")
 
 
