@@ -23,6 +23,7 @@ __all__ = [
     "ConvergenceError",
     "DivergenceError",
     "SamplingError",
+    "RegionLimitError",
     "CodegenError",
 ]
 
@@ -101,3 +102,18 @@ class DivergenceError(EmpcError, RuntimeError):
 
 class SamplingError(EmpcError, RuntimeError):
     """A sampler could not produce the requested points (e.g. a vanishing acceptance rate)."""
+
+
+class RegionLimitError(EmpcError, RuntimeError):
+    """An enumeration that cannot stop early found more regions than its ``max_regions``
+    (a net's activation regions: a partial set of them would be a wrong answer).
+
+    Attributes
+    ----------
+    limit : int
+        The ``max_regions`` passed.
+    """
+
+    def __init__(self, message, limit):
+        super().__init__(message)
+        self.limit = int(limit)

@@ -302,7 +302,8 @@ def _traverse(layers, domain, tol, max_regions):
                 continue
             if nb not in index:
                 if len(index) >= max_regions:
-                    raise empc.EmpcError(f"more than max_regions = {max_regions} regions")
+                    raise empc.RegionLimitError(f"the net has more than max_regions = {max_regions} activation "
+                                                f"regions in the domain: raise max_regions", max_regions)
                 index[nb] = len(index)
                 todo.append((nb, probe))
             pairs.add((min(me, index[nb]), max(me, index[nb])))
@@ -422,6 +423,11 @@ def linear_regions(net, domain, *, engine="auto", tol=1e-9, max_regions=1_000_00
     Returns
     -------
     NetRegions
+
+    Raises
+    ------
+    empc.RegionLimitError
+        If the traversal finds more than ``max_regions`` regions.
 
     Notes
     -----

@@ -231,3 +231,13 @@ def test_compare_with_partition_of_a_one_state_law():
         y = net(torch.tensor(X)).numpy()
     sampled = np.abs(y - part.evaluate(X)).max()
     assert sampled <= cmp.worst_case_error + 1e-9 and cmp.worst_case_error <= sampled + 1e-3
+
+
+def test_a_traversal_past_max_regions_raises_a_typed_error():
+    torch.manual_seed(0)
+    net = mlp(3, 1, (8, 8))
+    box = empc.Polytope.from_box([-1, -1, -1], [1, 1, 1])
+    with pytest.raises(empc.RegionLimitError, match="max_regions = 5") as info:
+        linear_regions(net, box, max_regions=5)
+    assert info.value.limit == 5
+    assert len(linear_regions(net, box).regions) > 5
