@@ -1,6 +1,6 @@
 """Batch lookup throughput (states/s) of each method versus solving the QP per state, in one run.
 
-Run:  python benchmarks/bench_lookup.py [--n 1000000] [--first-call]
+Run:  python benchmarks/bench_lookup.py [--n 1000000] [--repeats 3] [--first-call]
 
 Measures ``Partition.evaluate_and_jacobian`` on the same states with the stacked-halfspace
 scan and the binary search tree (both compiled loops over states, :mod:`empc._locate`), then
@@ -84,6 +84,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1_000_000, help="states per lookup run")
     ap.add_argument("--first-call", action="store_true", help="also the first call on the largest partitions")
+    ap.add_argument("--repeats", type=int, default=3, help="timed passes per rate (the best is reported)")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     print(f"# empc {empc.__version__}, numpy {np.__version__}, python {platform.python_version()}, "
@@ -108,18 +109,18 @@ def main():
             t = time.perf_counter()
             loc = part.locator(method)
             build = time.perf_counter() - t
-            rate = lookup_rate(part, X, method)
+            rate = lookup_rate(part, X, method, args.repeats)
             depth = getattr(loc, "depth", "–")
             print(f"| {name} | {len(part)} | {part.n_laws} | {method} | {build:.3f} | {depth} | "
                   f"{loc.nbytes / 1024:.0f} | {rate:.3g} | {rate / r_daqp:.2g}× | {rate / r_clar:.3g}× |", flush=True)
-        fused = lookup_rate(part, X, "auto")
-        split = best_rate(lambda part=part, X=X: (part.evaluate(X), part.jacobian(X)), len(X))
+        fused = lookup_rate(part, X, "auto", args.repeats)
+        split = best_rate(lambda part=part, X=X: (part.evaluate(X), part.jacobian(X)), len(X), args.repeats)
         print(f"| {name} | | | auto: evaluate, then jacobian | | | | {split:.3g} | {split / r_daqp:.2g}× | "
               f"{split / r_clar:.3g}× (fused/split {fused / split:.2f}) |")
         if find_compiler() is not None:
             with tempfile.TemporaryDirectory() as tmp:
                 law = compile_c(part.to_c(tmp, dtype="double"))
-                r_c = best_rate(lambda law=law, X=X: law(X), len(X))
+                r_c = best_rate(lambda law=law, X=X: law(X), len(X), args.repeats)
             print(f"| {name} | | | C code (to_c, double) | | | | {r_c:.3g} | {r_c / r_daqp:.2g}× | "
                   f"{r_c / r_clar:.3g}× |")
         print(f"| {name} | | | daqp per state | | | | {r_daqp:.3g} | 1× | |")
