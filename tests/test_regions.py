@@ -224,13 +224,17 @@ def test_compare_with_partition_of_a_one_state_law():
     mpc = empc.LinearMPC(A=[[1.2]], B=[[1.0]], Q=[[1.0]], R=[[1.0]], N=3, X=empc.Polytope.from_box([-5], [5]),
                          U=empc.Polytope.from_box([-1], [1]))
     part = empc.solve_explicit(mpc.mpqp)
+    torch.manual_seed(1)
     net = mlp(1, 1, (4, 4))
     cmp = compare_with_partition(linear_regions(net, part.domain), part)
     X = np.linspace(*part.domain.bounding_box(), 20_001).reshape(-1, 1)
     with torch.no_grad():
         y = net(torch.tensor(X)).numpy()
-    sampled = np.abs(y - part.evaluate(X)).max()
-    assert sampled <= cmp.worst_case_error + 1e-9 and cmp.worst_case_error <= sampled + 1e-3
+        at = net(torch.tensor(cmp.worst_case_point[None])).numpy()
+    # the exact worst case bounds the sampled one and is attained at its point
+    assert np.abs(y - part.evaluate(X)).max() <= cmp.worst_case_error + 1e-9
+    assert np.abs(at - part.evaluate(cmp.worst_case_point[None])).max() == pytest.approx(cmp.worst_case_error,
+                                                                                         abs=1e-9)
 
 
 def test_a_traversal_past_max_regions_raises_a_typed_error():
