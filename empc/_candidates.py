@@ -95,6 +95,12 @@ class Outcome(NamedTuple):
 INFEASIBLE = Outcome(Kind.INFEASIBLE, (), (), None)
 
 
+def _radius_at(A_lp, b_lp, theta):
+    """The ball around ``theta`` that the unit rows ``A_lp[:, :-1] θ ≤ b_lp`` certify: its
+    smallest slack."""
+    return float(np.min(b_lp - A_lp[:, :-1] @ theta))
+
+
 class Workspace:
     """Buffers for testing candidates of one mpLDP, reused from candidate to candidate."""
 
@@ -170,10 +176,10 @@ class Workspace:
         theta, t = _daqp.chebyshev_lp(Ak, bk, P.lo, P.hi, T_MAX)
         # the point certifies a ball of radius min slack (unit rows); where DAQP's tolerance
         # leaves that short of the thinness bound, cddlib's certified LP gives the ball
-        if t is None or np.min(bk - Ak[:, :-1] @ theta) <= self.region_radius:
+        if t is None or _radius_at(Ak, bk, theta) <= self.region_radius:
             theta, t = chebyshev_ball(*self._with_box(Ak[:, :-1], bk))
             if theta is None and hint is not None:  # cddlib lost it to rounding: the certified point
-                theta, t = hint, float(np.min(bk - Ak[:, :-1] @ hint))
+                theta, t = hint, _radius_at(Ak, bk, hint)
             if theta is None:
                 return self._thin(active, flags)
         if t < MINREP_TRUST:
@@ -190,7 +196,7 @@ class Workspace:
         # The radius the centre certifies on the rows kept (unit rows): DAQP's t can exceed it
         # by DAQP's tolerance and cddlib's float LP by its rounding, and the region is stored
         # with this ball.  Where it does not clear the thinness bound the set is thin.
-        certified = float(np.min(bk - Ak[:, :-1] @ theta))
+        certified = _radius_at(Ak, bk, theta)
         if certified <= self.region_radius:
             return self._thin(active, flags)
         t = min(float(t), certified)
