@@ -110,17 +110,62 @@ def _descend_block(X, start, count, M, c, child, depth, leaf, margin):
 
 
 @numba.njit(cache=True)
-def tree_locate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, out):
-    """Region per state ``out`` (N,): descend, then the exact test among the leaf's candidates.
+def _most_inside_near(X, n, M, c, child, leaf_candidates, A_pad, b_pad, tol, reach, stack):
+    """The region ``X[n]`` is most inside among the candidates of every leaf it reaches when a
+    hyperplane within ``reach`` of it is passed on both sides, or -1 (a state near a
+    hyperplane on its path: the region that holds it to ``tol`` may lie on the other side).
+
+    ``stack`` (≥ depth + 2,) is scratch for the depth-first walk.
+    """
+    n_inner = M.shape[0] - 1
+    best, chosen = np.inf, -1
+    stack[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        if node >= n_inner:
+            leaf = node - n_inner
+            for j in range(leaf_candidates.shape[1]):
+                r = leaf_candidates[leaf, j]
+                if r < 0:
+                    break
+                w = _worst_row(A_pad, b_pad, r, X, n)
+                if w < best or (w == best and r < chosen):  # ties keep the lower index
+                    best, chosen = w, r
+            continue
+        s = 0.0
+        for k in range(X.shape[1]):
+            s += M[node, k] * X[n, k]
+        v = s - c[node]
+        if v > -reach:
+            stack[top] = child[node, 1]
+            top += 1
+        if v <= reach:
+            stack[top] = child[node, 0]
+            top += 1
+    return chosen if best <= tol else -1
+
+
+@numba.njit(cache=True)
+def tree_locate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, reach, out):
+    """Region per state ``out`` (N,): descend, then the exact test among the leaf's candidates
+    (among those of every leaf within ``reach`` for a state that near a hyperplane on its
+    path: :func:`_most_inside_near`).
 
     ``M``, ``c``, ``child`` as :func:`_descend_block` takes them, ``depth`` the steps taken.
     """
     margin = np.empty(BLOCK)
+    stack = np.empty(depth + 2, dtype=np.int64)
     for start in range(0, X.shape[0], BLOCK):
         count = min(BLOCK, X.shape[0] - start)
         _descend_block(X, start, count, M, c, child, depth, out[start:start + count], margin)
-    for n in range(X.shape[0]):
-        out[n] = _most_inside(X, n, leaf_candidates, out[n], A_pad, b_pad, tol)
+        for j in range(count):
+            n = start + j
+            if margin[j] <= reach:
+                out[n] = _most_inside_near(X, n, M, c, child, leaf_candidates, A_pad, b_pad, tol, reach, stack)
+            else:
+                out[n] = _most_inside(X, n, leaf_candidates, out[n], A_pad, b_pad, tol)
 
 
 @numba.njit(cache=True)
@@ -239,28 +284,35 @@ def leaf_domain_rows(h, beta, children, leaf_candidates, V, V_ptr, touched, tol,
 
 
 @numba.njit(cache=True)
-def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, d, row_ptr, rows, leaf_law,
-                  law_ids, gains, offsets, law, u, J, want_u, want_J):
+def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, reach, D, d, row_ptr, rows,
+                  leaf_law, law_ids, gains, offsets, law, u, J, want_u, want_J):
     """Law per state ``law`` (N,), -1 outside the domain (to ``tol``), and ``u``, ``J`` as
     :func:`apply_laws` writes them.  A state of leaf ``j`` is tested against the unit rows
     ``rows[row_ptr[j]:row_ptr[j + 1]]`` of the table ``D x ≤ d`` (the domain's rows, then the
     regions': :func:`leaf_domain_rows`).  Those rows are exact for a state strictly inside
-    them; a state within ``tol`` of one of them, like one within ``tol`` of a hyperplane on its
-    path, takes the exact test among the leaf's candidates.
+    them; a state within ``tol`` of one of them takes the exact test among the leaf's
+    candidates, and a state within ``reach`` of a hyperplane on its path the exact test among
+    the candidates of every leaf within ``reach`` (:func:`_most_inside_near`), before any
+    domain row: the region that holds it may lie on the other side.
 
-    The leaf decides where its candidates share a law and the state is farther than ``tol``
-    from every hyperplane on its path; elsewhere the exact test among the leaf's candidates.
-    Those states are marked ``-2 - leaf`` in a first loop and tested in a second: the first
-    stays small enough for the compiler to keep it tight (with the test inlined in it, it ran
-    three times slower).
+    The leaf decides where its candidates share a law and the state is farther than ``reach``
+    from every hyperplane on its path; elsewhere the exact test.  Those states are marked
+    ``-2 - leaf`` (``-2 - n_leaves`` near a hyperplane) in a first loop and tested in a
+    second: the first stays small enough for the compiler to keep it tight (with the test
+    inlined in it, it ran three times slower).
     """
     leaf = np.empty(BLOCK, dtype=np.int64)
     margin = np.empty(BLOCK)
+    stack = np.empty(depth + 2, dtype=np.int64)
+    near = -2 - leaf_candidates.shape[0]
     for start in range(0, X.shape[0], BLOCK):
         count = min(BLOCK, X.shape[0] - start)
         _descend_block(X, start, count, M, c, child, depth, leaf, margin)
         for j in range(count):
             n = start + j
+            if margin[j] <= reach:
+                law[n] = near
+                continue
             worst = -np.inf
             for e in range(row_ptr[leaf[j]], row_ptr[leaf[j] + 1]):
                 i = rows[e]
@@ -270,12 +322,15 @@ def tree_evaluate(X, M, c, child, depth, leaf_candidates, A_pad, b_pad, tol, D, 
                 worst = max(worst, s - d[i])
             if not worst <= tol:
                 law[n] = -1
-            elif leaf_law[leaf[j]] < 0 or margin[j] <= tol or worst > -tol:
+            elif leaf_law[leaf[j]] < 0 or worst > -tol:
                 law[n] = -2 - leaf[j]
             else:
                 law[n] = leaf_law[leaf[j]]
     for n in range(X.shape[0]):
-        if law[n] <= -2:
+        if law[n] == near:
+            r = _most_inside_near(X, n, M, c, child, leaf_candidates, A_pad, b_pad, tol, reach, stack)
+            law[n] = law_ids[r] if r >= 0 else -1
+        elif law[n] <= -2:
             r = _most_inside(X, n, leaf_candidates, -2 - law[n], A_pad, b_pad, tol)
             law[n] = law_ids[r] if r >= 0 else -1
     if want_u or want_J:

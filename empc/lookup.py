@@ -183,6 +183,10 @@ class BinarySearchTree(KeepsArraysReadOnly):
     depth : int
     leaf_law : ndarray of int, shape (n_leaves,)
         The law shared by all of a leaf's candidates, or -1 where they differ.
+    side_tol : float
+        A region with every vertex within ``side_tol`` of a hyperplane's side is sent to that
+        side only: a state nearer a hyperplane on its path than ``side_tol`` plus the lookup's
+        ``tol`` is tested against the candidates of both sides.
 
     Notes
     -----
@@ -202,6 +206,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
     A_pad: np.ndarray
     b_pad: np.ndarray
     leaf_law: np.ndarray
+    side_tol: float = 1e-9
 
     @classmethod
     def build(cls, regions, region_vertices, law_ids, tol=1e-9, max_nodes=None, max_work=None, deadline=None):
@@ -267,14 +272,16 @@ class BinarySearchTree(KeepsArraysReadOnly):
         if not len(nodes_h):  # a single leaf: a dummy root that sends everything left to it
             root_h, nodes_b, children = np.zeros((1, nx)), [1.0], [[-1, -1]]
         return cls(root_h, np.array(nodes_b, dtype=float), np.array(children, dtype=np.int64),
-                   leaf_candidates, max_depth, A_pad, b_pad, leaf_law)
+                   leaf_candidates, max_depth, A_pad, b_pad, leaf_law, float(tol))
 
     @property
     def nbytes(self):
         return sum(a.nbytes for a in (self.h, self.beta, self.children, self.leaf_candidates, self.A_pad, self.b_pad))
 
     def locate(self, X, tol):
-        """The region each point is most inside among its leaf's candidates (to ``tol``).
+        """The region each point is most inside among its leaf's candidates (to ``tol``; among
+        the candidates of every leaf within ``tol + side_tol`` for a point that near a
+        hyperplane on its path).
 
         Parameters
         ----------
@@ -289,7 +296,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
         M, c, child = self._descent_tables
         out = np.empty(len(X), dtype=np.int64)
         _locate.tree_locate(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
-                            self.b_pad, float(tol), out)
+                            self.b_pad, float(tol), float(tol) + self.side_tol, out)
         return out
 
     @cached_property
@@ -363,9 +370,9 @@ class BinarySearchTree(KeepsArraysReadOnly):
         Exact for a *complete* partition with its exact feasible set ``domain`` (rows of unit
         norm): the union of the regions is then ``domain``, so a point of ``domain`` in a leaf's
         cell lies in one of the leaf's candidates, and where they all share one law that is
-        the point's law.  Points within ``tol`` of a hyperplane on their search path, or in a
-        leaf with several laws, take the exact region test, so on boundaries the answer is
-        the one :meth:`locate` gives.
+        the point's law.  Points within ``tol + side_tol`` of a hyperplane on their search path
+        (tested among the candidates of both sides), or in a leaf with several laws, take the
+        exact region test, so on boundaries the answer is the one :meth:`locate` gives.
 
         Parameters
         ----------
@@ -388,7 +395,8 @@ class BinarySearchTree(KeepsArraysReadOnly):
         M, c, child = self._descent_tables
         law = np.empty(len(X), dtype=np.int64)
         _locate.tree_evaluate(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
-                              self.b_pad, float(tol), np.ascontiguousarray(domain[0], dtype=float),
+                              self.b_pad, float(tol), float(tol) + self.side_tol,
+                              np.ascontiguousarray(domain[0], dtype=float),
                               np.ascontiguousarray(domain[1], dtype=float), domain[2], domain[3], self.leaf_law,
                               np.asarray(law_ids, dtype=np.int64), gains, offsets, law, u, J,
                               len(u) > 0, len(J) > 0)

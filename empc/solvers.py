@@ -179,8 +179,8 @@ def solve_qp(P, q, G, h, *, tol=1e-10, max_iter=200, polish=True):
     Raises
     ------
     SolverError
-        If Clarabel stops without a usable answer (numerical error, iteration limit), or its
-        bindings raise (a Rust panic included).
+        If Clarabel stops without a usable answer (numerical error, iteration limit) at
+        ``tol`` and again at ``RETRY_TOL``, or its bindings raise (a Rust panic included).
 
     Notes
     -----
@@ -197,6 +197,11 @@ def solve_qp(P, q, G, h, *, tol=1e-10, max_iter=200, polish=True):
     and keeps the result only if it satisfies the KKT conditions to rounding: primal and dual
     feasibility and stationarity.  Otherwise the unpolished solution is returned.
 
+    Where Clarabel stops short at ``tol`` (below ``RETRY_TOL``) it is run again at
+    ``RETRY_TOL``: on the triple integrator, a state on the feasible set's boundary (4e-14
+    outside it) ran to the iteration limit at 1e-10 and was solved at 1e-9, and polishing then
+    makes the answer exact.
+
     Goulart & Chen, "Clarabel: An interior-point solver for conic programs with quadratic
     objectives", 2024.
     """
@@ -208,15 +213,24 @@ def solve_qp(P, q, G, h, *, tol=1e-10, max_iter=200, polish=True):
     alpha = _objective_scale(P, q)
     Ps, qs = P / alpha, q / alpha
     status, z, lam = _run_clarabel(Ps, qs, G, h, tol, max_iter)
-    if status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
+    S = clarabel.SolverStatus
+    if status not in (S.Solved, S.AlmostSolved, S.PrimalInfeasible, S.AlmostPrimalInfeasible) and tol < RETRY_TOL:
+        # a degenerate QP (a parameter on the feasible set's boundary) can stall Clarabel at
+        # a tolerance near rounding; polishing recovers the exact answer from a looser one
+        status, z, lam = _run_clarabel(Ps, qs, G, h, RETRY_TOL, max_iter)
+    if status in (S.Solved, S.AlmostSolved):
         lam = np.maximum(lam, 0.0)
         if polish:
             z, lam = _polish(Ps, qs, G, h, z, lam)
         return QPResult(LPStatus.OPTIMAL, z, alpha * lam, float(0.5 * z @ P @ z + q @ z))
-    if status in (clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible):
+    if status in (S.PrimalInfeasible, S.AlmostPrimalInfeasible):
         nan = np.full(n, np.nan)
         return QPResult(LPStatus.INFEASIBLE, nan, np.full(m, np.nan), np.inf)
     raise SolverError(f"Clarabel stopped with status {status} on a QP with {n} variables and {m} constraints")
+
+
+#: Tolerance of the second Clarabel run where the first stops short of ``tol`` (see solve_qp).
+RETRY_TOL = 1e-8
 
 
 #: Clarabel's absolute tolerances suit objectives whose largest coefficient is of this order:

@@ -271,6 +271,48 @@ def test_an_interrupt_inside_clarabel_is_not_turned_into_a_solver_error(monkeypa
         solve_qp(np.eye(1), np.zeros(1), np.eye(1), np.ones(1))
 
 
+
+def test_a_state_on_the_feasible_sets_boundary_is_solved_online():
+    # 4e-14 outside the triple integrator's feasible set: Clarabel ran to its iteration limit at
+    # tol = 1e-10 (an AMD EPYC, session 9); solved at RETRY_TOL and polished to the explicit law
+    q = empc.examples.triple_integrator(N=5).to_mpqp()
+    x = np.array([-2.772749191072176, -1.8509708130669111, 0.9141066749447142])
+    part = empc.solve_explicit(q)
+    np.testing.assert_allclose(q.solve_at(x).u, part.evaluate(x, tol=1e-9)[0], atol=1e-9)
+
+
+class _StallingRun:
+    """Clarabel's runs, with the iteration limit reported at the tolerances in ``stall_at``."""
+
+    def __init__(self, stall_at):
+        from empc import solvers
+
+        self.run, self.stall_at, self.tols = solvers._run_clarabel, stall_at, []
+
+    def __call__(self, P, q, G, h, tol, max_iter):
+        import clarabel
+
+        self.tols.append(tol)
+        if tol in self.stall_at:
+            return clarabel.SolverStatus.MaxIterations, np.full(len(q), np.nan), np.full(len(h), np.nan)
+        return self.run(P, q, G, h, tol, max_iter)
+
+
+def test_clarabel_stopping_short_is_retried_once_at_the_retry_tolerance(monkeypatch):
+    from empc import solvers
+
+    run = _StallingRun({1e-10})
+    monkeypatch.setattr(solvers, "_run_clarabel", run)
+    res = solvers.solve_qp(np.eye(1), np.array([-2.0]), np.eye(1), np.ones(1))
+    assert run.tols == [1e-10, solvers.RETRY_TOL]
+    np.testing.assert_allclose(res.z, [1.0], rtol=0, atol=1e-14)  # polished onto z ≤ 1
+    np.testing.assert_allclose(res.multipliers, [1.0], rtol=0, atol=1e-12)
+    run = _StallingRun({1e-10, solvers.RETRY_TOL})
+    monkeypatch.setattr(solvers, "_run_clarabel", run)
+    with pytest.raises(empc.SolverError, match="MaxIterations"):
+        solvers.solve_qp(np.eye(1), np.array([-2.0]), np.eye(1), np.ones(1))
+    assert run.tols == [1e-10, solvers.RETRY_TOL]
+
 # ------------------------------------------------------------- weights of any scale (Q = 1e300·I)
 @pytest.mark.parametrize("scale", [1e-12, 1e-8, 1e8, 1e20, 1e300])
 def test_the_online_qp_does_not_depend_on_the_scale_of_the_cost(di, scale):

@@ -88,6 +88,24 @@ def test_shared_facets_get_a_valid_law(problem):
         np.testing.assert_allclose(u, online[keep], atol=1e-6)
 
 
+
+def test_states_rounded_across_a_split_hyperplane_find_their_region(problem):
+    # the tree sends a region to one side of a hyperplane when its vertices lie within
+    # side_tol of that side; a state rounded just across it, within tol of the region, must
+    # still find it (a vertex of the triple integrator on the feasible set's boundary evaluated
+    # to NaN on an AMD EPYC, session 9).  Jitter of 4e-10 a coordinate violates a unit row by
+    # at most 7e-10 in 3-D, inside tol = 1e-9.
+    _, part = problem
+    V = np.vstack([r.polytope.vertices() for r in part.regions])
+    rng = np.random.default_rng(0)
+    X = np.vstack([V + rng.uniform(-4e-10, 4e-10, V.shape) for _ in range(3)])
+    scan = part.locate(X, method="scan", tol=1e-9)
+    assert (scan >= 0).mean() > 0.3
+    np.testing.assert_array_equal(part.locate(X, method="tree", tol=1e-9) >= 0, scan >= 0)
+    u = part.evaluate(X, method="scan", tol=1e-9)
+    for method in ("tree", "auto"):
+        np.testing.assert_allclose(part.evaluate(X, method=method, tol=1e-9), u, rtol=0, atol=1e-8)
+
 def test_tree_reports_structure(problem):
     _, part = problem
     tree = part.locator("tree")
