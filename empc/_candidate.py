@@ -439,7 +439,9 @@ def feasible(A, b, theta, theta_bound):
         rr = 0.0
         for c in range(n + 1):
             rr += r[c] * r[c]
-        if rr <= 1e-24:  # f lies in the cone of E: a Farkas certificate (checked below)
+        # f lies in the cone of E: a Farkas certificate (checked below).  A feasible system
+        # leaves ‖r‖ ≥ 1 / (1 + ‖θ‖²) (below), so a residual this small is no LDP solution
+        if rr <= 1e-16:
             break
         best, t = tol, -1
         for j in range(M):
@@ -481,7 +483,12 @@ def feasible(A, b, theta, theta_bound):
         for j in range(M):
             v += E[c, j] * y[j]
         r[c] = v
-    if r[n] < -1e-9:  # the LDP solution θ = -r[:n] / r[n], checked row by row
+    # At the optimum r ⊥ E y, so ‖r‖² = -r[n] and ‖θ‖² = -1/r[n] - 1 for the LDP solution
+    # θ = -r[:n] / r[n]: a feasible system gives -r[n] = 1 / (1 + ‖θ‖²) ≥ 1 / (1 + bound²).
+    # Nearer zero, r is no solution's residual but rounding in a Farkas certificate (with a
+    # threshold of -1e-9, 9 in 10 of the infeasible sets DAQP had to decide on
+    # coupled_masses(N=8) came here and failed the row check)
+    if r[n] < -0.5 / (1.0 + theta_bound * theta_bound):  # θ checked row by row
         for c in range(n):
             theta[c] = -r[c] / r[n]
         for j in range(M):
@@ -751,18 +758,20 @@ def region_laws(K, M, Rx, Rc, HinvGT, LinvT, HinvF, Hinvc, H, F, Y, c, flat, ptr
 
 
 @numba.njit(cache=True)
-def coinciding(A, b, tol):
-    """For each unit row ``a_i x ≤ b_i`` the first row that is the same hyperplane, shape (p,)."""
+def coinciding(A, b, ptr, tol):
+    """For each unit row ``a_i x ≤ b_i`` the first row of its block ``ptr[k]:ptr[k + 1]``
+    that is the same hyperplane, shape (p,) (global indices; one call for many regions)."""
     p, n = A.shape
     first = np.arange(p)
-    for i in range(p):
-        for j in range(i):
-            if first[j] != j:
-                continue
-            dot = 0.0
-            for col in range(n):
-                dot += A[i, col] * A[j, col]
-            if dot > 1.0 - tol and abs(b[i] - b[j]) < tol * max(1.0, abs(b[i])):
-                first[i] = j
-                break
+    for k in range(ptr.shape[0] - 1):
+        for i in range(ptr[k], ptr[k + 1]):
+            for j in range(ptr[k], i):
+                if first[j] != j:
+                    continue
+                dot = 0.0
+                for col in range(n):
+                    dot += A[i, col] * A[j, col]
+                if dot > 1.0 - tol and abs(b[i] - b[j]) < tol * max(1.0, abs(b[i])):
+                    first[i] = j
+                    break
     return first

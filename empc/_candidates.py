@@ -90,6 +90,7 @@ class Outcome(NamedTuple):
     drops: tuple
     region: object = None
     key: tuple = None
+    by_daqp: bool = False  # the compiled test could not certify it: DAQP decided
 
 
 INFEASIBLE = Outcome(Kind.INFEASIBLE, (), (), None)
@@ -119,7 +120,6 @@ class Workspace:
         self.is_active = np.zeros(m, dtype=bool)
         self.moves = np.zeros(m, dtype=np.int64)
         self.everything = tuple(range(m))
-        self.uncertain = 0  # candidates the compiled test could not certify
 
     def _rows(self, active):
         """Run the kernel on ``active``: its status, the dependency's pivot, and the index array."""
@@ -322,8 +322,7 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
             ws.A_lp[:m], ws.b_lp[:m], ws.flags[:] = live_A[c], live_b[c], flags[c]
             out.append(ws._region(active, np.array(active, dtype=np.int64), thetas[c]))
         else:
-            ws.uncertain += 1
-            out.append(ws.test(active))
+            out.append(ws.test(active)._replace(by_daqp=True))
     found = [c for c, o in enumerate(out) if o.kind is Kind.REGION]
     for c, region in zip(found, build_regions(P, mpqp, [out[c].region for c in found])):
         out[c] = out[c]._replace(region=region)

@@ -125,16 +125,40 @@ def _feasible_set(mpqp, regions, scale):
         A_lp = np.vstack([A_lp, np.hstack([np.zeros((dom.n_constraints, nz)), dom.A])])
         b_lp = np.concatenate([b_lp, dom.b])
     boundary = given.copy()
+    radius = _radius(A_lp, b_lp)
     for f in np.flatnonzero(~given & ~mirrored):
         c = np.concatenate([np.zeros(nz), -A[f]])
-        reach = _daqp.lp_min(c, A_lp, b_lp)
-        if reach is None or abs(-reach - b[f]) <= BOUNDARY_TOL * scale:
+        if radius is None:  # the set's extent unknown: DAQP's value, with no certificate
+            value = _daqp.lp_min(c, A_lp, b_lp)
+            answer = None if value is None else (value, -np.inf)
+        else:
+            answer = _daqp.lp_min(c, A_lp, b_lp, radius)
+        if answer is not None and -answer[1] <= b[f] + SUPPORT_TOL * scale:
+            boundary[f] = True  # DAQP's multipliers certify that the facet supports the set
+            continue
+        if answer is None or abs(-answer[0] - b[f]) <= BOUNDARY_TOL * scale:
             res = solve_lp(c, A_lp, b_lp)  # near the facet, or no answer from DAQP: certified
             boundary[f] = (not res.optimal or -res.fun <= b[f] + SUPPORT_TOL * scale
                            or not _region_beyond(regions, A[f], b[f] + SUPPORT_TOL * scale))
         else:
-            boundary[f] = -reach <= b[f]
+            boundary[f] = -answer[0] <= b[f]
     return Polytope(A[boundary], b[boundary]).minimal()
+
+
+def _radius(A, b):
+    """Bounds ``|p_i| ≤ radius_i`` on the set ``A p ≤ b`` (twice DAQP's extent, plus one, so
+    that its tolerances cannot make them too small), or None where DAQP gives no extent."""
+    n = A.shape[1]
+    extent = np.zeros(n)
+    for i in range(n):
+        for sign in (1.0, -1.0):
+            c = np.zeros(n)
+            c[i] = -sign
+            value = _daqp.lp_min(c, A, b)
+            if value is None:
+                return None
+            extent[i] = max(extent[i], abs(value))
+    return 2.0 * extent + 1.0
 
 
 def _region_beyond(regions, a, beta):
@@ -165,7 +189,7 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
     visited = {start}
     wave = [start]
     regions, seen_regions = [], set()
-    stats = dict(candidates=0, lps=0, dependent=0, infeasible=0, thin=0, full_dimensional=0, duplicates=0,
+    stats = dict(candidates=0, by_daqp=0, lps=0, dependent=0, infeasible=0, thin=0, full_dimensional=0, duplicates=0,
                  waves=0, parallel_waves=0)
     status = EnumerationStatus.COMPLETE
     meter = _Progress(progress, clock)
@@ -179,6 +203,7 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
                 status = EnumerationStatus.TIME_LIMIT
                 break
             stats["candidates"] += 1
+            stats["by_daqp"] += out.by_daqp
             stats["lps"] += out.kind is not Kind.DEPENDENT
             stats[{Kind.DEPENDENT: "dependent", Kind.INFEASIBLE: "infeasible", Kind.THIN: "thin",
                    Kind.REGION: "full_dimensional"}[out.kind]] += 1

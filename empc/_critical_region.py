@@ -18,8 +18,7 @@ import numpy as np
 
 from . import _daqp
 from ._candidate import coinciding, region_laws
-from ._validation import readonly
-from .partition import FacetKind, FacetSource, Region
+from .partition import Region
 from .polytope import Polytope
 from .solvers import solve_lp
 
@@ -40,15 +39,17 @@ def is_independent(P, rows):
 
 
 def _sources(P, active, row_ids):
-    m, origin = P.m, P.origin.tolist()
-    return [P.theta_source[j - m] if j >= m
-            else FacetSource(FacetKind.DUAL if j in active else FacetKind.PRIMAL, origin[j])
-            for j in row_ids.tolist()]
+    """The :class:`FacetSource` of each row (``RegionRows.row_ids``) of the set ``active``."""
+    dual = np.zeros(P.m + len(P.theta_b), dtype=np.int64)
+    dual[list(active)] = P.m  # a λ row is entry m + j of P.row_sources
+    dual[P.m:] = P.m  # a parameter row j ≥ m is entry m + j
+    table = P.row_sources
+    return [table[i] for i in (row_ids + dual[row_ids]).tolist()]
 
 
-def _merge_coinciding(A, b, sources):
-    """Rows that are the same hyperplane kept once, with the sources of all of them."""
-    first = coinciding(A, b, SAME_ROW_TOL)
+def _merge_coinciding(A, b, first, sources):
+    """Rows that are the same hyperplane (``first``, local indices) kept once, with the
+    sources of all of them."""
     kept = np.flatnonzero(first == np.arange(len(b)))
     if len(kept) == len(b):
         return A, b, tuple((s,) for s in sources)
@@ -61,9 +62,12 @@ def _merge_coinciding(A, b, sources):
 def build_regions(P, mpqp, items):
     """The :class:`Region` of each ``(active, rows)`` in ``items`` (``rows`` a ``RegionRows``).
 
-    The laws of all of them come from one compiled call (:func:`empc._candidate.region_laws`).
+    The laws of all of them come from one compiled call (:func:`empc._candidate.region_laws`),
+    and so do their coinciding rows (:func:`empc._candidate.coinciding`).
     """
     n, nz, nx = len(items), mpqp.nz, mpqp.nx
+    if not n:
+        return []
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum([len(active) for active, _ in items], out=ptr[1:])
     flat = np.array([j for active, _ in items for j in active], dtype=np.int64)
@@ -72,14 +76,20 @@ def build_regions(P, mpqp, items):
     Pv, q, r = np.zeros((n, nx, nx)), np.zeros((n, nx)), np.zeros(n)
     region_laws(P.K, P.M, P.Rx, P.Rc, P.HinvGT, P.LinvT, P.HinvF, P.Hinvc, mpqp.H, mpqp.F, mpqp.Y, mpqp.c, flat, ptr,
                 Z, z0, L, l, Pv, q, r)
-    return [_region(P, mpqp, active, rows, Z[i], z0[i], L[ptr[i]:ptr[i + 1]], l[ptr[i]:ptr[i + 1]], Pv[i], q[i],
-                    float(r[i]))
+    for arr in (Z, z0, Pv, q):  # each region keeps a read-only view of its slice
+        arr.setflags(write=False)
+    row_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum([len(rows.b) for _, rows in items], out=row_ptr[1:])
+    A_all, b_all = P.to_x(np.vstack([rows.A for _, rows in items]), np.concatenate([rows.b for _, rows in items]))
+    first = coinciding(A_all, b_all, row_ptr, SAME_ROW_TOL) - np.repeat(row_ptr[:-1], np.diff(row_ptr))
+    return [_region(P, mpqp, active, rows, A_all[row_ptr[i]:row_ptr[i + 1]], b_all[row_ptr[i]:row_ptr[i + 1]],
+                    first[row_ptr[i]:row_ptr[i + 1]], Z[i], z0[i], L[ptr[i]:ptr[i + 1]], l[ptr[i]:ptr[i + 1]],
+                    Pv[i], q[i], float(r[i]))
             for i, (active, rows) in enumerate(items)]
 
 
-def _region(P, mpqp, active, rows, Z, z0, L, l, Pv, q, r):
+def _region(P, mpqp, active, rows, A, b, first, Z, z0, L, l, Pv, q, r):
     T = sorted(set(active).union(rows.identical)) if rows.identical else list(active)
-    A, b = P.to_x(rows.A, rows.b)
     sources = _sources(P, set(T), rows.row_ids)  # λ rows are those of T's rows, μ rows the others
     centre, radius = P.centre + P.s * rows.centre, P.s * rows.radius
     # T is the set active on the whole region; it can depend linearly only if it grew
@@ -97,15 +107,16 @@ def _region(P, mpqp, active, rows, Z, z0, L, l, Pv, q, r):
         Lo[pos], lo[pos] = L, l
         Lo /= P.row_norm[T, None]
         lo /= P.row_norm[T]
-    A, b, facet_sources = _merge_coinciding(A, b, sources)
+    A, b, facet_sources = _merge_coinciding(A, b, first, sources)
     origin = P.origin[T]
     order = np.argsort(origin, kind="stable")
+    Lo, lo, centre = Lo[order], lo[order], np.asarray(centre, dtype=float)
+    for arr in (Lo, lo, centre):
+        arr.setflags(write=False)
     return Region(
-        polytope=Polytope(A, b),
+        polytope=Polytope.trusted(A, b),
         active_set=tuple(origin[order].tolist()),
-        Z=readonly(Z), z0=readonly(z0), L=readonly(Lo[order]), l=readonly(lo[order]),
-        P=readonly(Pv), q=readonly(q), r=r,
-        interior_point=readonly(np.asarray(centre, dtype=float)), radius=float(radius),
+        Z=Z, z0=z0, L=Lo, l=lo, P=Pv, q=q, r=r, interior_point=centre, radius=float(radius),
         facet_sources=facet_sources, degenerate=degenerate, nu=mpqp.nu)
 
 

@@ -24,6 +24,7 @@ CDC 2024 (arXiv 2404.05511), §III (ParametricDAQP.jl ``setup_mpp``).
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
@@ -95,6 +96,15 @@ class MPLDP:
     Hinvc: np.ndarray
     row_norm: np.ndarray
     nz: int
+
+    @cached_property
+    def row_sources(self):
+        """The :class:`FacetSource` of each row a critical set can have, built once: entry
+        ``j`` is mpLDP row ``j``'s μ row (primal), ``m + j`` its λ row (dual), and
+        ``2m + i`` parameter row ``i``."""
+        origin = self.origin.tolist()
+        return (tuple(FacetSource(FacetKind.PRIMAL, o) for o in origin)
+                + tuple(FacetSource(FacetKind.DUAL, o) for o in origin) + tuple(self.theta_source))
 
     @property
     def d_scale(self):

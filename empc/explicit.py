@@ -78,7 +78,9 @@ def solve_explicit(mpqp, *, method="combinatorial", region_tol=1e-8, max_regions
     -------
     Partition
         ``status`` is ``COMPLETE`` only when the search was exhausted.  ``stats`` holds the
-        counters of the search (candidates, feasibility problems, seconds, ...).
+        counters of the search (candidates, feasibility problems, seconds, ...); for
+        ``"combinatorial"``, ``by_daqp`` counts the candidates whose compiled test was not
+        certified and that DAQP decided.
 
     Raises
     ------

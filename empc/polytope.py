@@ -52,6 +52,19 @@ class Polytope(KeepsArraysReadOnly):
 
     # ------------------------------------------------------------------ constructors
     @classmethod
+    def trusted(cls, A, b):
+        """The polytope of arrays that need no validation (finite float, ``A`` (m, n) with
+        n ≥ 1, ``b`` (m,)), made read-only in place: for the enumerator, which builds
+        thousands of regions from rows it computed itself."""
+        P = object.__new__(cls)
+        A = np.ascontiguousarray(A)
+        A.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(P, "A", A)
+        object.__setattr__(P, "b", b)
+        return P
+
+    @classmethod
     def from_box(cls, lb, ub):
         """The box ``{x : lb ≤ x ≤ ub}``.
 

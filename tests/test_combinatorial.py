@@ -279,3 +279,31 @@ def test_nearly_dependent_sets_get_their_regions_from_m(random_problem):
     assert nearly  # the QR route was taken
     for r in nearly:
         np.testing.assert_allclose(r.K @ r.interior_point + r.k, q.solve_at(r.interior_point).u, atol=1e-8)
+
+
+def test_the_compiled_test_decides_almost_every_candidate():
+    # its least-distance solver had called 7.5 % of coupled_masses(N=6)'s candidates
+    # uncertain, nearly all infeasible sets whose NNLS residual it mistook for an LDP solution
+    # (threshold -1e-9 on r[n] instead of the -1 / (1 + bound²) a solution must reach)
+    part = empc.solve_explicit(empc.examples.coupled_masses(N=6).to_mpqp())
+    assert len(part.regions) == 1273
+    assert part.stats["by_daqp"] <= 0.01 * part.stats["candidates"]
+
+
+def test_daqps_multipliers_bound_the_lp_from_below():
+    # the certificate that lets _feasible_set skip cddlib: min cᵀx ≥ lower for every LP, and
+    # lower is tight (DAQP's multipliers are near-exact); bounds that are too loose break it
+    from empc import _daqp
+    from empc.solvers import solve_lp
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        n = int(rng.integers(2, 7))
+        A = np.vstack([rng.standard_normal((3 * n, n)), np.eye(n), -np.eye(n)])
+        b = np.concatenate([rng.uniform(0.1, 2.0, 3 * n), np.ones(2 * n)])
+        c = rng.standard_normal(n)
+        value, lower = _daqp.lp_min(c, A, b, np.full(n, 2.0))
+        exact = solve_lp(c, A, b).fun
+        assert lower <= exact
+        assert exact - lower < 1e-9 * (1 + abs(exact))
+        assert abs(value - exact) < 1e-7 * (1 + abs(exact))
