@@ -48,6 +48,13 @@ WELL_CONDITIONED = 1e-6
 MAX_BASES = 256
 #: Regions thinner than this (in θ) get their minimal rows from Qhull, not from DAQP's minrep.
 MINREP_TRUST = 1e-5
+#: The minimal rows of a region are found in ``φ = (θ - c) / σ`` about its certified centre
+#: ``c``, with ``σ`` its certified radius but at most this.  DAQP decides redundancy to an
+#: absolute tolerance (1e-6): in ``θ`` it dropped facets of thin slabs, and a facet of a
+#: coupled_masses(N=8) region (radius 4e-5) that cut 7e-7 deep, so that the region overlapped
+#: its neighbour.  In ``φ`` the region holds a ball of radius ≥ 1 and the tolerance is at most
+#: 1e-9 in ``θ``, below the thinness bound; minimal rows are the same in any affine coordinates.
+MINREP_SCALE = 1e-3
 #: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
 T_MAX = 4.0
 
@@ -94,6 +101,13 @@ class Outcome(NamedTuple):
 
 
 INFEASIBLE = Outcome(Kind.INFEASIBLE, (), (), None)
+
+
+def _irredundant(A, b, theta):
+    """The irredundant rows (bool, shape (p,)) of ``{θ : A θ ≤ b}``, found by DAQP about a point
+    ``theta`` strictly inside every row (:data:`MINREP_SCALE`)."""
+    slack = b - A @ theta
+    return ~_daqp.redundant_rows(A, slack / min(float(np.min(slack)), MINREP_SCALE))
 
 
 def _radius_at(A_lp, b_lp, theta):
@@ -171,35 +185,41 @@ class Workspace:
         flags = self.flags
         live = np.flatnonzero(self.b_lp < FREE)
         A, b = self.A_lp[live, :-1], self.b_lp[live]
-        keep = live[~_daqp.redundant_rows(A, b)]
-        Ak, bk = self.A_lp[keep], self.b_lp[keep]
-        theta, t = _daqp.chebyshev_lp(Ak, bk, P.lo, P.hi, T_MAX)
+        theta, t = _daqp.chebyshev_lp(self.A_lp[live], b, P.lo, P.hi, T_MAX)
         # the point certifies a ball of radius min slack (unit rows); where DAQP's tolerance
         # leaves that short of the thinness bound, cddlib's certified LP gives the ball
-        if t is None or _radius_at(Ak, bk, theta) <= self.region_radius:
-            theta, t = chebyshev_ball(*self._with_box(Ak[:, :-1], bk))
+        if t is None or _radius_at(self.A_lp[live], b, theta) <= self.region_radius:
+            theta, t = chebyshev_ball(*self._with_box(A, b))
             if theta is None and hint is not None:  # cddlib lost it to rounding: the certified point
-                theta, t = hint, _radius_at(Ak, bk, hint)
+                theta, t = hint, _radius_at(self.A_lp[live], b, hint)
             if theta is None:
                 return self._thin(active, flags)
+        # The radius the centre certifies (unit rows): DAQP's t can exceed it by DAQP's
+        # tolerance and cddlib's float LP by its rounding, and the region is stored with this
+        # ball.  Where it does not clear the thinness bound the set is thin.
+        certified = _radius_at(self.A_lp[live], b, theta)
+        if certified <= self.region_radius:
+            return self._thin(active, flags)
+        t = min(float(t), certified)
         if t < MINREP_TRUST:
-            # DAQP's minimal representation works to its tolerance, 1e-6: on a thinner region
-            # it can drop a facet.  The certified ball and Qhull's dual hull decide instead.
+            # a sliver: scaled to its width, its long sides lie 1e5 widths or more away, too
+            # far for DAQP's tolerance (on coupled_masses(N=8) it left a 2.8e-8 sliver
+            # unbounded).  cddlib's ball and Qhull's dual hull decide, ten times dearer.
             ball = chebyshev_ball(*self._with_box(A, b))
             if ball[0] is not None and ball[1] > self.region_radius:
                 theta, t = ball
             try:
                 keep = live[minimal_rows(A, b, ball=(theta, t))]
-            except SolverError:
-                pass  # HiGHS gave up on one of its LPs (a 6-state problem): DAQP's rows stand
+            except SolverError:  # HiGHS gave up on one of its LPs (a 6-state problem): DAQP's rows
+                keep = live[_irredundant(A, b, theta)]
             Ak, bk = self.A_lp[keep], self.b_lp[keep]
-        # The radius the centre certifies on the rows kept (unit rows): DAQP's t can exceed it
-        # by DAQP's tolerance and cddlib's float LP by its rounding, and the region is stored
-        # with this ball.  Where it does not clear the thinness bound the set is thin.
-        certified = _radius_at(Ak, bk, theta)
-        if certified <= self.region_radius:
-            return self._thin(active, flags)
-        t = min(float(t), certified)
+            certified = _radius_at(Ak, bk, theta)  # on the rows kept, about cddlib's centre
+            if certified <= self.region_radius:
+                return self._thin(active, flags)
+            t = min(float(t), certified)
+        else:
+            keep = live[_irredundant(A, b, theta)]
+            Ak, bk = self.A_lp[keep], self.b_lp[keep]
         identical = tuple(j for j in np.flatnonzero(flags == ROW_IDENTICAL).tolist() if j not in active)
         rows = RegionRows(Ak[:, :-1], bk, keep, theta, t, identical)
         if identical:
@@ -248,10 +268,9 @@ class Workspace:
             theta, t = _daqp.chebyshev_lp(self.A_lp[live], b, P.lo, P.hi, T_MAX)
             if t is None or abs(t) < LP_TRUST:
                 theta, t = chebyshev_ball(*self._with_box(A, b))
-            if theta is None or t <= self.region_radius:
+            if theta is None or t <= self.region_radius or np.min(b - A @ theta) <= 0:
                 continue
-            keep = ~_daqp.redundant_rows(A, b) if t >= MINREP_TRUST else np.isin(
-                np.arange(len(b)), minimal_rows(A, b, ball=(theta, t)))
+            keep = _irredundant(A, b, theta)
             parts.append((A[keep], b[keep], live[keep]))
         if not parts:
             return rows

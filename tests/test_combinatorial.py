@@ -307,3 +307,14 @@ def test_daqps_multipliers_bound_the_lp_from_below():
         assert lower <= exact
         assert exact - lower < 1e-9 * (1 + abs(exact))
         assert abs(value - exact) < 1e-7 * (1 + abs(exact))
+
+
+@pytest.mark.slow
+def test_a_facet_cutting_less_than_daqps_tolerance_is_kept():
+    # a region of coupled_masses(N=8) (radius 4e-5 in θ) lost the facet to a sliver beside it
+    # (cut 7e-7 deep, under DAQP's tolerance 1e-6) and overlapped it: 2 of 10,505 states lay
+    # inside both.  Its minimal rows are now found about its centre, scaled by its radius
+    part = empc.solve_explicit(empc.examples.coupled_masses(N=8).to_mpqp())
+    report = part.verify(n=5000, rng=np.random.default_rng(0))
+    assert report.overlaps == 0 and report.holes == 0
+    assert report.ok
