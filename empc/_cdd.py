@@ -35,10 +35,8 @@ def _h_matrix(A, b, A_eq=None, b_eq=None):
     return mat
 
 
-def solve_lp(c, A, b, A_eq=None, b_eq=None, criss_cross=False):
+def solve_lp(c, A, b, A_eq=None, b_eq=None):
     """Minimize ``cᵀx`` over ``{A x ≤ b, A_eq x = b_eq}`` with cddlib's dual simplex.
-
-    ``criss_cross=True`` uses cddlib's criss-cross method instead.
 
     Returns ``(x, fun, y)`` when cddlib reports an optimum, with ``y ≥ 0`` the multipliers
     of the rows (inequalities first, then each equality as the pair ``±``), else ``None``
@@ -51,7 +49,7 @@ def solve_lp(c, A, b, A_eq=None, b_eq=None, criss_cross=False):
     rows.append(np.hstack([[0.0], c])[None, :])
     lp = cdd.linprog_from_array(np.vstack(rows), obj_type=cdd.LPObjType.MIN)
     try:
-        cdd.linprog_solve(lp, cdd.LPSolverType.CRISS_CROSS if criss_cross else cdd.LPSolverType.DUAL_SIMPLEX)
+        cdd.linprog_solve(lp, cdd.LPSolverType.DUAL_SIMPLEX)
     except RuntimeError:  # cddlib numerical trouble: let the caller fall back
         return None
     if lp.status != cdd.LPStatusType.OPTIMAL:

@@ -85,10 +85,12 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
     A_eq : ndarray, shape (p, n), optional
     b_eq : ndarray, shape (p,), optional
     method : {"cdd", "highs"}
-        ``"cdd"`` tries cddlib's dual simplex first; a claimed optimum whose primal-dual
-        certificate fails (relative tolerance ``1e-9``), which float cddlib produces on
-        degenerate LPs, is re-solved by cddlib's criss-cross method, and HiGHS decides any
-        non-optimal status and any optimum still uncertified;
+        ``"cdd"`` tries cddlib's dual simplex first; HiGHS decides any non-optimal status
+        and any claimed optimum whose primal-dual certificate fails (relative tolerance
+        ``1e-9``), which float cddlib produces on degenerate LPs.  (cddlib's criss-cross
+        method, tried in between until session 9, certified 12 of 291 such LPs on the 6-state
+        random_mpc(0, nx=6, N=3), ran up to 8,000 pivots on the others and printed a line to
+        the terminal each time it gave up);
         ``"highs"`` uses HiGHS only.
 
     Returns
@@ -103,12 +105,9 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
         If ``method`` is not one of the two.
     """
     if method == "cdd":
-        for criss_cross in (False, True):  # an inexact optimum: criss-cross often gets it right
-            res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq, criss_cross=criss_cross)
-            if res is None:
-                break  # not an optimum: HiGHS decides
-            if _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
-                return LPResult(LPStatus.OPTIMAL, res[0], res[1])
+        res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq)
+        if res is not None and _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
+            return LPResult(LPStatus.OPTIMAL, res[0], res[1])
     elif method != "highs":
         raise InvalidValueError(f"method must be 'cdd' or 'highs', got {method!r}")
     return _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq)

@@ -338,7 +338,7 @@ def test_lp_certificate_is_not_loosened_by_a_far_row():
 
 
 # A Chebyshev LP of a thin facet piece met while solving coupled_masses N=5: cddlib's dual
-# simplex returns an optimum that fails its certificate, its criss-cross method a certified one.
+# simplex returns an optimum that fails its certificate, and HiGHS decides.
 _INEXACT_LP_A = np.array([
     [-0.0624003720395059, 0.07000790527464733, -0.17076091483411476, 0.19481838534028695],
     [0.4809123860133181, 0.08420754626895091, 0.19033212512845035, 0.524017129229162],
@@ -355,16 +355,15 @@ _INEXACT_LP_B = np.array([4.8057663511213988e-04, 1.4484096034079563e-01, 2.7981
                           1.3531265600974507e-04, -3.3666466043746901e-04, 1.0, 1e9])
 
 
-def test_inexact_cddlib_optimum_is_resolved_by_criss_cross(monkeypatch):
+def test_inexact_cddlib_optimum_is_resolved_by_highs(monkeypatch):
     from empc import _cdd, solvers
 
     c, A, b = np.array([0.0, 0.0, 0.0, -1.0]), _INEXACT_LP_A, _INEXACT_LP_B
     assert not solvers._certified(c, A, b, None, None, *_cdd.solve_lp(c, A, b))
     reference = solvers.solve_lp(c, A, b, method="highs").fun
-
-    def no_highs(*args):
-        raise AssertionError("HiGHS should not be needed")
-
-    monkeypatch.setattr(solvers, "_solve_lp_highs", no_highs)
+    calls = []
+    highs = solvers._solve_lp_highs
+    monkeypatch.setattr(solvers, "_solve_lp_highs", lambda *args: calls.append(1) or highs(*args))
     res = solvers.solve_lp(c, A, b)
+    assert calls == [1]
     assert res.optimal and abs(res.fun - reference) <= 1e-12
