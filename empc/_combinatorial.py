@@ -23,6 +23,7 @@ CDC 2024 (arXiv 2404.05511); A. Gupta, S. Bhartiya, P. S. V. Nataraj, "A novel a
 multiparametric quadratic programming", Automatica 47(9), 2011.
 """
 
+import bisect
 import sys
 import time
 
@@ -44,6 +45,9 @@ CHUNK = 256
 SERIAL_CHUNK = 64
 #: Multipliers below this (relative) leave a row out of the start set.
 START_MULTIPLIER_TOL = 1e-9
+#: The counter of ``stats`` each kind of candidate adds to.
+_COUNTER = {Kind.DEPENDENT: "dependent", Kind.INFEASIBLE: "infeasible", Kind.THIN: "thin",
+            Kind.REGION: "full_dimensional"}
 #: Seconds between two progress lines.
 PROGRESS_EVERY = 0.5
 #: A facet hyperplane supports the feasible set when an LP over the set reaches past it by no
@@ -205,8 +209,7 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
             stats["candidates"] += 1
             stats["by_daqp"] += out.by_daqp
             stats["lps"] += out.kind is not Kind.DEPENDENT
-            stats[{Kind.DEPENDENT: "dependent", Kind.INFEASIBLE: "infeasible", Kind.THIN: "thin",
-                   Kind.REGION: "full_dimensional"}[out.kind]] += 1
+            stats[_COUNTER[out.kind]] += 1
             if out.kind is Kind.REGION:
                 if out.key in seen_regions:
                     stats["duplicates"] += 1
@@ -216,13 +219,15 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
                 else:
                     seen_regions.add(out.key)
                     regions.append(out.region)
-            for j in out.adds:
-                child = tuple(sorted(active + (j,)))
+            for j in out.adds:  # sorted tuples: j inserted in order, or removed
+                k = bisect.bisect(active, j)
+                child = active[:k] + (j,) + active[k:]
                 if child not in visited:
                     visited.add(child)
                     nxt.append(child)
             for j in out.drops:
-                child = tuple(i for i in active if i != j)
+                k = active.index(j)
+                child = active[:k] + active[k + 1:]
                 if child not in visited:
                     visited.add(child)
                     nxt.append(child)

@@ -52,7 +52,7 @@ def _merge_coinciding(A, b, first, sources):
     sources of all of them."""
     kept = np.flatnonzero(first == np.arange(len(b)))
     if len(kept) == len(b):
-        return A, b, tuple((s,) for s in sources)
+        return A, b, tuple(zip(sources))
     groups = {int(k): set() for k in kept}
     for i, f in enumerate(first.tolist()):
         groups[f].add(sources[i])
