@@ -24,13 +24,15 @@ multiparametric quadratic programming", Automatica 47(9), 2011.
 """
 
 import bisect
+import pickle
 import sys
 import time
+import uuid
 
 import numpy as np
 
 from . import _daqp
-from ._candidates import Kind, evaluate
+from ._candidates import Kind, evaluate, evaluate_shared
 from ._critical_region import reaches
 from ._hrep import quantize, quantized_unique
 from ._mpldp import to_mpldp
@@ -197,11 +199,14 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
                  waves=0, parallel_waves=0)
     status = EnumerationStatus.COMPLETE
     meter = _Progress(progress, clock)
+    shared = None  # (token, pickled problem) for the tasks of an executor, made once
     while wave and status is EnumerationStatus.COMPLETE:
         stats["waves"] += 1
         stats["parallel_waves"] += executor is not None and len(wave) >= 2 * CHUNK
         nxt = []
-        outcomes = _outcomes(P, mpqp, wave, executor, region_radius, exhaustive)
+        if executor is not None and len(wave) >= 2 * CHUNK and shared is None:
+            shared = (uuid.uuid4().hex, pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL))
+        outcomes = _outcomes(P, mpqp, wave, executor, region_radius, exhaustive, shared)
         for active, out in zip(wave, outcomes):
             if clock() > deadline:  # before taking this candidate into the result
                 status = EnumerationStatus.TIME_LIMIT
@@ -262,18 +267,20 @@ def _start_set(mpqp, P, x0):
     return tuple(int(i) for i in np.flatnonzero(lam > START_MULTIPLIER_TOL * max(1.0, np.max(lam))))
 
 
-def _outcomes(P, mpqp, wave, executor, region_radius, exhaustive):
+def _outcomes(P, mpqp, wave, executor, region_radius, exhaustive, shared=None):
     """Yield the outcome of each candidate of a wave, in order, evaluating chunk by chunk.
 
     Serially a chunk is evaluated only when its first outcome is asked for, so a search that
     stops at a deadline has wasted at most one chunk; on an executor all chunks are submitted
-    at once and those not yet started are cancelled when the caller stops.
+    at once and those not yet started are cancelled when the caller stops.  ``shared`` is the
+    ``(token, pickled (P, mpqp))`` its tasks carry (:func:`empc._candidates.evaluate_shared`).
     """
     if executor is None or len(wave) < 2 * CHUNK:
         for start in range(0, len(wave), SERIAL_CHUNK):
             yield from evaluate(P, mpqp, wave[start:start + SERIAL_CHUNK], region_radius, exhaustive)
         return
-    futures = [executor.submit(evaluate, P, mpqp, wave[i:i + CHUNK], region_radius, exhaustive)
+    token, blob = shared
+    futures = [executor.submit(evaluate_shared, token, blob, wave[i:i + CHUNK], region_radius, exhaustive)
                for i in range(0, len(wave), CHUNK)]
     try:
         for f in futures:

@@ -3,6 +3,7 @@ search, honest limits under a fake clock, and parallel runs equal to the serial 
 
 import concurrent.futures
 import itertools
+import types
 
 import numpy as np
 import pytest
@@ -318,3 +319,27 @@ def test_a_facet_cutting_less_than_daqps_tolerance_is_kept():
     report = part.verify(n=5000, rng=np.random.default_rng(0))
     assert report.overlaps == 0 and report.holes == 0
     assert report.ok
+
+
+def test_a_worker_unpickles_the_problem_once_per_search(monkeypatch):
+    import pickle
+
+    from empc import _candidates
+    from empc._mpldp import to_mpldp
+
+    q = empc.examples.double_integrator().to_mpqp()
+    P = to_mpldp(q)
+    blob = pickle.dumps((P, q))
+    loads = []
+    monkeypatch.setattr(_candidates, "_PROBLEMS", {})
+    counting = types.SimpleNamespace(loads=lambda b: loads.append(1) or pickle.loads(b))
+    monkeypatch.setattr(_candidates, "pickle", counting)
+    candidates = [(), (0,), (1,)]
+    expected = _candidates.evaluate(P, q, candidates, 2e-6, False)
+    for _ in range(3):
+        out = _candidates.evaluate_shared("search-a", blob, candidates, 2e-6, False)
+        assert [(o.kind, o.adds, o.drops) for o in out] == [(o.kind, o.adds, o.drops) for o in expected]
+    assert len(loads) == 1
+    for token in "bcdef":  # at most _PROBLEMS_KEPT searches are kept
+        _candidates.evaluate_shared(token, blob, candidates, 2e-6, False)
+    assert len(_candidates._PROBLEMS) == _candidates._PROBLEMS_KEPT and "search-a" not in _candidates._PROBLEMS
