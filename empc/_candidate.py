@@ -393,7 +393,7 @@ def _least_squares(E, f, passive, z, C, rhs):
 
 
 @numba.njit(cache=True)
-def feasible(A, b, theta, theta_bound):
+def feasible(A, b, theta, theta_bound, y):
     """Whether ``{θ : A θ ≤ b}`` is non-empty, decided with a certificate.
 
     Parameters
@@ -405,6 +405,8 @@ def feasible(A, b, theta, theta_bound):
         Output: the least-norm point when ``FEASIBLE``.
     theta_bound : float
         A bound on ``‖θ‖`` over the box that ``A`` includes (for the Farkas margin).
+    y : ndarray, shape (≥ M,)
+        Output: the dual point; when ``INFEASIBLE`` a Farkas certificate (:func:`farkas`).
 
     Returns
     -------
@@ -419,7 +421,7 @@ def feasible(A, b, theta, theta_bound):
         E[n, j] = -b[j]
     f = np.zeros(n + 1)
     f[n] = 1.0
-    y = np.zeros(M)
+    y[:M] = 0.0
     z = np.zeros(M)
     passive = np.zeros(M, dtype=np.bool_)
     C = np.empty((n + 2, n + 2))
@@ -498,19 +500,25 @@ def feasible(A, b, theta, theta_bound):
             if v > PRIMAL_TOL:
                 return UNCERTAIN
         return FEASIBLE
-    # Farkas: y ≥ 0 with Aᵀy ≈ 0 and bᵀy ≈ -1 shows that no θ of the box satisfies the rows
+    return INFEASIBLE if farkas(A, b, y, 0.0, theta_bound) else UNCERTAIN
+
+
+@numba.njit(cache=True)
+def farkas(A, b, y, shift, theta_bound):
+    """Whether ``y ≥ 0`` certifies that no ``θ`` with ``‖θ‖ ≤ theta_bound`` satisfies
+    ``A θ ≤ b + shift``: ``(b + shift)ᵀy ≤ -1/2`` and ``‖Aᵀy‖ · theta_bound`` below half of it
+    (then ``yᵀA θ ≤ yᵀ(b + shift)`` has no solution).  ``A`` (M, n), ``b`` and ``y`` (≥ M,)."""
+    M, n = A.shape
     by = 0.0
     for j in range(M):
-        by += b[j] * y[j]
+        by += (b[j] + shift) * y[j]
     res = 0.0
     for c in range(n):
         v = 0.0
         for j in range(M):
             v += A[j, c] * y[j]
         res += v * v
-    if by < -0.5 and np.sqrt(res) * theta_bound < -0.5 * by:
-        return INFEASIBLE
-    return UNCERTAIN
+    return by < -0.5 and np.sqrt(res) * theta_bound < -0.5 * by
 
 
 # verdicts of evaluate_batch
@@ -593,7 +601,9 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
     Per candidate: :func:`candidate_rows`, then the compiled least-distance test
     (:func:`feasible`) of the critical set with every row shrunk by ``region_radius``
     (feasible: a full-dimensional region) and, failing that, relaxed by ``feasibility_tol``
-    (feasible: a thin set, searched through; infeasible: a dead end).
+    (feasible: a thin set, searched through; infeasible: a dead end).  Where the first test's
+    Farkas certificate holds for the relaxed rows as well (:func:`farkas`), the second is not
+    solved: so it is for most infeasible sets.
 
     Outputs, one row per candidate: ``kinds`` (``KIND_*``); ``flags`` (the row flags);
     ``thetas`` (a point of the shrunk set for ``KIND_REGION``, of the relaxed set for
@@ -613,6 +623,7 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
     rows = np.empty((m + p + 2 * nt, nt))
     rhs = np.empty(m + p + 2 * nt)
     shifted = np.empty(m + p + 2 * nt)
+    y = np.empty(m + p + 2 * nt)
     theta = np.zeros(nt)
     bound = 0.0
     for c in range(nt):
@@ -655,7 +666,10 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
             nr += 2
         for j in range(nr):
             shifted[j] = rhs[j] - region_radius
-        full = feasible(rows[:nr], shifted[:nr], theta, bound)
+        full = feasible(rows[:nr], shifted[:nr], theta, bound, y)
+        if full == INFEASIBLE and farkas(rows[:nr], shifted[:nr], y, region_radius + feasibility_tol, bound):
+            kinds[cand] = KIND_INFEASIBLE  # the certificate holds for the relaxed rows too
+            continue
         if full == FEASIBLE:
             kinds[cand] = KIND_REGION
             thetas[cand, :] = theta
@@ -664,7 +678,7 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
             continue
         for j in range(nr):
             shifted[j] = rhs[j] + feasibility_tol
-        some = feasible(rows[:nr], shifted[:nr], theta, bound)
+        some = feasible(rows[:nr], shifted[:nr], theta, bound, y)
         if some == INFEASIBLE:
             kinds[cand] = KIND_INFEASIBLE
         elif some == FEASIBLE and full == INFEASIBLE:
