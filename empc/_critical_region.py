@@ -53,10 +53,10 @@ def _merge_coinciding(A, b, first, sources):
     kept = np.flatnonzero(first == np.arange(len(b)))
     if len(kept) == len(b):
         return A, b, tuple(zip(sources))
-    groups = {int(k): set() for k in kept}
-    for i, f in enumerate(first.tolist()):
-        groups[f].add(sources[i])
-    return A[kept], b[kept], tuple(tuple(sorted(groups[int(k)])) for k in kept)
+    groups = {}
+    for f, source in zip(first.tolist(), sources):
+        groups.setdefault(f, []).append(source)
+    return A[kept], b[kept], tuple(tuple(sorted(set(g))) if len(g) > 1 else tuple(g) for g in groups.values())
 
 
 def build_regions(P, mpqp, items):
