@@ -23,9 +23,9 @@ from functools import cached_property
 
 import numpy as np
 
-from . import _locate
+from . import _locate, _vertices
 from ._hrep import quantized_unique, unit_rows, vertices
-from ._validation import KeepsArraysReadOnly
+from ._validation import KeepsArraysReadOnly, as_count
 from .exceptions import SolverError
 
 __all__ = ["StackedHalfspaces", "BinarySearchTree", "RegionStack", "LOCATORS"]
@@ -35,6 +35,11 @@ _BIG = 2**62
 #: A vertex this close to a row of the domain (relative to the domain's size) lies on it, for
 #: the rows a leaf of the tree tests: a row kept needlessly costs time, one dropped an answer.
 DOMAIN_TOUCH_TOL = 1e-7
+#: Bases the compiled vertex walk visits per region before it leaves the region to Qhull.
+MAX_BASES = 20_000
+#: A row is through a vertex within this fraction of the region's size, and the walk's
+#: degenerate vertices that close are one (Qhull's are merged at the same, :func:`vertices`).
+VERTEX_TOL = 1e-9
 #: Row violations formed at once by :class:`RegionStack` (32 MiB).
 CHUNK_ENTRIES = 2**22
 
@@ -491,24 +496,76 @@ def distinct_hyperplanes(regions):
     return H[first], B[first]
 
 
-def region_vertices(regions):
-    """Vertices of each region, from its Chebyshev center (Qhull, cddlib where Qhull fails).
+def _walked_vertices(regions, max_bases):
+    """The compiled walk's vertices of each region (:func:`empc._vertices.region_vertices`):
+    a list of (nv_r, nx) arrays, None where the walk failed its self-checks or was not tried
+    (nx = 1)."""
+    out = [None] * len(regions)
+    if not regions or regions[0].polytope.A.shape[1] < 2:
+        return out
+    nx = regions[0].polytope.A.shape[1]
+    A = np.concatenate([r.polytope.A for r in regions])
+    b = np.concatenate([r.polytope.b for r in regions])
+    row_ptr = np.zeros(len(regions) + 1, dtype=np.int64)
+    np.cumsum([len(r.polytope.b) for r in regions], out=row_ptr[1:])
+    interior = np.array([r.interior_point for r in regions], dtype=float).reshape(len(regions), nx)
+    V = np.empty((4 * (nx + 1) * len(regions), nx))
+    ptr = np.zeros(len(regions) + 1, dtype=np.int64)
+    status = np.zeros(len(regions), dtype=np.int64)
+    start = 0
+    while start < len(regions):  # the buffer filled up: grow it, go on from the region it stopped at
+        if start > 0:
+            V = np.concatenate([V, np.empty_like(V)])
+        start = _vertices.region_vertices(A, b, row_ptr, interior, VERTEX_TOL, max_bases, start, V, ptr, status)
+    V.flags.writeable = False  # the regions' arrays are views of it
+    for r in np.flatnonzero(status == _vertices.OK):
+        out[r] = V[ptr[r]:ptr[r + 1]]
+    return out
+
+
+def region_vertices(regions, max_bases=None):
+    """Vertices of each region: the compiled pivoting walk, Qhull (then cddlib) where it fails.
+
+    Parameters
+    ----------
+    regions : sequence of Region
+        Bounded, with an interior point each, all in the same dimension ``nx``.
+    max_bases : int, optional
+        Bases the walk may visit per region before it leaves the region to Qhull (default
+        ``MAX_BASES``); at least 1.
 
     Returns
     -------
     list of ndarray (nv_r, nx) or None
-        None for a region whose vertices neither could compute, from its interior point nor
-        from a fresh Chebyshev centre (a thin region, its point within rounding of a facet):
-        its users then treat it as unbounded by a box (the scan) or cut by every hyperplane
-        (the tree), which costs time, never an answer.
+        None for a region whose vertices none could compute: the walk failed a self-check
+        (:mod:`empc._vertices`), and Qhull and cddlib failed from its interior point and from
+        a fresh Chebyshev centre (a thin region, its point within rounding of a facet).  Its
+        users then treat it as unbounded by a box (the scan) or cut by every hyperplane (the
+        tree), which costs time, never an answer.  The walk's arrays are read-only.
+
+    Raises
+    ------
+    ArgumentError, InvalidValueError
+        If ``max_bases`` is not an integer of at least 1.
+
+    Notes
+    -----
+    The walk (Balinski 1961; :mod:`empc._vertices`) visits each region's feasible bases: about
+    15 µs a region in 4-D and 155 µs in 6-D on the benchmark partitions, where Qhull's halfspace
+    intersection, called once a region, cost about 100 µs and 290 µs.  A region fails it where
+    its self-checks fail (too few vertices, a row through fewer than ``nx`` of them, an
+    ill-conditioned basis, too many bases, more than 64 rows); Qhull answers those (Barber,
+    Dobkin & Huhdanpaa 1996).
     """
-    out = []
-    for r in regions:
+    out = _walked_vertices(regions, MAX_BASES if max_bases is None else as_count(max_bases, "max_bases", 1))
+    for i, r in enumerate(regions):
+        if out[i] is not None:
+            continue
         try:
-            out.append(vertices(r.polytope.A, r.polytope.b, r.interior_point))
+            out[i] = vertices(r.polytope.A, r.polytope.b, r.interior_point)
         except SolverError:
             try:  # from the set's own Chebyshev centre, which may lie deeper than the point kept
-                out.append(vertices(r.polytope.A, r.polytope.b))
+                out[i] = vertices(r.polytope.A, r.polytope.b)
             except SolverError:
-                out.append(None)
+                out[i] = None
     return out

@@ -295,9 +295,10 @@ class Partition(KeepsArraysReadOnly):
             it fills that table, then as much work for the compiled greedy split at
             ``AUTO_TREE_WORK_PER_SECOND``, so that load on the machine does not change the
             choice): then the scan.
-            Its first call costs the regions' vertices (Qhull, shared by both), at most that
-            budget, and the scan's build.  The choice is made once per partition; the
-            structure built is cached, and ``"tree"`` asks for the full build at any cost.
+            Its first call costs the regions' vertices (a compiled pivoting walk, Qhull where
+            it fails; shared by both), at most that budget, and the scan's build.  The choice
+            is made once per partition; the structure built is cached, and ``"tree"`` asks for
+            the full build at any cost.
         """
         method = self._resolve(method)
         if method not in self._locators:

@@ -274,16 +274,21 @@ def test_regions_without_vertices_are_still_found(monkeypatch):
     part = empc.solve_explicit(q)
     X = sample_feasible(q, 3_000, np.random.default_rng(8))
     want = part.locate(X, method="scan")
-    # Qhull and cddlib fail on region 0, from its point and from a fresh centre alike
+    # the compiled walk fails on region 0, and Qhull and cddlib then fail too, from its point
+    # and from a fresh centre alike
     bad = part.regions[0].polytope
-    real = empc.lookup.vertices
+    real, real_walk = empc.lookup.vertices, empc.lookup._walked_vertices
 
     def failing(A, b, interior=None):
         if A is bad.A:
             raise empc.SolverError("no vertices")
         return real(A, b, interior)
 
+    def walk_failing(regions, max_bases):
+        return [None if r.polytope is bad else V for r, V in zip(regions, real_walk(regions, max_bases))]
+
     monkeypatch.setattr(empc.lookup, "vertices", failing)
+    monkeypatch.setattr(empc.lookup, "_walked_vertices", walk_failing)
     V = empc.lookup.region_vertices(part.regions)
     assert V[0] is None and all(v is not None for v in V[1:])
     scan = empc.lookup.StackedHalfspaces.build(part.regions, V)
@@ -303,6 +308,7 @@ def test_vertices_are_retried_from_a_fresh_centre(monkeypatch):
         return real(A, b)
 
     monkeypatch.setattr(empc.lookup, "vertices", no_interior)
+    monkeypatch.setattr(empc.lookup, "_walked_vertices", lambda regions, max_bases: [None] * len(regions))
     for r, V in zip(part.regions, empc.lookup.region_vertices(part.regions)):
         assert V is not None and len(V) >= 3 and r.polytope.contains(V, tol=1e-7).all()
 

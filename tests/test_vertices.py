@@ -1,0 +1,164 @@
+"""The compiled vertex walk (empc._vertices) against Qhull, on partitions and degenerate polytopes."""
+
+import itertools
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import empc
+from empc import _vertices
+from empc._hrep import vertices as qhull_vertices
+from empc.lookup import _walked_vertices, region_vertices
+
+# one xdist worker runs the modules that share conftest's solved problems (pyproject.toml)
+pytestmark = pytest.mark.xdist_group("solved_problems")
+
+
+def walk(A, b, c, max_bases=20_000):
+    """The walk on one polytope ``{A x ≤ b}`` from ``c``: ``(V (nv, nx), status)``."""
+    A, b = np.asarray(A, dtype=float), np.asarray(b, dtype=float)
+    V = np.empty((max_bases, A.shape[1]))
+    ptr = np.zeros(2, dtype=np.int64)
+    status = np.zeros(1, dtype=np.int64)
+    done = _vertices.region_vertices(A, b, np.array([0, len(b)]), np.asarray(c, dtype=float)[None], 1e-9,
+                                     max_bases, 0, V, ptr, status)
+    assert done == 1
+    return V[ptr[0]:ptr[1]], int(status[0])
+
+
+def region(A, b, c):
+    """A stand-in for a partition's region: what :func:`region_vertices` reads of one."""
+    return SimpleNamespace(polytope=empc.Polytope(np.asarray(A, dtype=float), np.asarray(b, dtype=float)),
+                           interior_point=np.asarray(c, dtype=float))
+
+
+def assert_same_points(V, W, tol=1e-9):
+    """``V`` and ``W`` are the same set of points to ``tol`` (relative to their size), each
+    point of ``V`` listed once."""
+    scale = max(1.0, np.abs(W).max())
+    D = np.abs(V[:, None, :] - W[None, :, :]).max(axis=2)
+    assert D.min(axis=1).max() <= tol * scale, "a point of V is not in W"
+    assert D.min(axis=0).max() <= tol * scale, "a point of W is not in V"
+    own = np.abs(V[:, None, :] - V[None, :, :]).max(axis=2)
+    np.fill_diagonal(own, np.inf)
+    assert own.min() > tol * scale, "a point listed twice"
+
+
+def assert_walk_matches_qhull(part, min_walked):
+    walked = _walked_vertices(part.regions, 20_000)
+    assert np.mean([V is not None for V in walked]) >= min_walked
+    for r, V in zip(part.regions, walked):
+        if V is not None:
+            assert_same_points(V, qhull_vertices(r.polytope.A, r.polytope.b, r.interior_point))
+
+
+@pytest.mark.parametrize("name", ["double_integrator_N3", "triple_integrator_N5", "coupled_masses_N3"])
+def test_the_walk_finds_qhulls_vertices_on_the_examples(name, example):
+    # the triple integrator has 2 regions of 121 with a weakly redundant row, which go to Qhull
+    assert_walk_matches_qhull(example(name)[1], min_walked=0.98)
+
+
+@pytest.mark.parametrize("seed, nx, N", [(0, 5, 2), (8, 6, 2)])
+def test_the_walk_finds_qhulls_vertices_in_five_and_six_dimensions(random_problem, seed, nx, N):
+    _, part = random_problem(seed, nx=nx, N=N)
+    assert part.nx == nx and len(part) > 200
+    assert_walk_matches_qhull(part, min_walked=0.95)
+
+
+def test_region_vertices_agree_with_qhull_everywhere(example):
+    # the walk where it answers, Qhull where it does not: every region as Qhull has it
+    part = example("triple_integrator_N5")[1]
+    for r, V in zip(part.regions, region_vertices(part.regions)):
+        assert_same_points(V, qhull_vertices(r.polytope.A, r.polytope.b, r.interior_point))
+
+
+def test_a_degenerate_apex_is_listed_once():
+    # a square pyramid: its 4 side facets meet at the apex, so 4 of its C(4, 3) bases are there
+    A = [[0, 0, -1], [1, 0, 1], [-1, 0, 1], [0, 1, 1], [0, -1, 1]]
+    b = [0, 1, 1, 1, 1]
+    V, status = walk(A, b, [0, 0, 0.3])
+    assert status == _vertices.OK
+    assert_same_points(V, np.array([[1, 1, 0], [1, -1, 0], [-1, 1, 0], [-1, -1, 0], [0, 0, 1.0]]))
+
+
+@pytest.mark.parametrize("nx", [3, 4])
+def test_every_vertex_degenerate(nx):
+    # the cross-polytope |x|_1 <= 1: 2^nx facets, 2^(nx-1) of them through each of its 2 nx vertices
+    A = np.array(list(itertools.product([-1.0, 1.0], repeat=nx)))
+    V, status = walk(A, np.ones(len(A)), np.full(nx, 0.01))
+    assert status == _vertices.OK
+    assert_same_points(V, np.vstack([np.eye(nx), -np.eye(nx)]))
+
+
+def test_a_redundant_row_is_walked_past():
+    # the unit cube and a row that cuts nothing: the same 8 vertices
+    A = np.vstack([np.eye(3), -np.eye(3), [[1, 1, 1]]])
+    b = np.array([1, 1, 1, 0, 0, 0, 5.0])
+    V, status = walk(A, b, [0.5, 0.5, 0.5])
+    assert status == _vertices.OK
+    assert_same_points(V, np.array(list(itertools.product([0.0, 1.0], repeat=3))))
+
+
+def test_a_weakly_redundant_row_falls_back_to_qhull():
+    # a row through one corner of the cube only: a facet has at least 3 vertices, so a row
+    # through 1 or 2 means a missed vertex as far as the walk can tell; Qhull answers instead
+    A = np.vstack([np.eye(3), -np.eye(3), [[1, 1, 1]]])
+    b = np.array([1, 1, 1, 0, 0, 0, 3.0])
+    assert walk(A, b, [0.5, 0.5, 0.5])[1] == _vertices.INCOMPLETE
+    V = region_vertices([region(A, b, [0.5, 0.5, 0.5])])[0]
+    assert_same_points(V, np.array(list(itertools.product([0.0, 1.0], repeat=3))))
+
+
+def test_regions_the_walk_cannot_take_go_to_qhull():
+    # a 70-gon has more rows than a 64-bit basis mask holds; a cube walked with too few bases
+    angles = 2 * np.pi * np.arange(70) / 70
+    polygon = region(np.column_stack([np.cos(angles), np.sin(angles)]), np.ones(70), [0.0, 0.0])
+    A = np.vstack([np.eye(3), -np.eye(3)])
+    cube = region(A, np.ones(6), [0.1, 0.2, 0.3])
+    assert walk(polygon.polytope.A, polygon.polytope.b, [0, 0])[1] == _vertices.BAD_ROWS
+    assert walk(A, np.ones(6), [0.1, 0.2, 0.3], max_bases=3)[1] == _vertices.TOO_MANY_BASES
+    assert _walked_vertices([polygon], 20_000) == [None]
+    assert _walked_vertices([cube], 3) == [None]
+    got_polygon = region_vertices([polygon])[0]
+    got_cube = region_vertices([cube], max_bases=3)[0]
+    assert_same_points(got_polygon, qhull_vertices(polygon.polytope.A, polygon.polytope.b, np.zeros(2)))
+    assert_same_points(got_cube, np.array(list(itertools.product([-1.0, 1.0], repeat=3))))
+
+
+def test_an_unbounded_set_is_not_walked():
+    A = np.array([[-1.0, 0.0], [0.0, -1.0], [1.0, -1.0]])  # a wedge open towards +x, +y
+    assert walk(A, np.zeros(3), [1.0, 2.0])[1] == _vertices.UNBOUNDED
+
+
+def test_a_near_tie_in_the_ratio_test_makes_no_false_vertex():
+    # region 8,120 of coupled_masses(N=10): two rows meet at a small angle just beyond a
+    # vertex, tied with it in the ratio test to 1e-9; the basis of the row not through it lay
+    # 1.9e-6 from every vertex, violating a row by 1e-9, and was listed as a twelfth vertex
+    A = np.array([[-0.5295735735408541, 0.3459996958466794, -0.21571020735365296, -0.7438448407595627],
+                  [-0.42038997118405874, -0.12777383458299632, -0.05117847293042038, -0.8968427304897629],
+                  [0.45543598466249424, 0.039534476085057065, 0.058511024606244806, 0.8874635480258961],
+                  [0.4093875347819957, 0.15770956773619169, 0.04986674936143295, 0.8972417990250499],
+                  [-0.4165741155326698, -0.1375382246701767, -0.051219254061049824, -0.8971765885466358],
+                  [-0.37233418113418193, -0.2619320943249254, -0.04346973023391482, -0.8893082806738546],
+                  [0.41595234471378295, 0.13919709238489508, 0.05106587392345049, 0.897217974028124]])
+    b = np.array([-1.4678703402656925, -1.167186884812904, 1.3051230839317163, 1.1159083337798534,
+                  -1.1497180952267279, -0.9302039716764088, 1.1470552034992778])
+    c = np.array([0.8709970897588197, -1.482709269758833, -1.664076599455336, 1.1993845703660946])
+    V, status = walk(A, b, c)
+    assert status == _vertices.OK
+    assert np.all(A @ V.T <= b[:, None] + 1e-12)
+    assert_same_points(V, qhull_vertices(A, b, c))  # its 11 vertices, exact to 4e-12 (checked in rationals)
+
+
+def test_the_walk_vertices_are_read_only(example):
+    V = region_vertices(example("double_integrator_N3")[1].regions)
+    with pytest.raises(ValueError):
+        V[0][0, 0] = 0.0
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True])
+def test_max_bases_is_checked(bad):
+    cube = region(np.vstack([np.eye(2), -np.eye(2)]), np.ones(4), [0.0, 0.0])
+    with pytest.raises((empc.ArgumentError, empc.InvalidValueError), match="max_bases"):
+        region_vertices([cube], max_bases=bad)
