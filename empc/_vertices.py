@@ -224,7 +224,7 @@ def _slot(table, masks, mask, shift):
 
 @numba.njit(cache=True)
 def _walk(A_in, b_in, m, c, tol_rel, max_bases, A, b, bases, masks, slots, table, shift, M, invs, Ts, depth, back, res,
-          s, ad, V, V_mask, V_degenerate):
+          s, cand, V, V_mask, V_degenerate):
     """Vertices of one region into ``V`` (returns their count, or a negative status)."""
     nx = A_in.shape[1]
     if m > MAX_ROWS or m < nx + 1:
@@ -273,6 +273,11 @@ def _walk(A_in, b_in, m, c, tol_rel, max_bases, A, b, bases, masks, slots, table
                     a = A[i, q]
                     for k in range(nx):
                         T[i, k] -= a * inv[q, k]
+            # the basis' own rows exactly -e_q: no edge leaves through them, and the pivots
+            # below keep them exact (their factor T[B_q, j] / T[i, j] is 0)
+            for q in range(nx):
+                for k in range(nx):
+                    T[basis[q], k] = -1.0 if k == q else 0.0
         else:
             condition = _condition(A, basis, nx, inv)
         if condition > MAX_CONDITION:
@@ -344,25 +349,27 @@ def _walk(A_in, b_in, m, c, tol_rel, max_bases, A, b, bases, masks, slots, table
                 # leaving the row that just entered leads back to the parent (only there: it
                 # was the one row tied on that edge, and the parent's vertex is not degenerate)
                 continue
-            # the ratio test min s_i / ad_i over the rows ad_i > 0, compared as fractions
+            # the ratio test min s_i / a_i over the rows whose rate a_i = T[i, j] along the
+            # edge is > 0 (the basis' rows have -1 or 0), compared as fractions
             best_s, best_a = 1.0, 0.0
+            n_cand = 0
             for i in range(m):
-                if (mask >> np.uint64(i)) & np.uint64(1):
-                    ad[i] = 0.0
-                    continue
-                ad[i] = T[i, j]
-                if ad[i] > PARALLEL * dn[j]:
+                a = T[i, j]
+                if a > PARALLEL * dn[j]:
+                    cand[n_cand] = i
+                    n_cand += 1
                     si = max(s[i], 0.0)
-                    if si * best_a < best_s * ad[i]:
-                        best_s, best_a = si, ad[i]
+                    if si * best_a < best_s * a:
+                        best_s, best_a = si, a
             if best_a == 0.0:
                 status = UNBOUNDED
                 break
             t_best = best_s / best_a
             leaving = np.uint64(1) << np.uint64(basis[j])
             first_child, n_ties = n_bases, 0
-            for i in range(m):
-                if ad[i] > PARALLEL * dn[j] and s[i] - t_best * ad[i] <= tol:
+            for c_i in range(n_cand):
+                i = cand[c_i]
+                if s[i] - t_best * T[i, j] <= tol:
                     n_ties += 1
                     nmask = (mask & ~leaving) | (np.uint64(1) << np.uint64(i))
                     h = _slot(table, masks, nmask, shift)
@@ -375,20 +382,21 @@ def _walk(A_in, b_in, m, c, tol_rel, max_bases, A, b, bases, masks, slots, table
                         bases[n_bases, k] = basis[k]
                     bases[n_bases, j] = i
                     # the child's inverse by the pivot (Sherman–Morrison): with w = a_iᵀ inv,
-                    # inv' = inv - inv[:, j] (w - e_j)ᵀ / w_j, where w = -T[i] and w_j = -ad[i]
+                    # inv' = inv - inv[:, j] (w - e_j)ᵀ / w_j, where w = -T[i] and w_j = -T[i, j]
+                    piv = T[i, j]
                     child = invs[n_bases]
                     for q in range(nx):
-                        f = inv[q, j] / ad[i]
+                        f = inv[q, j] / piv
                         for k in range(nx):
                             child[q, k] = inv[q, k] - f * T[i, k]
-                        child[q, j] = inv[q, j] / -ad[i]
+                        child[q, j] = inv[q, j] / -piv
                     # and its T by the same pivot: T' = T - T[:, j] (T[i] + e_j)ᵀ / T[i, j]
                     child_T = Ts[n_bases]
                     for q in range(m):
-                        f = T[q, j] / ad[i]
+                        f = T[q, j] / piv
                         for k in range(nx):
                             child_T[q, k] = T[q, k] - f * T[i, k]
-                        child_T[q, j] = T[q, j] / -ad[i]
+                        child_T[q, j] = T[q, j] / -piv
                     depth[n_bases], back[n_bases] = depth[head - 1] + 1, j
                     masks[n_bases] = nmask
                     table[h], slots[n_bases] = n_bases, h
@@ -471,14 +479,14 @@ def region_vertices(A_rows, b_rows, row_ptr, interior, tol_rel, max_bases, start
     Ts = np.empty((max_bases, m_max, nx))  # untouched pages are never committed
     res = np.empty(nx)
     s = np.empty(m_max)
-    ad = np.empty(m_max)
+    cand = np.empty(m_max, dtype=np.int64)
     V = np.empty((max_bases, nx))
     V_mask = np.empty(max_bases, dtype=np.uint64)
     V_degenerate = np.empty(max_bases, dtype=np.bool_)
     for r in range(start, R):
         lo, hi = row_ptr[r], row_ptr[r + 1]
         nv = _walk(A_rows[lo:hi], b_rows[lo:hi], hi - lo, interior[r], tol_rel, max_bases, A, b, bases, masks,
-                   slots, table, 64 - bits, M, invs, Ts, depth, back, res, s, ad, V, V_mask, V_degenerate)
+                   slots, table, 64 - bits, M, invs, Ts, depth, back, res, s, cand, V, V_mask, V_degenerate)
         first = ptr[r]
         if nv < 0:
             status[r] = nv
