@@ -2,10 +2,10 @@
 
 :func:`empc.lookup.region_vertices` needs every region's vertices on a partition's first
 lookup (for the scan's boxes and the tree's sides).  Qhull's halfspace intersection, called
-from Python once a region, cost about 100 µs a region in 4-D and 290 µs in 6-D; this walk, one
-compiled loop over the regions, about 15 µs and 155 µs (coupled_masses(N=10), 14,623 regions
-of 8.4 rows and 17 vertices on average; random_mpc(0, nx=6, N=3), 4,514 regions of 14 rows and
-99 vertices; on a shared 2-core machine).
+from Python once a region, cost about 64 µs a region in 4-D and 190 µs in 6-D; this walk, one
+compiled loop over the regions, 11 µs and 105 µs in the same run (coupled_masses(N=10),
+14,623 regions of 8.4 rows and 17 vertices on average; random_mpc(0, nx=6, N=3), 4,514
+regions of 14 rows and 99 vertices; process time, best of 3, on a loaded 2-core machine).
 
 The walk visits the *feasible bases* of ``{A x ≤ b}``: sets of ``nx`` rows whose hyperplanes
 meet in one point that satisfies every row.  From a basis ``B``, releasing the row in position

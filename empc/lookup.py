@@ -551,8 +551,8 @@ def region_vertices(regions, max_bases=None):
     Notes
     -----
     The walk (Balinski 1961; :mod:`empc._vertices`) visits each region's feasible bases: about
-    15 µs a region in 4-D and 155 µs in 6-D on the benchmark partitions, where Qhull's halfspace
-    intersection, called once a region, cost about 100 µs and 290 µs.  A region fails it where
+    11 µs a region in 4-D and 105 µs in 6-D on the benchmark partitions, where Qhull's halfspace
+    intersection, called once a region, cost about 64 µs and 190 µs in the same run.  A region fails it where
     its self-checks fail (too few vertices, a row through fewer than ``nx`` of them, an
     ill-conditioned basis, too many bases, more than 64 rows); Qhull answers those (Barber,
     Dobkin & Huhdanpaa 1996).
