@@ -409,7 +409,11 @@ def _check_regions(d, q, tol):
     quad_z, quad_x = 0.5 * np.einsum("ri,ij,rj->r", z, H, z), 0.5 * np.einsum("ri,ij,rj->r", X, Y, X)
     value = quad_z + np.einsum("ri,ri->r", lin, z) + quad_x
     value_scale = 1.0 + np.abs(quad_z) + np.einsum("ri,ri->r", np.abs(lin), np.abs(z)) + np.abs(quad_x)
-    stored = 0.5 * np.einsum("ri,rij,rj->r", X, d["P"], X) + np.einsum("ri,ri->r", d["q"], X) + d["r"]
+    stored_terms = (0.5 * np.einsum("ri,rij,rj->r", X, d["P"], X), np.einsum("ri,ri->r", d["q"], X), d["r"])
+    stored = sum(stored_terms)
+    # the stored form's own rounding: on a sliver of random_mpc(8, nx=6, N=2) whose law has
+    # |Z| = 9e4, its three terms are 7e12 for a value of 1.5e3
+    value_scale = value_scale + sum(np.abs(t) for t in stored_terms)
     if not inside.all():
         raise ValueError(f"region {row_region[~inside][0]}: its Chebyshev ball does not lie in its polytope")
     if str(d["kind"]) != PartitionKind.OPTIMIZER.value:

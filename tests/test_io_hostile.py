@@ -245,3 +245,16 @@ def test_facet_sources_pickle_with_their_kind():
     # Regions travel to worker processes by pickle.
     src = empc.FacetSource(empc.FacetKind.DUAL, 3)
     assert pickle.loads(pickle.dumps(src)) == src and pickle.loads(pickle.dumps(src)).kind is empc.FacetKind.DUAL
+
+
+def test_a_sliver_whose_value_function_cancels_round_trips(tmp_path):
+    # random_mpc(8, nx=6, N=2) has a sliver whose law has |Z| = 9e4: the stored value
+    # function's three terms are 7e12 at its centre for a value of 1.5e3, and their rounding
+    # (2e-3) failed the load's check, which scaled the tolerance by the QP's terms only
+    part = empc.solve_explicit(empc.examples.random_mpc(8, nx=6, N=2).to_mpqp())
+    path = tmp_path / "r8.npz"
+    part.save(path)
+    loaded = empc.io.load_partition(path)
+    assert len(loaded.regions) == len(part.regions)
+    X = np.array([r.interior_point for r in part.regions])
+    np.testing.assert_array_equal(loaded.evaluate(X, method="scan"), part.evaluate(X, method="scan"))
