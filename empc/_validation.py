@@ -246,14 +246,21 @@ def read_only_view(arr):
     return view
 
 
-def _read_only_paths(value, path=()):
-    """Paths (index tuples) to the read-only arrays in ``value`` and its nested tuples/lists."""
+def _read_only_paths(value, path=(), out=None):
+    """Paths (index tuples) to the read-only arrays in ``value`` and its nested tuples/lists.
+
+    A list and plain recursion into containers only: with generators, pickling a region (its
+    facet sources are tuples of tuples) spent three quarters of its time here.
+    """
+    out = [] if out is None else out
     if isinstance(value, np.ndarray):
         if not value.flags.writeable:
-            yield path
+            out.append(path)
     elif isinstance(value, (tuple, list)):
         for i, item in enumerate(value):
-            yield from _read_only_paths(item, path + (i,))
+            if isinstance(item, (np.ndarray, tuple, list)):
+                _read_only_paths(item, path + (i,), out)
+    return out
 
 
 class KeepsArraysReadOnly:
@@ -263,7 +270,13 @@ class KeepsArraysReadOnly:
     field by a read-only view (the caller's array keeps its flag).  Pickling keeps the flags:
     numpy does not pickle ``writeable``, so without this a copy made by :mod:`pickle` (or sent
     to another process) would hold writable arrays.
+
+    A class names in ``_FIELDS_WITHOUT_ARRAYS`` the container fields that never hold an
+    array, which pickling then does not search (a region's facet sources, a tuple of tuples,
+    took a third of the time of pickling it, and workers of the enumerator pickle thousands).
     """
+
+    _FIELDS_WITHOUT_ARRAYS = ()
 
     def __post_init__(self):
         for name, value in list(vars(self).items()):
@@ -272,7 +285,9 @@ class KeepsArraysReadOnly:
 
     def __getstate__(self):
         state = dict(self.__dict__)
-        state["_read_only_arrays"] = [(k,) + p for k, v in state.items() for p in _read_only_paths(v)]
+        skip = self._FIELDS_WITHOUT_ARRAYS
+        state["_read_only_arrays"] = [(k,) + p for k, v in state.items() if k not in skip
+                                      for p in _read_only_paths(v)]
         return state
 
     def __setstate__(self, state):

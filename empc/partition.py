@@ -143,6 +143,8 @@ class Region(KeepsArraysReadOnly):
     degenerate: bool
     nu: int
 
+    _FIELDS_WITHOUT_ARRAYS = ("active_set", "facet_sources")  # ints and FacetSources
+
     @property
     def K(self):
         """Gain of the input law, shape ``(nu, nx)``."""

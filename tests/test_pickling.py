@@ -65,3 +65,15 @@ def test_pickled_copy_keeps_flags_and_values(objects, name):
     for path, a in before.items():
         assert after[path].flags.writeable == a.flags.writeable, path
         np.testing.assert_array_equal(after[path], a)
+
+
+def test_fields_said_to_hold_no_arrays_hold_none(objects):
+    # pickling skips searching them for read-only arrays (empc._validation.KeepsArraysReadOnly)
+    from empc._validation import _read_only_paths
+
+    for region in objects["partition"].regions:
+        for name in type(region)._FIELDS_WITHOUT_ARRAYS:
+            value = getattr(region, name)
+            assert not _read_only_paths(value)
+            assert all(not isinstance(x, np.ndarray) for item in value
+                       for x in (item if isinstance(item, tuple) else (item,)))
