@@ -37,6 +37,9 @@ _BIG = 2**62
 DOMAIN_TOUCH_TOL = 1e-7
 #: Bases the compiled vertex walk visits per region before it leaves the region to Qhull.
 MAX_BASES = 20_000
+#: The walk serves partitions in at most this many dimensions, Qhull the others: on two of the
+#: degenerate fuzz problems in 6 and 8 dimensions it did not finish (session 9, not understood yet).
+MAX_WALK_DIM = 4
 #: A row is through a vertex within this fraction of the region's size, and the walk's
 #: degenerate vertices that close are one (Qhull's are merged at the same, :func:`vertices`).
 VERTEX_TOL = 1e-9
@@ -501,7 +504,7 @@ def _walked_vertices(regions, max_bases):
     a list of (nv_r, nx) arrays, None where the walk failed its self-checks or was not tried
     (nx = 1)."""
     out = [None] * len(regions)
-    if not regions or regions[0].polytope.A.shape[1] < 2:
+    if not regions or not 2 <= regions[0].polytope.A.shape[1] <= MAX_WALK_DIM:
         return out
     nx = regions[0].polytope.A.shape[1]
     A = np.concatenate([r.polytope.A for r in regions])

@@ -60,7 +60,10 @@ def test_the_walk_finds_qhulls_vertices_on_the_examples(name, example):
 
 
 @pytest.mark.parametrize("seed, nx, N", [(0, 5, 2), (8, 6, 2)])
-def test_the_walk_finds_qhulls_vertices_in_five_and_six_dimensions(random_problem, seed, nx, N):
+def test_the_walk_finds_qhulls_vertices_in_five_and_six_dimensions(random_problem, monkeypatch, seed, nx, N):
+    # the walk is right on these partitions, but region_vertices does not use it above
+    # MAX_WALK_DIM (it did not finish on two degenerate fuzz problems in 6 and 8 dimensions)
+    monkeypatch.setattr(empc.lookup, "MAX_WALK_DIM", 8)
     _, part = random_problem(seed, nx=nx, N=N)
     assert part.nx == nx and len(part) > 200
     assert_walk_matches_qhull(part, min_walked=0.95)
