@@ -4,9 +4,10 @@
 :class:`~empc._mpldp.MPLDP`, the mpQP and a list of candidates, and returns one
 :class:`Outcome` each.  The compiled batch (:func:`empc._candidate.evaluate_batch`) decides
 most candidates with no DAQP call; one it cannot certify costs a DAQP Chebyshev LP (and
-cddlib's certified LP near zero radius).  A full-dimensional set also costs its minimal
-representation (``daqp.minrep``), which both the output region and the face-restricted moves
-need, and a Chebyshev LP on its minimal rows for the region's centre.
+cddlib's certified LP near zero radius).  A full-dimensional set also costs a Chebyshev LP
+for its centre and its minimal representation (``daqp.minrep`` about that centre, scaled by
+the radius: :data:`MINREP_SCALE`), which both the output region and the face-restricted moves
+need.
 """
 
 import enum
@@ -271,7 +272,9 @@ class Workspace:
                 theta, t = chebyshev_ball(*self._with_box(A, b))
             if theta is None or t <= self.region_radius or np.min(b - A @ theta) <= 0:
                 continue
-            keep = _irredundant(A, b, theta)
+            # a sliver's rows from Qhull, as in _region
+            keep = _irredundant(A, b, theta) if t >= MINREP_TRUST else np.isin(
+                np.arange(len(b)), minimal_rows(A, b, ball=(theta, t)))
             parts.append((A[keep], b[keep], live[keep]))
         if not parts:
             return rows
