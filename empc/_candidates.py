@@ -186,20 +186,21 @@ class Workspace:
         P = self.problem
         flags = self.flags
         live = np.flatnonzero(self.b_lp < FREE)
-        A, b = self.A_lp[live, :-1], self.b_lp[live]
-        theta, t = _daqp.chebyshev_lp(self.A_lp[live], b, P.lo, P.hi, T_MAX)
-        # the point certifies a ball of radius min slack (unit rows); where DAQP's tolerance
-        # leaves that short of the thinness bound, cddlib's certified LP gives the ball
-        if t is None or _radius_at(self.A_lp[live], b, theta) <= self.region_radius:
-            theta, t = chebyshev_ball(*self._with_box(A, b))
-            if theta is None and hint is not None:  # cddlib lost it to rounding: the certified point
-                theta, t = hint, _radius_at(self.A_lp[live], b, hint)
-            if theta is None:
-                return self._thin(active, flags)
+        A_live, b = self.A_lp[live], self.b_lp[live]
+        A = A_live[:, :-1]
+        theta, t = _daqp.chebyshev_lp(A_live, b, P.lo, P.hi, T_MAX)
         # The radius the centre certifies (unit rows): DAQP's t can exceed it by DAQP's
         # tolerance and cddlib's float LP by its rounding, and the region is stored with this
-        # ball.  Where it does not clear the thinness bound the set is thin.
-        certified = _radius_at(self.A_lp[live], b, theta)
+        # ball.  Where DAQP's leaves it short of the thinness bound, cddlib's certified LP
+        # gives the ball; where that does not clear the bound either, the set is thin.
+        certified = -np.inf if t is None else _radius_at(A_live, b, theta)
+        if certified <= self.region_radius:
+            theta, t = chebyshev_ball(*self._with_box(A, b))
+            if theta is None and hint is not None:  # cddlib lost it to rounding: the certified point
+                theta, t = hint, _radius_at(A_live, b, hint)
+            if theta is None:
+                return self._thin(active, flags)
+            certified = _radius_at(A_live, b, theta)
         if certified <= self.region_radius:
             return self._thin(active, flags)
         t = min(float(t), certified)

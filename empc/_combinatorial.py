@@ -134,11 +134,7 @@ def _feasible_set(mpqp, regions, scale):
     radius = _radius(A_lp, b_lp)
     for f in np.flatnonzero(~given & ~mirrored):
         c = np.concatenate([np.zeros(nz), -A[f]])
-        if radius is None:  # the set's extent unknown: DAQP's value, with no certificate
-            value = _daqp.lp_min(c, A_lp, b_lp)
-            answer = None if value is None else (value, -np.inf)
-        else:
-            answer = _daqp.lp_min(c, A_lp, b_lp, radius)
+        answer = _daqp.lp_min_bound(c, A_lp, b_lp, radius)
         if answer is not None and -answer[1] <= b[f] + SUPPORT_TOL * scale:
             boundary[f] = True  # DAQP's multipliers certify that the facet supports the set
             continue

@@ -126,36 +126,40 @@ def least_distance_many(M, D):
     return V
 
 
-def lp_min(c, A, b, radius=None):
-    """``min cᵀx  s.t.  A x ≤ b`` (bounded): the optimal value, or None if DAQP gave no answer.
+def lp_min(c, A, b):
+    """``min cᵀx  s.t.  A x ≤ b`` (bounded): the optimal value, or None if DAQP gave no answer."""
+    answer = _lp(c, A, b)
+    return None if answer is None else answer[0]
 
-    Parameters
-    ----------
-    c : ndarray, shape (n,)
-    A : ndarray, shape (p, n)
-    b : ndarray, shape (p,)
-    radius : ndarray, shape (n,), optional
-        Bounds ``|x_i| ≤ radius_i`` on the feasible set.  With them the answer is the pair
-        ``(value, lower)``: DAQP's value and a certified lower bound on the true minimum from
-        its multipliers ``λ ≥ 0`` by weak duality.  For feasible ``x``,
-        ``cᵀx = (c + Aᵀλ)ᵀx - λᵀAx ≥ -|c + Aᵀλ|ᵀ radius - λᵀb``, whatever DAQP's tolerances
-        (a margin covers the rounding of the sums).
 
-    Returns
-    -------
-    float or (float, float) or None
+def lp_min_bound(c, A, b, radius):
+    """``min cᵀx  s.t.  A x ≤ b``: DAQP's value and a certified lower bound on the true minimum,
+    or None if DAQP gave no answer.
+
+    With bounds ``|x_i| ≤ radius_i`` (shape (n,)) on the feasible set, DAQP's multipliers
+    ``λ ≥ 0`` give the bound by weak duality: for feasible ``x``,
+    ``cᵀx = (c + Aᵀλ)ᵀx - λᵀAx ≥ -|c + Aᵀλ|ᵀ radius - λᵀb``, whatever DAQP's tolerances (a
+    margin covers the rounding of the sums).  Without bounds (``radius`` None) the bound is
+    ``-inf``.
     """
-    _, fval, flag, info = daqp.solve(None, _buffer(c), _buffer(A), _buffer(b), np.full(len(b), -1e30),
-                                     np.zeros(len(b), dtype=np.int32), iter_limit=LP_ITERATIONS)
-    if flag not in _SOLVED:
+    answer = _lp(c, A, b)
+    if answer is None:
         return None
+    value, lam = answer
     if radius is None:
-        return float(fval)
-    lam = np.maximum(np.asarray(info["lam"]), 0.0)
+        return value, -np.inf
+    lam = np.maximum(lam, 0.0)
     residual = np.abs(c + A.T @ lam) @ radius
     size = np.abs(lam) @ np.abs(b) + (np.abs(lam) @ np.abs(A) + np.abs(c)) @ radius
     rounding = (len(b) + len(c)) * np.finfo(float).eps * size
-    return float(fval), float(-(lam @ b) - residual - rounding)
+    return value, float(-(lam @ b) - residual - rounding)
+
+
+def _lp(c, A, b):
+    """DAQP's optimal value and multipliers of ``min cᵀx  s.t.  A x ≤ b``, or None."""
+    _, fval, flag, info = daqp.solve(None, _buffer(c), _buffer(A), _buffer(b), np.full(len(b), -1e30),
+                                     np.zeros(len(b), dtype=np.int32), iter_limit=LP_ITERATIONS)
+    return (float(fval), np.asarray(info["lam"])) if flag in _SOLVED else None
 
 
 def qp(H, f, A, b):

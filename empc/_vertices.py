@@ -222,6 +222,18 @@ def _slot(table, masks, mask, shift):
     return h
 
 
+@numba.njit(cache=True, inline="always")
+def _pivot(X, n_rows, T, i, j, out):
+    """``out[:n_rows] = X - X[:, j] (T[i] + e_j)ᵀ / T[i, j]``, column ``j`` ``X[:, j] / -T[i, j]``:
+    the pivot on row ``i`` entering for basis position ``j``, of the inverse or of ``T``."""
+    piv = T[i, j]
+    for q in range(n_rows):
+        f = X[q, j] / piv
+        for k in range(X.shape[1]):
+            out[q, k] = X[q, k] - f * T[i, k]
+        out[q, j] = X[q, j] / -piv
+
+
 @numba.njit(cache=True)
 def _walk(A_in, b_in, m, c, tol_rel, max_bases, A, b, bases, masks, slots, table, shift, M, invs, Ts, depth, back, res,
           s, cand, V, V_mask, V_degenerate):
@@ -383,20 +395,9 @@ def _walk(A_in, b_in, m, c, tol_rel, max_bases, A, b, bases, masks, slots, table
                     bases[n_bases, j] = i
                     # the child's inverse by the pivot (Sherman–Morrison): with w = a_iᵀ inv,
                     # inv' = inv - inv[:, j] (w - e_j)ᵀ / w_j, where w = -T[i] and w_j = -T[i, j]
-                    piv = T[i, j]
-                    child = invs[n_bases]
-                    for q in range(nx):
-                        f = inv[q, j] / piv
-                        for k in range(nx):
-                            child[q, k] = inv[q, k] - f * T[i, k]
-                        child[q, j] = inv[q, j] / -piv
+                    _pivot(inv, nx, T, i, j, invs[n_bases])
                     # and its T by the same pivot: T' = T - T[:, j] (T[i] + e_j)ᵀ / T[i, j]
-                    child_T = Ts[n_bases]
-                    for q in range(m):
-                        f = T[q, j] / piv
-                        for k in range(nx):
-                            child_T[q, k] = T[q, k] - f * T[i, k]
-                        child_T[q, j] = T[q, j] / -piv
+                    _pivot(T, m, T, i, j, Ts[n_bases])
                     depth[n_bases], back[n_bases] = depth[head - 1] + 1, j
                     masks[n_bases] = nmask
                     table[h], slots[n_bases] = n_bases, h

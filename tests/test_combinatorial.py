@@ -303,7 +303,7 @@ def test_daqps_multipliers_bound_the_lp_from_below():
         A = np.vstack([rng.standard_normal((3 * n, n)), np.eye(n), -np.eye(n)])
         b = np.concatenate([rng.uniform(0.1, 2.0, 3 * n), np.ones(2 * n)])
         c = rng.standard_normal(n)
-        value, lower = _daqp.lp_min(c, A, b, np.full(n, 2.0))
+        value, lower = _daqp.lp_min_bound(c, A, b, np.full(n, 2.0))
         exact = solve_lp(c, A, b).fun
         assert lower <= exact
         assert exact - lower < 1e-9 * (1 + abs(exact))
