@@ -3,7 +3,10 @@
 Run:  python benchmarks/bench_lookup.py [--n 1000000] [--repeats 3] [--first-call]
 
 Measures ``Partition.evaluate_and_jacobian`` on the same states with the stacked-halfspace
-scan and the binary search tree (both compiled loops over states, :mod:`empc._locate`), then
+scan and the binary search tree (both compiled loops over states, :mod:`empc._locate`), the
+tree without and with the law grid in front of it (:class:`empc.lookup.LawGrid`, the first
+call of at least ``GRID_MIN_STATES`` states builds it; its build time is in the "build s"
+column), then
 ``evaluate`` followed by ``jacobian`` with the default method, and the online QP per state
 with Clarabel (empc's reference, with polishing) and with daqp (dual active set, from the
 ``bench`` extra), and the generated C code (``Partition.to_c`` in double, compiled with the
@@ -14,6 +17,7 @@ of ``auto`` and its build) on the largest partitions, each solved first: coupled
 """
 
 import argparse
+import contextlib
 import platform
 import tempfile
 import time
@@ -53,6 +57,17 @@ def best_rate(call, n, repeats=3):
         call()
         best = min(best, time.perf_counter() - t)
     return n / best
+
+
+@contextlib.contextmanager
+def no_grid():
+    """Lookups without the law grid in front of the tree (a partition that has none yet)."""
+    saved = empc.lookup.GRID_MIN_STATES
+    empc.lookup.GRID_MIN_STATES = 2**62
+    try:
+        yield
+    finally:
+        empc.lookup.GRID_MIN_STATES = saved
 
 
 def lookup_rate(part, X, method, repeats=3):
@@ -109,10 +124,18 @@ def main():
             t = time.perf_counter()
             loc = part.locator(method)
             build = time.perf_counter() - t
-            rate = lookup_rate(part, X, method, args.repeats)
+            with no_grid():
+                rate = lookup_rate(part, X, method, args.repeats)
             depth = getattr(loc, "depth", "–")
             print(f"| {name} | {len(part)} | {part.n_laws} | {method} | {build:.3f} | {depth} | "
                   f"{loc.nbytes / 1024:.0f} | {rate:.3g} | {rate / r_daqp:.2g}× | {rate / r_clar:.3g}× |", flush=True)
+        t = time.perf_counter()
+        part.evaluate_and_jacobian(X[: empc.lookup.GRID_MIN_STATES])  # builds the grid
+        build = time.perf_counter() - t
+        grid = part._law_grid(len(X))
+        rate = lookup_rate(part, X, "tree", args.repeats)
+        print(f"| {name} | | | tree + law grid ({grid.decided:.0%} of cells decide) | {build:.3f} | | "
+              f"{grid.nbytes / 1024:.0f} | {rate:.3g} | {rate / r_daqp:.2g}× | {rate / r_clar:.3g}× |", flush=True)
         fused = lookup_rate(part, X, "auto", args.repeats)
         split = best_rate(lambda part=part, X=X: (part.evaluate(X), part.jacobian(X)), len(X), args.repeats)
         print(f"| {name} | | | auto: evaluate, then jacobian | | | | {split:.3g} | {split / r_daqp:.2g}× | "

@@ -28,7 +28,7 @@ from ._hrep import quantized_unique, unit_rows, vertices
 from ._validation import KeepsArraysReadOnly, as_count
 from .exceptions import SolverError
 
-__all__ = ["StackedHalfspaces", "BinarySearchTree", "RegionStack", "LOCATORS"]
+__all__ = ["StackedHalfspaces", "BinarySearchTree", "LawGrid", "RegionStack", "LOCATORS"]
 
 #: No bound on the tree's build (nodes, work).
 _BIG = 2**62
@@ -45,6 +45,19 @@ MAX_WALK_DIM = 4
 VERTEX_TOL = 1e-9
 #: Row violations formed at once by :class:`RegionStack` (32 MiB).
 CHUNK_ENTRIES = 2**22
+#: Cells of the law grid in front of the tree (:class:`LawGrid`; 16 bytes each and its crossing
+#: rows, about 4-5 MiB), in
+#: at most ``GRID_MAX_DIM`` dimensions (in 6-D it would have 8 cells per axis, too coarse to
+#: decide anything), built by the first law lookup of at least ``GRID_MIN_STATES`` states,
+#: which its build (about 0.1 s in 4-D) costs less than it saves.
+GRID_CELLS = 2**18
+GRID_MAX_DIM = 4
+GRID_MIN_STATES = 2**16
+#: Leaves a grid cell that straddles hyperplanes of the tree may reach for its law to be proven.
+GRID_MAX_LEAVES = 64
+#: A grid cell decides what lies farther than this inside (relative to the size of the grid's
+#: box); lookups with a larger ``tol + side_tol`` do not use the grid.
+GRID_MARGIN = 1e-7
 
 
 def _padded(rows):
@@ -312,7 +325,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
         """Unit node hyperplanes ``M`` (n + 1, nx), ``c`` (n + 1,) with a last row that reads
         ``+inf``, and a child table (n + leaves, 2) in which node ``n + j`` is leaf ``j``,
         absorbing: every point takes ``depth`` steps (a single-leaf tree still one, through its
-        dummy root), with no branch on its path (:func:`empc._locate._descend_block`)."""
+        dummy root), with no branch on its path (:func:`empc._locate._descend`)."""
         norms = np.linalg.norm(self.h, axis=1)
         norms[norms == 0] = 1.0
         n = len(self.h)
@@ -371,7 +384,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
         b = np.concatenate([d] + [r.polytope.b for r in regions])
         return A, b, row_ptr, rows
 
-    def evaluate_laws(self, X, tol, domain, law_ids, gains, offsets, u, J):
+    def evaluate_laws(self, X, tol, domain, law_ids, gains, offsets, u, J, grid=None):
         """Law index per point (-1 outside), skipping the region test where the leaf decides,
         with the law's ``u`` and gain written in the same pass.
 
@@ -395,6 +408,9 @@ class BinarySearchTree(KeepsArraysReadOnly):
             Written with ``gains x + offsets`` (NaN outside) unless it has no rows.
         J : ndarray, shape (N, nu, nx) or (0, nu, nx)
             Written with the gains (NaN outside) unless it has no rows.
+        grid : LawGrid, optional
+            Cells that decide the law, or where the descent starts, for the points in them;
+            unused where ``tol + side_tol`` exceeds its margin.
 
         Returns
         -------
@@ -402,13 +418,117 @@ class BinarySearchTree(KeepsArraysReadOnly):
         """
         M, c, child = self._descent_tables
         law = np.empty(len(X), dtype=np.int64)
+        reach = float(tol) + self.side_tol
+        if grid is None or reach > grid.margin:
+            grid = LawGrid.empty(X.shape[1])
         _locate.tree_evaluate(X, M, c, child, max(self.depth, 1), self.leaf_candidates, self.A_pad,
-                              self.b_pad, float(tol), float(tol) + self.side_tol,
+                              self.b_pad, float(tol), reach,
                               np.ascontiguousarray(domain[0], dtype=float),
                               np.ascontiguousarray(domain[1], dtype=float), domain[2], domain[3], self.leaf_law,
-                              np.asarray(law_ids, dtype=np.int64), gains, offsets, law, u, J,
+                              np.asarray(law_ids, dtype=np.int64), gains, offsets, grid.lo, grid.inv_step,
+                              grid.shape, grid.law, grid.node, grid.depth, grid.row_ptr, grid.rows, law, u, J,
                               len(u) > 0, len(J) > 0)
         return law
+
+
+@dataclass(frozen=True, eq=False)
+class LawGrid(KeepsArraysReadOnly):
+    """A uniform grid over the feasible set's bounding box in front of a search tree.
+
+    Each cell holds the feasible set's rows that cross it, and either the law of every state
+    in it that lies in the feasible set, or the tree node where the descent of its states
+    starts.  A state's cell is found with ``nx`` multiply-adds, so a state of a cell that
+    decides its law costs no descent, only its crossing rows (none inside the set), and every
+    other state a shorter descent and fewer rows than its leaf's.  Each cell's claims are
+    proven on the whole box by more than ``margin`` (:func:`empc._locate.law_grid`), so they
+    hold for every state the cell holds, with rounding far below the margin.
+
+    Attributes
+    ----------
+    lo, step, inv_step : ndarray, shape (nx,)
+        The box's lowest corner, the cell widths and their inverses.
+    shape : ndarray of int64, shape (nx,)
+        Cells per axis (all zero: a grid with no cells).
+    law : ndarray of int32, shape (n_cells,)
+        The cell's law, -1 where the cell lies outside the feasible set, -2 where no law is
+        proven.
+    node, depth : ndarray of int32, shape (n_cells,)
+        The node where the cell's descent starts, and its depth.
+    row_ptr : ndarray of int32, shape (n_cells + 1,)
+    rows : ndarray of int32, shape (row_ptr[-1],)
+        Cell ``j``'s crossing rows are ``rows[row_ptr[j]:row_ptr[j + 1]]`` of the feasible set's.
+    margin : float
+
+    Notes
+    -----
+    F. Bayat, T. A. Johansen, A. A. Jalali, "Using hash tables to manage the time-storage
+    complexity in a point location problem: application to explicit model predictive control",
+    Automatica 47(3), 2011: a grid whose cells list what they meet, in front of the exact test.
+    """
+
+    lo: np.ndarray
+    step: np.ndarray
+    inv_step: np.ndarray
+    shape: np.ndarray
+    law: np.ndarray
+    node: np.ndarray
+    depth: np.ndarray
+    row_ptr: np.ndarray
+    rows: np.ndarray
+    margin: float
+
+    @classmethod
+    def empty(cls, nx):
+        """A grid with no cells: every state descends from the root."""
+        zeros, none = np.zeros(nx), np.zeros(0, dtype=np.int32)
+        return cls(zeros, zeros, zeros, np.zeros(nx, dtype=np.int64), none, none, none,
+                   np.zeros(1, dtype=np.int32), none, 0.0)
+
+    @classmethod
+    def build(cls, tree, D, d, law_ids, lb, ub, cells=None):
+        """The grid of about ``cells`` (default ``GRID_CELLS``) cells over the box ``[lb, ub]``,
+        as many per axis.
+
+        Parameters
+        ----------
+        tree : BinarySearchTree
+        D : ndarray, shape (m, nx)
+        d : ndarray, shape (m,)
+            The feasible set's unit rows.
+        law_ids : ndarray of int, shape (n_regions,)
+        lb, ub : ndarray, shape (nx,)
+            The box, ``lb < ub``.
+        cells : int, optional
+
+        Returns
+        -------
+        LawGrid
+        """
+        lb, ub = np.asarray(lb, dtype=float), np.asarray(ub, dtype=float)
+        nx = len(lb)
+        per_axis = max(1, int(np.floor((GRID_CELLS if cells is None else cells) ** (1.0 / nx) + 1e-9)))
+        shape = np.full(nx, per_axis, dtype=np.int64)
+        step = (ub - lb) / shape
+        margin = GRID_MARGIN * (1.0 + np.max(np.abs(np.concatenate([lb, ub]))))
+        n_cells = int(np.prod(shape))
+        law, node, depth = (np.empty(n_cells, dtype=np.int32) for _ in range(3))
+        row_ptr = np.empty(n_cells + 1, dtype=np.int32)
+        M, c, child = tree._descent_tables
+        rows = _locate.law_grid(lb, step, shape, M, c, child, max(tree.depth, 1),
+                                np.ascontiguousarray(D, dtype=float), np.ascontiguousarray(d, dtype=float),
+                                tree.leaf_law, tree.leaf_candidates, tree.A_pad, tree.b_pad,
+                                np.asarray(law_ids, dtype=np.int64), margin, GRID_MAX_LEAVES, law, node, depth,
+                                row_ptr)
+        return cls(lb, step, 1.0 / step, shape, law, node, depth, row_ptr, rows, float(margin))
+
+    @property
+    def nbytes(self):
+        return sum(a.nbytes for a in (self.law, self.node, self.depth, self.row_ptr, self.rows))
+
+    @property
+    def decided(self):
+        """The fraction of cells whose law (or outside) is proven."""
+        return float(np.mean(self.law >= -1)) if len(self.law) else 0.0
 
 
 class RegionStack:

@@ -11,9 +11,11 @@ import numpy as np
 from . import _locate
 from ._validation import KeepsArraysReadOnly, as_points, as_positive, read_only_view
 from .exceptions import ArgumentError, InfeasibleError, InvalidValueError
+from . import lookup
 from .lookup import (
     LOCATORS,
     BinarySearchTree,
+    LawGrid,
     StackedHalfspaces,
     distinct_hyperplanes,
     region_vertices,
@@ -272,6 +274,19 @@ class Partition(KeepsArraysReadOnly):
         D, d = self.feasible_set._unit[:2]
         return self.locator("tree").domain_rows(D, d, self.regions, self._vertices)
 
+    def _law_grid(self, n_points):
+        """The tree's law grid (:class:`empc.lookup.LawGrid`), built by the first law lookup of
+        at least ``lookup.GRID_MIN_STATES`` points, then cached; None before that, in more than
+        ``lookup.GRID_MAX_DIM`` dimensions, and on a feasible set with no interior."""
+        grid = self.__dict__.get("_grid")
+        if grid is None and n_points >= lookup.GRID_MIN_STATES and self.nx <= lookup.GRID_MAX_DIM:
+            lb, ub = self.domain.bounding_box()
+            if np.all(ub > lb):
+                D, d = self.feasible_set._unit[:2]
+                grid = LawGrid.build(self.locator("tree"), D, d, self.law_ids, lb, ub)
+                self.__dict__["_grid"] = grid
+        return grid
+
     @cached_property
     def _locators(self):
         return {}
@@ -386,7 +401,11 @@ class Partition(KeepsArraysReadOnly):
         regions a leaf of the tree may contain share one law, no region test is needed, only
         the test against the feasible set, on the rows that leaf needs (its single region's,
         or those its regions touch: :meth:`BinarySearchTree.domain_rows`); points near
-        a hyperplane of their search path still get the region :meth:`locate` gives.
+        a hyperplane of their search path still get the region :meth:`locate` gives.  The
+        first such call of at least ``lookup.GRID_MIN_STATES`` points in up to
+        ``lookup.GRID_MAX_DIM`` dimensions builds a :class:`empc.lookup.LawGrid` in front of
+        the tree, once: a point in a cell that proves its law is tested only against the
+        feasible set's rows that cross the cell, with no descent.
 
         Parameters
         ----------
@@ -410,7 +429,7 @@ class Partition(KeepsArraysReadOnly):
         elif self._law_lookup_is_exact(method):
             tol = as_positive(tol, "tol", strict=False)
             law = self.locator("tree").evaluate_laws(X, tol, self._tree_domain, self.law_ids,
-                                                     *self._distinct_laws, u, J)
+                                                     *self._distinct_laws, u, J, grid=self._law_grid(len(X)))
             if strict:
                 _raise_if_outside(law)
         else:

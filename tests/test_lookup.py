@@ -3,7 +3,7 @@ from enum import Enum
 
 import numpy as np
 import pytest
-from _helpers import assert_optimal_laws, lookup_failures, sample_feasible
+from _helpers import assert_optimal_laws, facet_probes, lookup_failures, sample_feasible
 
 import empc
 from empc import DimensionError, FileFormatError, InfeasibleError, InvalidValueError
@@ -180,6 +180,101 @@ def test_bad_lookup_arguments(di_partition):
         part.locate(np.zeros((3, 2)), tol=-1.0)
     with pytest.raises(InvalidValueError):
         part.evaluate([[np.nan, 0.0]])
+
+
+def _grid_probe_states(part, grid, rng):
+    """Box draws 10 % past the feasible set, jittered region vertices, states just either side
+    of every facet, and grid nodes: every way a state can meet a cell's proofs."""
+    lb, ub = part.domain.bounding_box()
+    V = np.vstack([r.polytope.vertices() for r in part.regions])
+    probes = facet_probes(part, 1e-6)
+    centres = np.vstack([r.interior_point for r in part.regions])
+    nodes = lb + grid.step * rng.integers(0, grid.shape + 1, size=(5_000, part.nx))
+    return np.vstack([rng.uniform(lb - 0.1 * (ub - lb), ub + 0.1 * (ub - lb), size=(20_000, part.nx)),
+                      V + rng.uniform(-4e-10, 4e-10, V.shape), probes, probes - 2e-6 * (probes - centres.mean(0)),
+                      nodes])
+
+
+def _tree_laws(part, X, grid, tol=1e-9):
+    u, J = np.empty((len(X), part.nu)), np.empty((len(X), part.nu, part.nx))
+    law = part.locator("tree").evaluate_laws(X, tol, part._tree_domain, part.law_ids, *part._distinct_laws, u, J,
+                                             grid=grid)
+    return law, u, J
+
+
+@pytest.mark.parametrize("cells", [4096, None])
+def test_the_law_grid_gives_the_trees_answers(problem, cells):
+    # the grid only skips work whose outcome it has proven on its cells' boxes: every answer
+    # is the tree's without it, bit for bit, inside, outside and on every boundary
+    _, part = problem
+    D, d = part.feasible_set._unit[:2]
+    lb, ub = part.domain.bounding_box()
+    grid = empc.lookup.LawGrid.build(part.locator("tree"), D, d, part.law_ids, lb, ub, cells=cells)
+    X = _grid_probe_states(part, grid, np.random.default_rng(5))
+    with_grid, without = _tree_laws(part, X, grid), _tree_laws(part, X, None)
+    for a, b in zip(with_grid, without):
+        np.testing.assert_array_equal(a, b)
+    # and it decides (a law, or outside) for many cells: 49 % of 8⁴ on the coarsest, in 4-D
+    assert grid.decided > 0.4
+    assert {-2, -1} <= set(np.unique(grid.law)) and (grid.law >= 0).any()
+
+
+def test_the_law_grids_cells_claim_only_what_holds(problem):
+    # each claim a cell makes, checked at states drawn in its box by the exact scan
+    _, part = problem
+    D, d = part.feasible_set._unit[:2]
+    lb, ub = part.domain.bounding_box()
+    grid = empc.lookup.LawGrid.build(part.locator("tree"), D, d, part.law_ids, lb, ub, cells=4096)
+    rng = np.random.default_rng(8)
+    cells = rng.choice(len(grid.law), size=min(400, len(grid.law)), replace=False)
+    corner = lb + grid.step * np.array(np.unravel_index(cells, tuple(grid.shape))).T
+    X = (corner[:, None, :] + grid.step * rng.uniform(size=(len(cells), 25, part.nx))).reshape(-1, part.nx)
+    cell = np.repeat(cells, 25)
+    region = part.locate(X, method="scan")
+    law = np.where(region >= 0, part.law_ids[np.maximum(region, 0)], -1)
+    outside = grid.law[cell] == -1
+    assert outside.any() and (law[outside] == -1).all()
+    decided = (grid.law[cell] >= 0) & (region >= 0)
+    assert decided.any()
+    np.testing.assert_array_equal(law[decided], grid.law[cell][decided])
+    excess = X @ D.T - d  # the rows a cell does not list hold by more than its margin
+    for n in np.flatnonzero(~outside):
+        listed = grid.rows[grid.row_ptr[cell[n]]:grid.row_ptr[cell[n] + 1]]
+        assert (np.delete(excess[n], listed) <= -grid.margin).all()
+
+
+def test_a_large_law_lookup_builds_the_grid_once(monkeypatch):
+    monkeypatch.setattr(empc.lookup, "GRID_MIN_STATES", 1_000)
+    part = empc.solve_explicit(empc.examples.double_integrator().to_mpqp())
+    lb, ub = part.domain.bounding_box()
+    X = np.random.default_rng(3).uniform(lb, ub, size=(2_000, 2))
+    part.evaluate(X[:999])
+    assert "_grid" not in part.__dict__
+    u = part.evaluate(X)
+    grid = part.__dict__["_grid"]
+    assert grid.nbytes > 0 and len(grid.law) == np.prod(grid.shape)
+    part.jacobian(X)
+    assert part.__dict__["_grid"] is grid
+    np.testing.assert_array_equal(u, part.evaluate(X, method="scan"))
+    monkeypatch.setattr(empc.lookup, "GRID_MAX_DIM", 1)
+    fresh = empc.solve_explicit(empc.examples.double_integrator().to_mpqp())
+    fresh.evaluate(X)
+    assert "_grid" not in fresh.__dict__
+
+
+def test_a_tol_beyond_the_grids_margin_does_not_use_it(di_partition):
+    # states 5e-4 outside the feasible set lie in cells the grid proves outside; with
+    # tol = 1e-3 they are inside, so the grid must stand aside
+    _, part = di_partition
+    D, d = part.feasible_set._unit[:2]
+    lb, ub = part.domain.bounding_box()
+    grid = empc.lookup.LawGrid.build(part.locator("tree"), D, d, part.law_ids, lb, ub)
+    V = part.domain.vertices()
+    X = V + 5e-4 * (V - V.mean(axis=0)) / np.linalg.norm(V - V.mean(axis=0), axis=1, keepdims=True)
+    assert (part.locate(X, tol=1e-3) >= 0).all()
+    law, _, _ = _tree_laws(part, X, grid, tol=1e-3)
+    np.testing.assert_array_equal(law, _tree_laws(part, X, None, tol=1e-3)[0])
+    assert (law >= 0).all()
 
 
 def _most_inside_reference(part, X, tol=1e-9):
