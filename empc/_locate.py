@@ -31,6 +31,23 @@ def _worst_row(A_pad, b_pad, r, X, n):
 
 
 @numba.njit(cache=True, inline="always")
+def _worst_row_below(A_pad, b_pad, r, X, n, best, tol):
+    """:func:`_worst_row`, or ``+inf`` as soon as a row shows that region ``r`` cannot be
+    chosen: its worst row reaches ``best`` (a tie keeps the earlier region) or passes
+    ``tol``.  A most-inside search over candidates in increasing order gives the same answer
+    with it, and most candidates stop after a few rows."""
+    worst = -np.inf
+    for i in range(A_pad.shape[1]):
+        s = 0.0
+        for k in range(X.shape[1]):
+            s += A_pad[r, i, k] * X[n, k]
+        worst = max(worst, s - b_pad[r, i])
+        if worst >= best or worst > tol:
+            return np.inf
+    return worst
+
+
+@numba.njit(cache=True, inline="always")
 def _most_inside(X, n, cand, leaf, A_pad, b_pad, tol):
     """Among the regions ``cand[leaf]`` (increasing, -1 padded at the end) the one ``X[n]`` is
     most inside, or -1."""
@@ -39,10 +56,10 @@ def _most_inside(X, n, cand, leaf, A_pad, b_pad, tol):
         r = cand[leaf, j]
         if r < 0:
             break
-        w = _worst_row(A_pad, b_pad, r, X, n)
+        w = _worst_row_below(A_pad, b_pad, r, X, n, best, tol)
         if w < best:  # ties keep the lower index
             best, chosen = w, r
-    return chosen if best <= tol else -1
+    return chosen
 
 
 @numba.njit(cache=True)
@@ -60,20 +77,133 @@ def scan_locate(X, lb, ub, A_pad, b_pad, tol, out):
     out : ndarray of int64, shape (N,)
         Written: region indices, -1 where none holds the state.
     """
-    R, nx = lb.shape
     for n in range(X.shape[0]):
-        best, chosen = np.inf, -1
-        for r in range(R):
-            inbox = True
+        out[n] = _scan_one(X, n, lb, ub, A_pad, b_pad, tol)
+
+
+@numba.njit(cache=True, inline="always")
+def _scan_one(X, n, lb, ub, A_pad, b_pad, tol):
+    """The region ``X[n]`` is most inside among all whose box holds it (to ``tol``), or -1."""
+    best, chosen = np.inf, -1
+    for r in range(lb.shape[0]):
+        inbox = True
+        for k in range(lb.shape[1]):
+            if not (X[n, k] >= lb[r, k] - tol and X[n, k] <= ub[r, k] + tol):
+                inbox = False
+                break
+        if inbox:
+            w = _worst_row_below(A_pad, b_pad, r, X, n, best, tol)
+            if w < best:  # regions in increasing order: ties keep the lower index
+                best, chosen = w, r
+    return chosen
+
+
+@numba.njit(cache=True)
+def cell_candidates(lo, step, shape, lb, ub, A_pad, b_pad, margin):
+    """The regions that may meet each cell of a uniform grid (Bayat, Johansen & Jalali 2011).
+
+    Region ``r`` is listed in every cell of its box (widened by ``margin``) unless one of its
+    rows exceeds ``margin`` on the whole cell: a box lies outside a halfspace when its
+    nearest corner does.  So a cell lists every region whose rows hold, to ``margin``, at
+    one of its points, in increasing order.
+
+    Parameters
+    ----------
+    lo, step : ndarray, shape (nx,)
+        The grid's lowest corner and cell widths.
+    shape : ndarray of int64, shape (nx,)
+        Cells per axis, row-major.
+    lb, ub : ndarray, shape (R, nx)
+        The regions' boxes (``∓inf`` for none).
+    A_pad : ndarray, shape (R, m, nx)
+    b_pad : ndarray, shape (R, m)
+    margin : float
+
+    Returns
+    -------
+    ptr : ndarray of int64, shape (n_cells + 1,)
+    regions : ndarray of int32, shape (ptr[-1],)
+        Cell ``j`` lists ``regions[ptr[j]:ptr[j + 1]]``.
+    """
+    nx = lo.shape[0]
+    n_cells = 1
+    for k in range(nx):
+        n_cells *= shape[k]
+    first, last, at = np.empty(nx, np.int64), np.empty(nx, np.int64), np.empty(nx, np.int64)
+    centre, half = np.empty(nx), 0.5 * step
+    pair_cell = np.empty(1024, np.int64)
+    pair_region = np.empty(1024, np.int32)
+    count = np.zeros(n_cells + 1, np.int64)
+    pairs = 0
+    for r in range(lb.shape[0]):
+        empty = False
+        for k in range(nx):
+            a = np.floor((lb[r, k] - margin - lo[k]) / step[k]) if np.isfinite(lb[r, k]) else 0.0
+            b = np.floor((ub[r, k] + margin - lo[k]) / step[k]) if np.isfinite(ub[r, k]) else shape[k] - 1.0
+            first[k], last[k] = max(0, int(max(a, -1.0))), min(shape[k] - 1, int(min(b, float(shape[k]))))
+            if first[k] > last[k]:
+                empty = True
+            at[k] = first[k]
+        while not empty:
+            cell = 0
             for k in range(nx):
-                if not (X[n, k] >= lb[r, k] - tol and X[n, k] <= ub[r, k] + tol):
-                    inbox = False
+                centre[k] = lo[k] + (at[k] + 0.5) * step[k]
+                cell = cell * shape[k] + at[k]
+            meets = True
+            for i in range(A_pad.shape[1]):  # min over the box of a_iᵀx - b_i
+                s = -b_pad[r, i]
+                for k in range(nx):
+                    s += A_pad[r, i, k] * centre[k] - abs(A_pad[r, i, k]) * half[k]
+                if s > margin:
+                    meets = False
                     break
-            if inbox:
-                w = _worst_row(A_pad, b_pad, r, X, n)
-                if w < best:  # regions in increasing order: ties keep the lower index
-                    best, chosen = w, r
-        out[n] = chosen if best <= tol else -1
+            if meets:
+                if pairs == pair_cell.shape[0]:
+                    grown_c, grown_r = np.empty(2 * pairs, np.int64), np.empty(2 * pairs, np.int32)
+                    grown_c[:pairs], grown_r[:pairs] = pair_cell, pair_region
+                    pair_cell, pair_region = grown_c, grown_r
+                pair_cell[pairs], pair_region[pairs] = cell, r
+                pairs += 1
+                count[cell + 1] += 1
+            k = nx - 1  # the next cell of the box, last axis fastest
+            while k >= 0:
+                at[k] += 1
+                if at[k] <= last[k]:
+                    break
+                at[k] = first[k]
+                k -= 1
+            if k < 0:
+                break
+    ptr = np.cumsum(count)
+    fill = ptr[:-1].copy()
+    regions = np.empty(pairs, np.int32)
+    for p in range(pairs):  # stable in p: each cell's regions stay increasing
+        regions[fill[pair_cell[p]]] = pair_region[p]
+        fill[pair_cell[p]] += 1
+    return ptr, regions
+
+
+@numba.njit(cache=True)
+def cell_scan_locate(X, lo, inv_step, shape, ptr, cell_regions, lb, ub, A_pad, b_pad, tol, out):
+    """:func:`scan_locate` through the lists of a grid's cells (:func:`cell_candidates`):
+    the region each state is most inside among those its cell lists, all regions outside
+    the grid.  The cell's list holds every region the state may lie in to ``tol`` (at most
+    the list's margin), in increasing order, so the answer is the full scan's.
+
+    ``out`` (N,) is written.
+    """
+    for n in range(X.shape[0]):
+        cell = _grid_cell(X, n, lo, inv_step, shape)
+        if cell < 0:
+            out[n] = _scan_one(X, n, lb, ub, A_pad, b_pad, tol)
+            continue
+        best, chosen = np.inf, -1
+        for e in range(ptr[cell], ptr[cell + 1]):
+            r = cell_regions[e]
+            w = _worst_row_below(A_pad, b_pad, r, X, n, best, tol)
+            if w < best:  # increasing order: ties keep the lower index
+                best, chosen = w, r
+        out[n] = chosen
 
 
 #: States descended together: their paths are independent, so the processor overlaps the

@@ -28,7 +28,7 @@ from ._hrep import quantized_unique, unit_rows, vertices
 from ._validation import KeepsArraysReadOnly, as_count
 from .exceptions import SolverError
 
-__all__ = ["StackedHalfspaces", "BinarySearchTree", "LawGrid", "RegionStack", "LOCATORS"]
+__all__ = ["StackedHalfspaces", "BinarySearchTree", "LawGrid", "CellIndex", "RegionStack", "LOCATORS"]
 
 #: No bound on the tree's build (nodes, work).
 _BIG = 2**62
@@ -504,12 +504,7 @@ class LawGrid(KeepsArraysReadOnly):
         -------
         LawGrid
         """
-        lb, ub = np.asarray(lb, dtype=float), np.asarray(ub, dtype=float)
-        nx = len(lb)
-        per_axis = max(1, int(np.floor((GRID_CELLS if cells is None else cells) ** (1.0 / nx) + 1e-9)))
-        shape = np.full(nx, per_axis, dtype=np.int64)
-        step = (ub - lb) / shape
-        margin = GRID_MARGIN * (1.0 + np.max(np.abs(np.concatenate([lb, ub]))))
+        lb, ub, shape, step, margin = _grid_axes(lb, ub, cells)
         n_cells = int(np.prod(shape))
         law, node, depth = (np.empty(n_cells, dtype=np.int32) for _ in range(3))
         row_ptr = np.empty(n_cells + 1, dtype=np.int32)
@@ -529,6 +524,91 @@ class LawGrid(KeepsArraysReadOnly):
     def decided(self):
         """The fraction of cells whose law (or outside) is proven."""
         return float(np.mean(self.law >= -1)) if len(self.law) else 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class CellIndex(KeepsArraysReadOnly):
+    """A uniform grid in front of a :class:`StackedHalfspaces` scan: each cell lists the
+    regions that may meet it, so a state is tested against its cell's list, not against
+    every region's box (Bayat, Johansen & Jalali 2011; :func:`empc._locate.cell_candidates`).
+
+    The answers are the full scan's, for any ``tol`` up to ``margin``: a cell lists every
+    region whose rows hold, to ``margin``, at one of its points, in increasing order.
+
+    Attributes
+    ----------
+    lo, step, inv_step : ndarray, shape (nx,)
+        The grid's lowest corner, the cell widths and their inverses.
+    shape : ndarray of int64, shape (nx,)
+        Cells per axis.
+    ptr : ndarray of int64, shape (n_cells + 1,)
+    regions : ndarray of int32, shape (ptr[-1],)
+        Cell ``j`` lists ``regions[ptr[j]:ptr[j + 1]]``.
+    margin : float
+    """
+
+    lo: np.ndarray
+    step: np.ndarray
+    inv_step: np.ndarray
+    shape: np.ndarray
+    ptr: np.ndarray
+    regions: np.ndarray
+    margin: float
+
+    @classmethod
+    def build(cls, scan, lb, ub, cells=None):
+        """The index of ``scan`` on a grid of about ``cells`` (default ``GRID_CELLS``) cells
+        over the box ``[lb, ub]``, as many per axis.
+
+        Parameters
+        ----------
+        scan : StackedHalfspaces
+        lb, ub : ndarray, shape (nx,)
+            The box, ``lb < ub``.
+        cells : int, optional
+
+        Returns
+        -------
+        CellIndex
+        """
+        lb, ub, shape, step, margin = _grid_axes(lb, ub, cells)
+        ptr, regions = _locate.cell_candidates(lb, step, shape, scan.lb, scan.ub, scan.A_pad, scan.b_pad, margin)
+        return cls(lb, step, 1.0 / step, shape, ptr, regions, margin)
+
+    @property
+    def nbytes(self):
+        return self.ptr.nbytes + self.regions.nbytes
+
+    def locate(self, scan, X, tol):
+        """:meth:`StackedHalfspaces.locate` through the index (``tol ≤ margin``).
+
+        Parameters
+        ----------
+        scan : StackedHalfspaces
+            The scan the index was built from.
+        X : ndarray, shape (N, nx)
+        tol : float
+
+        Returns
+        -------
+        ndarray of int, shape (N,)
+        """
+        out = np.empty(len(X), dtype=np.int64)
+        _locate.cell_scan_locate(np.ascontiguousarray(X, dtype=float), self.lo, self.inv_step, self.shape,
+                                 self.ptr, self.regions, scan.lb, scan.ub, scan.A_pad, scan.b_pad, float(tol), out)
+        return out
+
+
+def _grid_axes(lb, ub, cells):
+    """``(lb, ub, shape, step, margin)`` of a grid of about ``cells`` (default ``GRID_CELLS``)
+    cells over ``[lb, ub]``, as many per axis, and its margin (``GRID_MARGIN`` relative to
+    the box's size)."""
+    lb, ub = np.asarray(lb, dtype=float), np.asarray(ub, dtype=float)
+    nx = len(lb)
+    per_axis = max(1, int(np.floor((GRID_CELLS if cells is None else cells) ** (1.0 / nx) + 1e-9)))
+    shape = np.full(nx, per_axis, dtype=np.int64)
+    margin = GRID_MARGIN * (1.0 + np.max(np.abs(np.concatenate([lb, ub]))))
+    return lb, ub, shape, (ub - lb) / shape, float(margin)
 
 
 class RegionStack:

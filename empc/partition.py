@@ -15,6 +15,7 @@ from . import lookup
 from .lookup import (
     LOCATORS,
     BinarySearchTree,
+    CellIndex,
     LawGrid,
     StackedHalfspaces,
     distinct_hyperplanes,
@@ -278,14 +279,28 @@ class Partition(KeepsArraysReadOnly):
         """The tree's law grid (:class:`empc.lookup.LawGrid`), built by the first law lookup of
         at least ``lookup.GRID_MIN_STATES`` points, then cached; None before that, in more than
         ``lookup.GRID_MAX_DIM`` dimensions, and on a feasible set with no interior."""
-        grid = self.__dict__.get("_grid")
-        if grid is None and n_points >= lookup.GRID_MIN_STATES and self.nx <= lookup.GRID_MAX_DIM:
-            lb, ub = self.domain.bounding_box()
-            if np.all(ub > lb):
-                D, d = self.feasible_set._unit[:2]
-                grid = LawGrid.build(self.locator("tree"), D, d, self.law_ids, lb, ub)
-                self.__dict__["_grid"] = grid
-        return grid
+        box = self._grid_box(n_points, "_grid")
+        if box is not None:
+            D, d = self.feasible_set._unit[:2]
+            self.__dict__["_grid"] = LawGrid.build(self.locator("tree"), D, d, self.law_ids, *box)
+        return self.__dict__.get("_grid")
+
+    def _cell_index(self, n_points):
+        """The scan's :class:`empc.lookup.CellIndex`, built and cached as :meth:`_law_grid`
+        is (on the 14,623 regions of coupled_masses N=10 it locates 600 times faster than the
+        scan alone, and costs about 0.6 s to build)."""
+        box = self._grid_box(n_points, "_index")
+        if box is not None:
+            self.__dict__["_index"] = CellIndex.build(self.locator("scan"), *box)
+        return self.__dict__.get("_index")
+
+    def _grid_box(self, n_points, name):
+        """The box ``(lb, ub)`` for a grid ``name`` not built yet that a lookup of
+        ``n_points`` points should build, else None."""
+        if name in self.__dict__ or n_points < lookup.GRID_MIN_STATES or self.nx > lookup.GRID_MAX_DIM:
+            return None
+        lb, ub = self.domain.bounding_box()
+        return (lb, ub) if np.all(ub > lb) else None
 
     @cached_property
     def _locators(self):
@@ -377,7 +392,11 @@ class Partition(KeepsArraysReadOnly):
         X = as_points(points, self.nx, copy=False)
         tol = as_positive(tol, "tol", strict=False)
         if self.regions:
-            out = self.locator(method).locate(X, tol)
+            index = self._cell_index(len(X)) if self._resolve(method) == "scan" else None
+            if index is not None and tol <= index.margin:
+                out = index.locate(self.locator("scan"), X, tol)
+            else:
+                out = self.locator(method).locate(X, tol)
         else:  # a search stopped before its first region: nothing is inside
             if method != "auto" and method not in LOCATORS:
                 self._resolve(method)  # raises the usual error

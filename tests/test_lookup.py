@@ -277,6 +277,44 @@ def test_a_tol_beyond_the_grids_margin_does_not_use_it(di_partition):
     assert (law >= 0).all()
 
 
+@pytest.mark.parametrize("cells", [256, None])
+def test_the_cell_index_gives_the_full_scans_answers(problem, cells):
+    _, part = problem
+    lb, ub = part.domain.bounding_box()
+    scan = part.locator("scan")
+    index = empc.lookup.CellIndex.build(scan, lb, ub, cells=cells)
+    X = _grid_probe_states(part, index, np.random.default_rng(6))
+    for tol in (1e-9, 1e-7):
+        np.testing.assert_array_equal(index.locate(scan, X, tol), scan.locate(X, tol))
+    # each cell lists every region its states may lie in, in increasing order
+    inside = np.stack([(X @ r.polytope.A.T - r.polytope.b).max(axis=1) <= index.margin for r in part.regions], 1)
+    cell = np.flatnonzero(np.all((X >= lb) & (X < ub), axis=1))
+    flat = np.ravel_multi_index(tuple(((X[cell] - lb) * index.inv_step).astype(int).T), tuple(index.shape))
+    for n, c in zip(cell, flat):
+        listed = index.regions[index.ptr[c]:index.ptr[c + 1]]
+        assert set(np.flatnonzero(inside[n])) <= set(listed) and np.all(np.diff(listed) > 0)
+    assert np.diff(index.ptr).mean() < 0.5 * len(part.regions) or len(part.regions) < 20
+
+
+def test_a_large_scan_builds_the_cell_index_once(monkeypatch):
+    monkeypatch.setattr(empc.lookup, "GRID_MIN_STATES", 1_000)
+    part = empc.solve_explicit(empc.examples.triple_integrator(N=5).to_mpqp())
+    lb, ub = part.domain.bounding_box()
+    X = np.random.default_rng(4).uniform(lb - 0.1 * (ub - lb), ub + 0.1 * (ub - lb), size=(3_000, 3))
+    reference = part.locator("scan").locate(X, 1e-9)
+    part.locate(X[:999], method="scan")
+    assert "_index" not in part.__dict__
+    np.testing.assert_array_equal(part.locate(X, method="scan"), reference)
+    index = part.__dict__["_index"]
+    part.evaluate(X, method="scan")
+    assert part.__dict__["_index"] is index and "_grid" not in part.__dict__
+    # beyond the index's margin the full scan answers: states 5e-4 outside, tol = 1e-3
+    V = part.domain.vertices()
+    out = V + 5e-4 * (V - V.mean(axis=0)) / np.linalg.norm(V - V.mean(axis=0), axis=1, keepdims=True)
+    Y = np.vstack([out] * 400)
+    assert (part.locate(Y, method="scan", tol=1e-3) >= 0).all()
+
+
 def _most_inside_reference(part, X, tol=1e-9):
     """The lookup rule in plain numpy over every region: the smallest worst row violation, ties
     to the lowest index, -1 beyond ``tol``; also whether the answer is clear of rounding (the
