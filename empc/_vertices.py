@@ -27,6 +27,16 @@ missed or the row is only weakly redundant); no basis with a condition number be
 ``MAX_CONDITION``; no edge without end (unbounded); at most ``max_bases`` bases; at most 64
 rows (bases are bit masks).
 
+The walk ends by construction, degenerate or not: a basis is keyed by the bit mask of its rows
+(a set, the same whatever the order of its positions or the pivots that reached it), each
+mask enters the queue once (the open-addressing table, at most half full, so each probe ends),
+and the queue holds at most ``max_bases`` bases; past that the region fails with
+``TOO_MANY_BASES`` and goes to Qhull.  A region's work is thus at most ``max_bases`` times
+``nx`` ratio tests of ``m`` rows, two pivots and a look-up among its degenerate vertices; no
+pivoting rule against cycling (Bland's, lexicographic) is needed, as no basis is left to
+revisit.  (Issue 15, a first lookup that never ended in 6 and 8 dimensions, was the caller's
+buffer that never grew: :func:`empc.lookup._walked_vertices`.)
+
 This module calls no compiled code of another module: numba's on-disk cache is invalidated by
 changes to a function's own file only (see :mod:`empc._locate`).
 
@@ -458,7 +468,9 @@ def region_vertices(A_rows, b_rows, row_ptr, interior, tol_rel, max_bases, start
     -------
     int
         The first region not answered: ``R`` when all were, less when ``V_out`` filled up
-        (the caller grows it and calls again from there).
+        (the caller grows it and calls again from there).  A region has at most
+        ``max_bases`` vertices (one a basis), so with ``V_out`` of ``ptr[r] + max_bases``
+        rows or more the call from the region ``r`` it stopped at answers ``r`` at least.
     """
     R, nx = len(row_ptr) - 1, A_rows.shape[1]
     m_max = 1

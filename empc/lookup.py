@@ -37,9 +37,11 @@ _BIG = 2**62
 DOMAIN_TOUCH_TOL = 1e-7
 #: Bases the compiled vertex walk visits per region before it leaves the region to Qhull.
 MAX_BASES = 20_000
-#: The walk serves partitions in at most this many dimensions, Qhull the others: on two of the
-#: degenerate fuzz problems in 6 and 8 dimensions it did not finish (session 9, not understood yet).
-MAX_WALK_DIM = 4
+#: The walk serves partitions in at most this many dimensions, Qhull the others: up to 8 the
+#: walk's first ``evaluate`` was faster on the measured partitions (random_mpc 5- to 8-D, the
+#: 5- to 8-D fuzz problems), in 10-D no faster (regions past ``MAX_BASES`` cost the walk, then
+#: Qhull).  (It was 4 while a first lookup in 6 and 8 dimensions did not end: issue 15.)
+MAX_WALK_DIM = 8
 #: A row is through a vertex within this fraction of the region's size, and the walk's
 #: degenerate vertices that close are one (Qhull's are merged at the same, :func:`vertices`).
 VERTEX_TOL = 1e-9
@@ -516,10 +518,15 @@ def _walked_vertices(regions, max_bases):
     ptr = np.zeros(len(regions) + 1, dtype=np.int64)
     status = np.zeros(len(regions), dtype=np.int64)
     start = 0
-    while start < len(regions):  # the buffer filled up: grow it, go on from the region it stopped at
-        if start > 0:
-            V = np.concatenate([V, np.empty_like(V)])
+    while start < len(regions):
         start = _vertices.region_vertices(A, b, row_ptr, interior, VERTEX_TOL, max_bases, start, V, ptr, status)
+        if start < len(regions):
+            # the buffer filled up at region `start`: grow it so that this region fits whatever
+            # its count (a region has at most max_bases vertices, one a basis), so every call
+            # passes the region it stopped at and the loop ends after len(regions) + 1 calls at most.
+            # (Growing only when start > 0 never grew it for a first region of more vertices than
+            # it held, and the loop called the walk on that region for ever: issue 15.)
+            V = np.concatenate([V, np.empty((max(len(V), ptr[start] + max_bases - len(V)), nx))])
     V.flags.writeable = False  # the regions' arrays are views of it
     for r in np.flatnonzero(status == _vertices.OK):
         out[r] = V[ptr[r]:ptr[r + 1]]

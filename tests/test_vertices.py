@@ -1,6 +1,7 @@
 """The compiled vertex walk (empc._vertices) against Qhull, on partitions and degenerate polytopes."""
 
 import itertools
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -10,6 +11,10 @@ import empc
 from empc import _vertices
 from empc._hrep import vertices as qhull_vertices
 from empc.lookup import _walked_vertices, region_vertices
+
+#: The first region of degenerate fuzz problems small_feasible_set_mpqp(2) (6-D, 28 rows, 521
+#: vertices) and (0) (8-D, 22 rows, 824 vertices), on which the first lookup never ended (issue 15).
+ISSUE_15 = Path(__file__).parent / "data" / "walk_issue15_regions.npz"
 
 # one xdist worker runs the modules that share conftest's solved problems (pyproject.toml)
 pytestmark = pytest.mark.xdist_group("solved_problems")
@@ -60,10 +65,8 @@ def test_the_walk_finds_qhulls_vertices_on_the_examples(name, example):
 
 
 @pytest.mark.parametrize("seed, nx, N", [(0, 5, 2), (8, 6, 2)])
-def test_the_walk_finds_qhulls_vertices_in_five_and_six_dimensions(random_problem, monkeypatch, seed, nx, N):
-    # the walk is right on these partitions, but region_vertices does not use it above
-    # MAX_WALK_DIM (it did not finish on two degenerate fuzz problems in 6 and 8 dimensions)
-    monkeypatch.setattr(empc.lookup, "MAX_WALK_DIM", 8)
+def test_the_walk_finds_qhulls_vertices_in_five_and_six_dimensions(random_problem, seed, nx, N):
+    assert empc.lookup.MAX_WALK_DIM >= nx  # region_vertices uses the walk there
     _, part = random_problem(seed, nx=nx, N=N)
     assert part.nx == nx and len(part) > 200
     assert_walk_matches_qhull(part, min_walked=0.95)
@@ -165,3 +168,66 @@ def test_max_bases_is_checked(bad):
     cube = region(np.vstack([np.eye(2), -np.eye(2)]), np.ones(4), [0.0, 0.0])
     with pytest.raises((empc.ArgumentError, empc.InvalidValueError), match="max_bases"):
         region_vertices([cube], max_bases=bad)
+
+
+def polygon(n, radius=1.0):
+    """A regular n-gon's region (n rows, n simple vertices) around the origin."""
+    angles = 2 * np.pi * np.arange(n) / n
+    return region(np.column_stack([np.cos(angles), np.sin(angles)]), np.full(n, radius), [0.0, 0.0])
+
+
+def counted_walk(monkeypatch, budget):
+    """Let ``_walked_vertices`` call the compiled walk at most ``budget`` times: the list of
+    calls made so far.  Where the driver loops for ever, the test fails instead of hanging."""
+    real, calls = _vertices.region_vertices, []
+
+    def bounded(*args):
+        calls.append(args[6])  # the region it starts from
+        if len(calls) > budget:
+            raise AssertionError(f"the walk was called {len(calls)} times, from regions {calls}")
+        return real(*args)
+
+    monkeypatch.setattr(_vertices, "region_vertices", bounded)
+    return calls
+
+
+@pytest.mark.parametrize("key", ["6d", "8d"])
+def test_a_first_region_with_more_vertices_than_the_buffer_is_walked(monkeypatch, key):
+    # issue 15: the driver's buffer holds 4 (nx + 1) vertices a region; it grew only when the
+    # walk stopped after the first region, so a first region with more (here 521 and 824 of
+    # 28 and 36 rows) was walked again and again, for ever (the driver, whatever the cap)
+    monkeypatch.setattr(empc.lookup, "MAX_WALK_DIM", 8)
+    data = np.load(ISSUE_15)
+    r = region(data[f"A_{key}"], data[f"b_{key}"], data[f"c_{key}"])
+    calls = counted_walk(monkeypatch, budget=2)
+    (V,) = _walked_vertices([r], 20_000)
+    assert calls == [0, 0]  # stopped once at the region, then a buffer it fits
+    assert V is not None and len(V) > 4 * (r.polytope.A.shape[1] + 1)
+    assert_same_points(V, qhull_vertices(r.polytope.A, r.polytope.b, r.interior_point))
+
+
+def test_the_buffer_grows_in_any_dimension_the_walk_serves(monkeypatch):
+    # the same loop in 2-D, within MAX_WALK_DIM: a 40-gon alone (buffer of 12 vertices), then
+    # behind a square (its 4 fit, the 40-gon stops the walk at region 1)
+    calls = counted_walk(monkeypatch, budget=4)
+    square = region(np.vstack([np.eye(2), -np.eye(2)]), np.ones(4), [0.0, 0.0])
+    (V,) = region_vertices([polygon(40)])
+    got = region_vertices([square, polygon(40)])
+    assert calls == [0, 0, 0, 1]
+    assert_same_points(V, qhull_vertices(polygon(40).polytope.A, np.ones(40), np.zeros(2)))
+    assert_same_points(got[1], V)
+    assert_same_points(got[0], np.array(list(itertools.product([-1.0, 1.0], repeat=2))))
+
+
+def test_a_region_past_the_work_bound_goes_to_qhull_behind_one_that_fills_the_buffer(monkeypatch):
+    # a 30-gon (30 bases) fills the buffer of 2 regions (24 vertices); the 60-gon behind it
+    # needs 60 bases, past max_bases = 40: the walk says TOO_MANY_BASES and Qhull answers it
+    small, large = polygon(30), polygon(60)
+    assert walk(large.polytope.A, large.polytope.b, [0, 0], max_bases=40)[1] == _vertices.TOO_MANY_BASES
+    calls = counted_walk(monkeypatch, budget=4)
+    walked = _walked_vertices([small, large], 40)
+    assert walked[0] is not None and walked[1] is None
+    got = region_vertices([small, large], max_bases=40)
+    assert calls == [0, 0, 0, 0]
+    for r, V in zip([small, large], got):
+        assert_same_points(V, qhull_vertices(r.polytope.A, r.polytope.b, r.interior_point))
