@@ -12,7 +12,9 @@ with Clarabel (empc's reference, with polishing) and with daqp (dual active set,
 ``bench`` extra), and the generated C code (``Partition.to_c`` in double, compiled with the
 system compiler, one ctypes call over the batch) where a compiler exists.  Prints ratios.
 ``--first-call`` adds the cost of the first ``evaluate`` of 3,000 states (vertices, the choice
-of ``auto`` and its build) on the largest partitions, each solved first: coupled_masses N=10
+of ``auto`` and its build), then of the first call of ``--n`` states (which builds the grid in
+front of the tree or the scan), the rate after it and the rate without the grids, on the
+largest partitions, each solved first: coupled_masses N=10
 (14,623 regions, 4-D), random_mpc(8, nx=6, N=2) and random_mpc(0, nx=6, N=3) (6-D).
 """
 
@@ -60,14 +62,18 @@ def best_rate(call, n, repeats=3):
 
 
 @contextlib.contextmanager
-def no_grid():
-    """Lookups without the law grid in front of the tree (a partition that has none yet)."""
+def no_grid(part=None):
+    """Lookups without the grids in front of the tree and the scan: none is built, and those
+    ``part`` holds are set aside."""
     saved = empc.lookup.GRID_MIN_STATES
+    grids = {k: part.__dict__.pop(k) for k in ("_grid", "_index") if k in part.__dict__} if part else {}
     empc.lookup.GRID_MIN_STATES = 2**62
     try:
         yield
     finally:
         empc.lookup.GRID_MIN_STATES = saved
+        if part:
+            part.__dict__.update(grids)
 
 
 def lookup_rate(part, X, method, repeats=3):
@@ -75,24 +81,37 @@ def lookup_rate(part, X, method, repeats=3):
     return best_rate(lambda: part.evaluate_and_jacobian(X, method=method), len(X), repeats)
 
 
-def first_call():
-    """Seconds of the first and second ``evaluate`` (auto) of 3,000 states on large partitions."""
+def first_call(n):
+    """Seconds of the first and second ``evaluate`` (auto) of 3,000 states on large partitions,
+    then of the first of ``n`` states (which builds a grid), the rate after it, and the rate
+    without the grids (20,000 states)."""
     problems = {"coupled_masses N=10": lambda: empc.examples.coupled_masses(N=10),
                 "random_mpc(8, nx=6, N=2)": lambda: empc.examples.random_mpc(8, nx=6, N=2),
                 "random_mpc(0, nx=6, N=3)": lambda: empc.examples.random_mpc(0, nx=6, N=3)}
-    print("\n| problem | regions | nx | auto | first evaluate s | second s |")
-    print("|---|---|---|---|---|---|")
+    print(f"\n| problem | regions | nx | auto | first evaluate s | second s | first of {n:,} states s | "
+          "then states/s | without the grids, states/s |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name, make in problems.items():
         part = empc.solve_explicit(make().to_mpqp())
         lb, ub = part.domain.bounding_box()
-        X = np.random.default_rng(1).uniform(lb, ub, size=(3000, part.nx))
+        rng = np.random.default_rng(1)
+        X = rng.uniform(lb, ub, size=(3000, part.nx))
         t = time.perf_counter()
         part.evaluate(X)
         first = time.perf_counter() - t
         t = time.perf_counter()
         part.evaluate(X)
         second = time.perf_counter() - t
-        print(f"| {name} | {len(part)} | {part.nx} | {part._auto_method} | {first:.2f} | {second:.3f} |", flush=True)
+        big = rng.uniform(lb, ub, size=(n, part.nx))
+        t = time.perf_counter()
+        part.evaluate(big)  # builds the grid of auto's method, in up to GRID_MAX_DIM dimensions
+        big_first = time.perf_counter() - t
+        rate = best_rate(lambda part=part, big=big: part.evaluate(big), n, repeats=1)
+        with no_grid(part):
+            plain = best_rate(lambda part=part, big=big: part.evaluate(big[:20_000]), 20_000, repeats=1)
+        print(f"| {name} | {len(part)} | {part.nx} | {part._auto_method} | {first:.2f} | {second:.3f} | "
+              f"{big_first:.2f} | {rate:.3g} | {plain:.3g} |", flush=True)
+
 
 
 def main():
@@ -149,7 +168,7 @@ def main():
         print(f"| {name} | | | daqp per state | | | | {r_daqp:.3g} | 1× | |")
         print(f"| {name} | | | clarabel per state | | | | {r_clar:.3g} | | 1× |", flush=True)
     if args.first_call:
-        first_call()
+        first_call(args.n)
 
 
 if __name__ == "__main__":
