@@ -19,30 +19,18 @@ import numpy as np
 
 
 @numba.njit(cache=True, inline="always")
-def _worst_row(A_pad, b_pad, r, X, n):
-    """Largest violation ``max_i (A[r, i] x - b[r, i])`` of region ``r``'s padded rows at ``X[n]``."""
+def _worst_row(A_pad, b_pad, r, X, n, best, tol):
+    """Largest violation ``max_i (A[r, i] x - b[r, i])`` of region ``r``'s padded rows at
+    ``X[n]``, or ``+inf`` as soon as a row shows that the region cannot be chosen: its worst
+    row passes ``best`` or ``tol``.  A most-inside search gives the same answer with it, and
+    most candidates stop after a few rows."""
     worst = -np.inf
     for i in range(A_pad.shape[1]):
         s = 0.0
         for k in range(X.shape[1]):
             s += A_pad[r, i, k] * X[n, k]
         worst = max(worst, s - b_pad[r, i])
-    return worst
-
-
-@numba.njit(cache=True, inline="always")
-def _worst_row_below(A_pad, b_pad, r, X, n, best, tol):
-    """:func:`_worst_row`, or ``+inf`` as soon as a row shows that region ``r`` cannot be
-    chosen: its worst row reaches ``best`` (a tie keeps the earlier region) or passes
-    ``tol``.  A most-inside search over candidates in increasing order gives the same answer
-    with it, and most candidates stop after a few rows."""
-    worst = -np.inf
-    for i in range(A_pad.shape[1]):
-        s = 0.0
-        for k in range(X.shape[1]):
-            s += A_pad[r, i, k] * X[n, k]
-        worst = max(worst, s - b_pad[r, i])
-        if worst >= best or worst > tol:
+        if worst > best or worst > tol:
             return np.inf
     return worst
 
@@ -56,7 +44,7 @@ def _most_inside(X, n, cand, leaf, A_pad, b_pad, tol):
         r = cand[leaf, j]
         if r < 0:
             break
-        w = _worst_row_below(A_pad, b_pad, r, X, n, best, tol)
+        w = _worst_row(A_pad, b_pad, r, X, n, best, tol)
         if w < best:  # ties keep the lower index
             best, chosen = w, r
     return chosen
@@ -92,7 +80,7 @@ def _scan_one(X, n, lb, ub, A_pad, b_pad, tol):
                 inbox = False
                 break
         if inbox:
-            w = _worst_row_below(A_pad, b_pad, r, X, n, best, tol)
+            w = _worst_row(A_pad, b_pad, r, X, n, best, tol)
             if w < best:  # regions in increasing order: ties keep the lower index
                 best, chosen = w, r
     return chosen
@@ -200,7 +188,7 @@ def cell_scan_locate(X, lo, inv_step, shape, ptr, cell_regions, lb, ub, A_pad, b
         best, chosen = np.inf, -1
         for e in range(ptr[cell], ptr[cell + 1]):
             r = cell_regions[e]
-            w = _worst_row_below(A_pad, b_pad, r, X, n, best, tol)
+            w = _worst_row(A_pad, b_pad, r, X, n, best, tol)
             if w < best:  # increasing order: ties keep the lower index
                 best, chosen = w, r
         out[n] = chosen
@@ -261,7 +249,7 @@ def _most_inside_near(X, n, M, c, child, leaf_candidates, A_pad, b_pad, tol, rea
                 r = leaf_candidates[leaf, j]
                 if r < 0:
                     break
-                w = _worst_row(A_pad, b_pad, r, X, n)
+                w = _worst_row(A_pad, b_pad, r, X, n, best, tol)
                 if w < best or (w == best and r < chosen):  # ties keep the lower index
                     best, chosen = w, r
             continue
