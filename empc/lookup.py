@@ -47,11 +47,14 @@ MAX_WALK_DIM = 8
 VERTEX_TOL = 1e-9
 #: Row violations formed at once by :class:`RegionStack` (32 MiB).
 CHUNK_ENTRIES = 2**22
-#: Cells of the law grid in front of the tree (:class:`LawGrid`; 16 bytes each and its crossing
-#: rows, about 4-5 MiB), in
-#: at most ``GRID_MAX_DIM`` dimensions (in 6-D it would have 8 cells per axis, too coarse to
-#: decide anything), built by the first law lookup of at least ``GRID_MIN_STATES`` states,
-#: which its build (about 0.1 s in 4-D) costs less than it saves.
+#: Cells of the grids in front of the tree (:class:`LawGrid`, 16 bytes a cell and its crossing
+#: rows: 4-6 MiB on the benchmark partitions) and the scan (:class:`CellIndex`), in at most
+#: ``GRID_MAX_DIM`` dimensions: in 6-D a grid has 8 cells per axis, and the cell index of the
+#: 4,514-region 6-state partition took 12 s to build.  A grid is built by the first lookup of
+#: at least ``GRID_MIN_STATES`` states.  Its build (0.04-0.11 s for the law grid on the
+#: benchmark partitions, 0.6 s for the cell index of the 14,623 regions of coupled_masses N=10)
+#: can cost more than that call saves, once: a call of 10⁶ states, or the calls that follow,
+#: repay it (``benchmarks/RESULTS.md``).
 GRID_CELLS = 2**18
 GRID_MAX_DIM = 4
 GRID_MIN_STATES = 2**16
