@@ -287,8 +287,8 @@ class Partition(KeepsArraysReadOnly):
 
     def _cell_index(self, n_points):
         """The scan's :class:`empc.lookup.CellIndex`, built and cached as :meth:`_law_grid`
-        is (on the 14,623 regions of coupled_masses N=10 it locates 600 times faster than the
-        scan alone, and costs about 0.6 s to build)."""
+        is (on the 14,623 regions of coupled_masses N=10 it located 2.85e6 states/s against
+        2.31e4 for the scan alone, and took about 0.6 s to build: ``benchmarks/RESULTS.md``)."""
         box = self._grid_box(n_points, "_index")
         if box is not None:
             self.__dict__["_index"] = CellIndex.build(self.locator("scan"), *box)
