@@ -28,6 +28,7 @@ import pickle
 import sys
 import time
 import uuid
+from typing import NamedTuple
 
 import numpy as np
 
@@ -41,7 +42,7 @@ from .partition import EnumerationStatus, FacetKind, Partition
 from .polytope import Polytope
 from .solvers import LPStatus, solve_lp
 
-#: Candidates per task when a wave is spread over an executor (smaller waves go serially).
+#: Candidates per task when candidates are spread over an executor (fewer go serially).
 CHUNK = 256
 #: Candidates evaluated at once by the serial search (bounds the work past a deadline).
 SERIAL_CHUNK = 64
@@ -179,30 +180,49 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
     """Explicit solution by the combinatorial search; options as for :func:`empc.solve_explicit`.
 
     ``clock`` (seconds, monotonic) is read before every candidate; the tests pass a fake one.
+    On an executor the parameter set is cut into boxes searched apart
+    (:func:`empc._subboxes.solve_in_boxes`).
     """
+    if executor is not None:
+        from ._subboxes import solve_in_boxes  # it calls back into this module
+
+        return solve_in_boxes(mpqp, region_tol=region_tol, max_regions=max_regions, time_limit=time_limit,
+                              executor=executor, progress=progress, exhaustive=exhaustive, clock=clock)
     t0 = clock()
-    deadline = t0 + time_limit
     P = to_mpldp(mpqp)
     # full-dimensional: a Chebyshev radius above region_tol × the bounding box's longest side
-    region_radius = 2.0 * region_tol
+    search = search_regions(mpqp, P, 2.0 * region_tol, max_regions, t0 + time_limit, progress, exhaustive, clock)
+    return finish(mpqp, P, search.regions, search.status, search.stats, t0, clock, region_tol)
+
+
+class Search(NamedTuple):
+    """What :func:`search_regions` found: the regions, the candidate (mpLDP rows) each came
+    from, the status and the counters."""
+
+    regions: list
+    candidates: list
+    status: EnumerationStatus
+    stats: dict
+
+
+def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exhaustive, clock):
+    """The connected-graph search of ``mpqp``'s mpLDP ``P``, in one process: regions whose
+    Chebyshev radius (in ``P``'s units) exceeds ``region_radius``, until ``deadline`` (a
+    ``clock`` reading) or ``max_regions``."""
     x0 = _interior_point(mpqp, P)
     start = _start_set(mpqp, P, x0)
 
     visited = {start}
     wave = [start]
-    regions, seen_regions = [], set()
+    regions, candidates, seen_regions = [], [], set()
     stats = dict(candidates=0, by_daqp=0, lps=0, dependent=0, infeasible=0, thin=0, full_dimensional=0, duplicates=0,
-                 waves=0, parallel_waves=0)
+                 waves=0)
     status = EnumerationStatus.COMPLETE
     meter = _Progress(progress, clock)
-    shared = None  # (token, pickled problem) for the tasks of an executor, made once
     while wave and status is EnumerationStatus.COMPLETE:
         stats["waves"] += 1
-        stats["parallel_waves"] += executor is not None and len(wave) >= 2 * CHUNK
         nxt = []
-        if executor is not None and len(wave) >= 2 * CHUNK and shared is None:
-            shared = (uuid.uuid4().hex, pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL))
-        outcomes = _outcomes(P, mpqp, wave, executor, region_radius, exhaustive, shared)
+        outcomes = _outcomes(P, mpqp, wave, None, region_radius, exhaustive)
         for active, out in zip(wave, outcomes):
             if clock() > deadline:  # before taking this candidate into the result
                 status = EnumerationStatus.TIME_LIMIT
@@ -220,6 +240,7 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
                 else:
                     seen_regions.add(out.key)
                     regions.append(out.region)
+                    candidates.append(active)
             for j in out.adds:  # sorted tuples: j inserted in order, or removed
                 k = bisect.bisect(active, j)
                 child = active[:k] + (j,) + active[k:]
@@ -235,15 +256,27 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
             meter.show(len(regions), stats["candidates"], len(nxt))
         outcomes.close()
         wave = nxt
+    meter.show(len(regions), stats["candidates"], len(wave), final=True)
+    return Search(regions, candidates, status, stats)
+
+
+def finish(mpqp, P, regions, status, stats, t0, clock, region_tol):
+    """The :class:`Partition` of a search's ``regions``, with the feasible set recorded when
+    the search is complete."""
     if not regions and status is EnumerationStatus.COMPLETE:
         raise InfeasibleError("no full-dimensional critical region was found: the feasible set may be thinner "
                               f"than region_tol = {region_tol:g} of its bounding box")
-    meter.show(len(regions), stats["candidates"], len(wave), final=True)
     scale = 2.0 * P.s
     feasible = _feasible_set(mpqp, regions, scale) if status is EnumerationStatus.COMPLETE else None
     stats["seconds"] = clock() - t0
     stats["scale"] = scale
     return Partition(tuple(regions), mpqp, status, stats, feasible)
+
+
+def shared_problem(P, mpqp):
+    """``(token, pickled (P, mpqp))``, which the tasks of one search carry
+    (:func:`empc._candidates.evaluate_shared`)."""
+    return uuid.uuid4().hex, pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def _start_set(mpqp, P, x0):

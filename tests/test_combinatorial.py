@@ -204,16 +204,22 @@ def test_progress_line(capsys, example):
 # ----------------------------------------------------------------------------- parallel
 @pytest.fixture
 def small_chunks(monkeypatch):
-    monkeypatch.setattr(_combinatorial, "CHUNK", 16)  # so that the waves really are split
+    monkeypatch.setattr(_combinatorial, "CHUNK", 16)  # so that the regions solved again are spread
+
+
+def same_as_serial(parallel, serial, boxes=2):
+    assert parallel.status is EnumerationStatus.COMPLETE
+    assert parallel.stats["boxes"] == boxes and parallel.stats["resolved"] > 0  # some regions were cut
+    assert [r.active_set for r in parallel.regions] == sorted(r.active_set for r in serial.regions)
+    same_regions(parallel, serial)
+    assert parallel.feasible_set.n_constraints == serial.feasible_set.n_constraints
 
 
 def test_process_pool_gives_the_serial_partition(small_chunks, example):
     q, serial = example("coupled_masses_N3")
     with concurrent.futures.ProcessPoolExecutor(2) as pool:
         parallel = empc.solve_explicit(q, executor=pool)
-    assert parallel.stats["parallel_waves"] > 0
-    assert [r.active_set for r in parallel.regions] == [r.active_set for r in serial.regions]
-    same_regions(parallel, serial)
+    same_as_serial(parallel, serial)
 
 
 def test_dask_cluster_gives_the_serial_partition(small_chunks, example):
@@ -223,9 +229,50 @@ def test_dask_cluster_gives_the_serial_partition(small_chunks, example):
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         parallel = empc.solve_explicit(q, executor=client.get_executor())
-    assert parallel.stats["parallel_waves"] > 0
-    assert [r.active_set for r in parallel.regions] == [r.active_set for r in serial.regions]
-    same_regions(parallel, serial)
+    same_as_serial(parallel, serial)
+
+
+@pytest.mark.parametrize("name, workers", [("triple_integrator_N5", 3), ("random_nx3_seed1", 4),
+                                           ("double_integrator_N3", 2)])
+def test_every_number_of_boxes_gives_the_serial_partition(name, workers, small):
+    # threads: the boxes are searched apart all the same, and the test stays cheap
+    q, serial = small(name)
+    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+        parallel = empc.solve_explicit(q, executor=pool)
+        exhaustive = empc.solve_explicit(q, executor=pool, exhaustive=True)
+    same_as_serial(parallel, serial, boxes=workers)
+    assert keys(exhaustive) == keys(serial)
+
+
+def test_boxes_keep_the_serial_runs_thinness_bound(example):
+    # the boxes are searched with half the bound (a cut may halve a region's ball): regions
+    # near the bound are decided again on the whole problem, so a bound that cuts through
+    # the regions' radii keeps exactly the serial run's regions
+    q, full = example("triple_integrator_N5")
+    radii = np.sort([r.radius / full.stats["scale"] for r in full.regions])
+    region_tol = 1.5 * float(np.median(radii))
+    serial = empc.solve_explicit(q, region_tol=region_tol)
+    assert 0 < len(serial.regions) < len(full.regions)
+    assert np.any((radii > region_tol / 2) & (radii <= region_tol))  # would pass in a box
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        parallel = empc.solve_explicit(q, executor=pool, region_tol=region_tol)
+    assert keys(parallel) == keys(serial)
+
+
+def test_limits_hold_across_boxes(example, capsys):
+    q, serial = example("triple_integrator_N5")
+    exact = {r.active_set: r for r in serial.regions}
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        for limit in (1, 7, len(serial.regions) - 1):
+            part = empc.solve_explicit(q, executor=pool, max_regions=limit)
+            assert len(part.regions) == limit and part.status is EnumerationStatus.REGION_LIMIT
+            assert set(keys(part)) <= set(exact)
+        part = empc.solve_explicit(q, executor=pool, time_limit=1e-4)
+        assert part.status is EnumerationStatus.TIME_LIMIT and part.feasible_set is None
+        for r in part.regions:  # every region kept is the serial one: no piece of a box
+            np.testing.assert_allclose(r.polytope.A, exact[r.active_set].polytope.A, atol=1e-12)
+        empc.solve_explicit(q, executor=pool, progress=True)
+    assert "box 1 of 2" in capsys.readouterr().err
 
 
 def test_thin_region_keeps_daqps_rows_when_highs_gives_up(monkeypatch):
