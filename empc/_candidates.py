@@ -12,7 +12,6 @@ need.
 
 import enum
 import itertools
-import pickle
 from typing import NamedTuple
 
 import numpy as np
@@ -351,21 +350,3 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
     for c, region in zip(found, build_regions(P, mpqp, [out[c].region for c in found])):
         out[c] = out[c]._replace(region=region)
     return out
-
-
-#: The problems a worker process has unpickled, by token (a worker serves one search at a
-#: time; the last few are kept so that interleaved searches do not thrash).
-_PROBLEMS = {}
-_PROBLEMS_KEPT = 4
-
-
-def evaluate_shared(token, blob, candidates, region_radius, exhaustive):
-    """:func:`evaluate` for a task on an executor: ``blob`` is the pickled ``(problem, mpqp)``,
-    unpickled once per worker process and search (``token``).  The driver pickles the problem
-    once per search instead of once per task, and sends bytes, which cost a copy only."""
-    if token not in _PROBLEMS:
-        while len(_PROBLEMS) >= _PROBLEMS_KEPT:
-            _PROBLEMS.pop(next(iter(_PROBLEMS)))
-        _PROBLEMS[token] = pickle.loads(blob)
-    problem, mpqp = _PROBLEMS[token]
-    return evaluate(problem, mpqp, candidates, region_radius, exhaustive)

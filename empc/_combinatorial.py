@@ -24,16 +24,14 @@ multiparametric quadratic programming", Automatica 47(9), 2011.
 """
 
 import bisect
-import pickle
 import sys
 import time
-import uuid
 from typing import NamedTuple
 
 import numpy as np
 
 from . import _daqp
-from ._candidates import Kind, evaluate, evaluate_shared
+from ._candidates import Kind, evaluate
 from ._critical_region import reaches
 from ._hrep import quantize, quantized_unique
 from ._mpldp import to_mpldp
@@ -42,8 +40,6 @@ from .partition import EnumerationStatus, FacetKind, Partition
 from .polytope import Polytope
 from .solvers import LPStatus, solve_lp
 
-#: Candidates per task when candidates are spread over an executor (fewer go serially).
-CHUNK = 256
 #: Candidates evaluated at once by the serial search (bounds the work past a deadline).
 SERIAL_CHUNK = 64
 #: Multipliers below this (relative) leave a row out of the start set.
@@ -222,7 +218,7 @@ def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exha
     while wave and status is EnumerationStatus.COMPLETE:
         stats["waves"] += 1
         nxt = []
-        outcomes = _outcomes(P, mpqp, wave, None, region_radius, exhaustive)
+        outcomes = _outcomes(P, mpqp, wave, region_radius, exhaustive)
         for active, out in zip(wave, outcomes):
             if clock() > deadline:  # before taking this candidate into the result
                 status = EnumerationStatus.TIME_LIMIT
@@ -273,12 +269,6 @@ def finish(mpqp, P, regions, status, stats, t0, clock, region_tol):
     return Partition(tuple(regions), mpqp, status, stats, feasible)
 
 
-def shared_problem(P, mpqp):
-    """``(token, pickled (P, mpqp))``, which the tasks of one search carry
-    (:func:`empc._candidates.evaluate_shared`)."""
-    return uuid.uuid4().hex, pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL)
-
-
 def _start_set(mpqp, P, x0):
     """The active set (mpLDP rows with a positive multiplier) of the problem at ``x0``.
 
@@ -296,24 +286,9 @@ def _start_set(mpqp, P, x0):
     return tuple(int(i) for i in np.flatnonzero(lam > START_MULTIPLIER_TOL * max(1.0, np.max(lam))))
 
 
-def _outcomes(P, mpqp, wave, executor, region_radius, exhaustive, shared=None):
-    """Yield the outcome of each candidate of a wave, in order, evaluating chunk by chunk.
-
-    Serially a chunk is evaluated only when its first outcome is asked for, so a search that
-    stops at a deadline has wasted at most one chunk; on an executor all chunks are submitted
-    at once and those not yet started are cancelled when the caller stops.  ``shared`` is the
-    ``(token, pickled (P, mpqp))`` its tasks carry (:func:`empc._candidates.evaluate_shared`).
-    """
-    if executor is None or len(wave) < 2 * CHUNK:
-        for start in range(0, len(wave), SERIAL_CHUNK):
-            yield from evaluate(P, mpqp, wave[start:start + SERIAL_CHUNK], region_radius, exhaustive)
-        return
-    token, blob = shared
-    futures = [executor.submit(evaluate_shared, token, blob, wave[i:i + CHUNK], region_radius, exhaustive)
-               for i in range(0, len(wave), CHUNK)]
-    try:
-        for f in futures:
-            yield from f.result()
-    finally:
-        for f in futures:
-            f.cancel()
+def _outcomes(P, mpqp, wave, region_radius, exhaustive):
+    """Yield the outcome of each candidate of a wave, in order, evaluating chunk by chunk: a
+    chunk is evaluated only when its first outcome is asked for, so a search that stops at a
+    deadline has wasted at most one chunk."""
+    for start in range(0, len(wave), SERIAL_CHUNK):
+        yield from evaluate(P, mpqp, wave[start:start + SERIAL_CHUNK], region_radius, exhaustive)

@@ -7,8 +7,10 @@ of a box's mpQP with active set ``A`` is the region of ``A`` cut by the box, so 
 the whole problem is found in a box it meets, as one piece or as several:
 
 * a region found whole (no cut among its facets) is the whole problem's region, kept as found;
-* a region cut by a box's rows is solved again on the whole problem from the candidate that
-  found it (:func:`empc._candidates.evaluate`), so that it is exact, once.
+* a region cut by a box's upper row is solved again on the whole problem, in that box's task,
+  from the candidate that found it (:func:`empc._candidates.evaluate`), so that it is exact,
+  once; one cut by a box's lower row only is left to the box below, and solved by the driver
+  where that box did not find it (its piece there too thin).
 
 A piece of a region holds a ball at least half as wide as the region's (a cut leaves one side
 of the ball at least half of it), so the boxes are searched with half the thinness bound, and
@@ -20,15 +22,16 @@ On coupled_masses N=10 the two halves held 8,788 and 8,178 pieces of the 14,623 
 halves cost about the same.
 """
 
+import pickle
 import sys
 import time
 from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 
-from ._candidates import Kind
-from . import _combinatorial
-from ._combinatorial import _COUNTER, _outcomes, finish, search_regions, shared_problem
+from ._candidates import Kind, evaluate
+from ._combinatorial import _COUNTER, finish, search_regions
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError
 from .partition import EnumerationStatus, FacetKind
@@ -50,62 +53,116 @@ def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progr
     deadline = t0 + time_limit
     P = to_mpldp(mpqp)
     region_radius = 2.0 * region_tol  # in P's units, as the serial search
-    bound_x = region_radius * P.s  # the same bound in the units of x
     boxes = _boxes(mpqp, P, _workers(executor))
-    futures = [executor.submit(search_box, box, bound_x / 2.0, max_regions, max(0.0, deadline - clock()),
-                               exhaustive) for box in boxes]
-    found, again, statuses = {}, {}, []
+    whole = pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL)
+    futures = [executor.submit(search_box, box, i, len(boxes), whole, region_radius, max_regions,
+                               max(0.0, deadline - clock()), exhaustive) for i, box in enumerate(boxes)]
+    found, settled, pending, statuses = {}, set(), {}, []
     stats = dict(boxes=len(boxes), resolved=0)
-    first_cut = mpqp.domain.n_constraints if mpqp.domain is not None else 0
-    origin_row = {int(j): i for i, j in enumerate(P.origin)}
     for i, future in enumerate(futures):
-        regions, candidates, status, box_stats = future.result()
-        statuses.append(status)
-        for name, value in box_stats.items():
+        result = future.result()
+        statuses.append(result.status)
+        for name, value in result.stats.items():
             stats[name] = stats.get(name, 0) + value
-        for region, rows in zip(regions, candidates):
-            key = region.active_set
-            if _is_cut(region, first_cut) or region.radius <= NEAR_THIN * bound_x or key in again:
-                found.pop(key, None)
-                again[key] = rows
-            else:
-                found[key] = region
+        for region in result.regions:
+            found.setdefault(region.active_set, region)
+        settled.update(result.settled)
+        pending.update(result.pending)
         if progress:
-            sys.stderr.write(f"box {i + 1} of {len(boxes)}: {len(regions):,} regions\n")
-    if any(j not in origin_row for rows in again.values() for j in rows):
-        raise AssertionError("a box's mpLDP has a row the whole problem's has not")  # to_mpldp merges by rows only
+            sys.stderr.write(f"box {i + 1} of {len(boxes)}: {len(result.regions):,} regions\n")
+    pending = {key: rows for key, rows in pending.items() if key not in settled}
     status = _combined(statuses)
-    if again and clock() > deadline:  # the pieces are not regions of the whole problem
+    if pending and clock() > deadline:  # pieces, not regions of the whole problem: left out
         status = EnumerationStatus.TIME_LIMIT
-    else:
-        stats["resolved"] = len(again)
-        candidates = [tuple(sorted(origin_row[j] for j in rows)) for rows in again.values()]
-        shared = shared_problem(P, mpqp) if len(candidates) >= 2 * _combinatorial.CHUNK else None  # else here
-        for out in _outcomes(P, mpqp, candidates, executor, region_radius, exhaustive, shared):
-            stats[_COUNTER[out.kind]] += 1
-            if out.kind is Kind.REGION:
-                found.setdefault(out.region.active_set, out.region)
-            elif out.kind is not Kind.THIN:
-                raise AssertionError(f"a region of a box's mpQP is a {out.kind.name} set of the whole problem")
+    elif pending:  # cut by a box's lower row only, and the box below did not find them
+        origin_row = {int(j): i for i, j in enumerate(P.origin)}
+        candidates = [tuple(sorted(origin_row[j] for j in rows)) for rows in pending.values()]
+        for region in _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
+            found.setdefault(region.active_set, region)
     regions = sorted(found.values(), key=lambda r: r.active_set)
     if len(regions) > max_regions:
         regions, status = regions[:max_regions], EnumerationStatus.REGION_LIMIT
     return finish(mpqp, P, regions, status, stats, t0, clock, region_tol)
 
 
-def search_box(mpqp, bound_x, max_regions, time_limit, exhaustive):
-    """The regions of a box's mpQP whose Chebyshev radius exceeds ``bound_x`` (units of x),
-    the candidate each came from (rows of the mpQP), the status and the counters; a task for
-    an executor.  A box that holds no interior point of the feasible set has no region."""
+class BoxResult(NamedTuple):
+    """What a box's search gives the driver.
+
+    Attributes
+    ----------
+    regions : list of Region
+        Regions of the whole problem: those found whole in the box, and those cut by its
+        upper row, solved again on the whole problem.
+    settled : set of tuple
+        The active sets (mpQP rows) the box solved again on the whole problem, regions or not.
+    pending : dict
+        Active set → candidate (mpQP rows) of the regions cut by the box's lower row only:
+        the box below solves them, unless it did not find them (too thin on its side).
+    status : EnumerationStatus
+    stats : dict
+    """
+
+    regions: list
+    settled: set
+    pending: dict
+    status: EnumerationStatus
+    stats: dict
+
+
+def search_box(mpqp, index, n_boxes, whole, region_radius, max_regions, time_limit, exhaustive):
+    """The search of box ``index`` of ``n_boxes`` (its mpQP ``mpqp``), a task for an executor.
+
+    ``whole`` is the pickled ``(P, mpqp)`` of the whole problem and ``region_radius`` its
+    thinness bound (in ``P``'s units).  The box is searched with half that bound (a cut may
+    halve a region's ball); a region found whole and clear of the bound is kept as found, and
+    one cut by the box's upper row, or near the bound, is solved again on the whole problem
+    from the candidate that found it.  A box that holds no interior point of the feasible set
+    has no region.
+    """
     t0 = time.perf_counter()
+    deadline = t0 + time_limit
+    P, whole_mpqp = pickle.loads(whole)
     try:
-        P = to_mpldp(mpqp)
-        search = search_regions(mpqp, P, bound_x / P.s, max_regions, t0 + time_limit, False, exhaustive,
+        B = to_mpldp(mpqp)
+        search = search_regions(mpqp, B, 0.5 * region_radius * P.s / B.s, max_regions, deadline, False, exhaustive,
                                 time.perf_counter)
     except InfeasibleError:
-        return [], [], EnumerationStatus.COMPLETE, {}
-    candidates = [tuple(int(j) for j in P.origin[list(active)]) for active in search.candidates]
-    return search.regions, candidates, search.status, search.stats
+        return BoxResult([], set(), {}, EnumerationStatus.COMPLETE, {})
+    first_cut = whole_mpqp.domain.n_constraints if whole_mpqp.domain is not None else 0
+    lower = first_cut if index > 0 else None
+    upper = first_cut + (index > 0) if index < n_boxes - 1 else None
+    kept, again, pending = [], {}, {}
+    for region, active in zip(search.regions, search.candidates):
+        rows = tuple(int(j) for j in B.origin[list(active)])
+        cuts = {s.index for sources in region.facet_sources for s in sources
+                if s.kind is FacetKind.DOMAIN and s.index >= first_cut}
+        if upper in cuts or (not cuts and region.radius <= NEAR_THIN * region_radius * P.s):
+            again[region.active_set] = rows
+        elif lower in cuts:
+            pending[region.active_set] = rows
+        else:
+            kept.append(region)
+    status, stats = search.status, dict(search.stats)
+    if again and time.perf_counter() > deadline:  # pieces: left out
+        return BoxResult(kept, set(), pending, EnumerationStatus.TIME_LIMIT, stats)
+    origin_row = {int(j): i for i, j in enumerate(P.origin)}
+    candidates = [tuple(sorted(origin_row[j] for j in rows)) for rows in again.values()]
+    kept += _whole_regions(P, whole_mpqp, candidates, region_radius, exhaustive, stats)
+    return BoxResult(kept, set(again), pending, status, stats)
+
+
+def _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
+    """The regions of the whole problem (mpLDP ``P``) from ``candidates`` that gave regions of
+    a box's mpQP: each is a region or, near the thinness bound, a thin set of the whole."""
+    stats["resolved"] = stats.get("resolved", 0) + len(candidates)
+    out = []
+    for outcome in evaluate(P, mpqp, candidates, region_radius, exhaustive) if candidates else []:
+        stats[_COUNTER[outcome.kind]] += 1
+        if outcome.kind is Kind.REGION:
+            out.append(outcome.region)
+        elif outcome.kind is not Kind.THIN:
+            raise AssertionError(f"a region of a box's mpQP is a {outcome.kind.name} set of the whole problem")
+    return out
 
 
 def _boxes(mpqp, P, n):
@@ -129,12 +186,6 @@ def _boxes(mpqp, P, n):
             b.append([cuts[i]])
         out.append(replace(mpqp, domain=Polytope(np.vstack(A), np.concatenate(b))))
     return out
-
-
-def _is_cut(region, first_cut):
-    """Whether a box's row (a domain row from ``first_cut`` on) bounds ``region``."""
-    return any(s.kind is FacetKind.DOMAIN and s.index >= first_cut for sources in region.facet_sources
-               for s in sources)
 
 
 def _workers(executor):

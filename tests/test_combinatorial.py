@@ -3,14 +3,12 @@ search, honest limits under a fake clock, and parallel runs equal to the serial 
 
 import concurrent.futures
 import itertools
-import types
 
 import numpy as np
 import pytest
 
 import empc
 from empc import EnumerationStatus, MPQP, Polytope
-from empc import _combinatorial
 from empc._combinatorial import solve_combinatorial
 
 
@@ -202,11 +200,6 @@ def test_progress_line(capsys, example):
 
 
 # ----------------------------------------------------------------------------- parallel
-@pytest.fixture
-def small_chunks(monkeypatch):
-    monkeypatch.setattr(_combinatorial, "CHUNK", 16)  # so that the regions solved again are spread
-
-
 def same_as_serial(parallel, serial, boxes=2):
     assert parallel.status is EnumerationStatus.COMPLETE
     assert parallel.stats["boxes"] == boxes and parallel.stats["resolved"] > 0  # some regions were cut
@@ -215,14 +208,14 @@ def same_as_serial(parallel, serial, boxes=2):
     assert parallel.feasible_set.n_constraints == serial.feasible_set.n_constraints
 
 
-def test_process_pool_gives_the_serial_partition(small_chunks, example):
+def test_process_pool_gives_the_serial_partition(example):
     q, serial = example("coupled_masses_N3")
     with concurrent.futures.ProcessPoolExecutor(2) as pool:
         parallel = empc.solve_explicit(q, executor=pool)
     same_as_serial(parallel, serial)
 
 
-def test_dask_cluster_gives_the_serial_partition(small_chunks, example):
+def test_dask_cluster_gives_the_serial_partition(example):
     distributed = pytest.importorskip("distributed")
     q, serial = example("triple_integrator_N5")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -366,27 +359,3 @@ def test_a_facet_cutting_less_than_daqps_tolerance_is_kept():
     report = part.verify(n=5000, rng=np.random.default_rng(0))
     assert report.overlaps == 0 and report.holes == 0
     assert report.ok
-
-
-def test_a_worker_unpickles_the_problem_once_per_search(monkeypatch):
-    import pickle
-
-    from empc import _candidates
-    from empc._mpldp import to_mpldp
-
-    q = empc.examples.double_integrator().to_mpqp()
-    P = to_mpldp(q)
-    blob = pickle.dumps((P, q))
-    loads = []
-    monkeypatch.setattr(_candidates, "_PROBLEMS", {})
-    counting = types.SimpleNamespace(loads=lambda b: loads.append(1) or pickle.loads(b))
-    monkeypatch.setattr(_candidates, "pickle", counting)
-    candidates = [(), (0,), (1,)]
-    expected = _candidates.evaluate(P, q, candidates, 2e-6, False)
-    for _ in range(3):
-        out = _candidates.evaluate_shared("search-a", blob, candidates, 2e-6, False)
-        assert [(o.kind, o.adds, o.drops) for o in out] == [(o.kind, o.adds, o.drops) for o in expected]
-    assert len(loads) == 1
-    for token in "bcdef":  # at most _PROBLEMS_KEPT searches are kept
-        _candidates.evaluate_shared(token, blob, candidates, 2e-6, False)
-    assert len(_candidates._PROBLEMS) == _candidates._PROBLEMS_KEPT and "search-a" not in _candidates._PROBLEMS
