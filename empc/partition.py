@@ -279,28 +279,29 @@ class Partition(KeepsArraysReadOnly):
         """The tree's law grid (:class:`empc.lookup.LawGrid`), built by the first law lookup of
         at least ``lookup.GRID_MIN_STATES`` points, then cached; None before that, in more than
         ``lookup.GRID_MAX_DIM`` dimensions, and on a feasible set with no interior."""
-        box = self._grid_box(n_points, "_grid")
-        if box is not None:
-            D, d = self.feasible_set._unit[:2]
-            self.__dict__["_grid"] = LawGrid.build(self.locator("tree"), D, d, self.law_ids, *box)
+        if self._builds_grid(n_points, "_grid"):
+            lb, ub = self.feasible_set.bounding_box()
+            if np.all(ub > lb):
+                D, d = self.feasible_set._unit[:2]
+                self.__dict__["_grid"] = LawGrid.build(self.locator("tree"), D, d, self.law_ids, lb, ub)
         return self.__dict__.get("_grid")
 
     def _cell_index(self, n_points):
         """The scan's :class:`empc.lookup.CellIndex`, built and cached as :meth:`_law_grid`
         is (on the 14,623 regions of coupled_masses N=10 it located 2.85e6 states/s against
         2.31e4 for the scan alone, and took about 0.6 s to build: ``benchmarks/RESULTS.md``)."""
-        box = self._grid_box(n_points, "_index")
-        if box is not None:
-            self.__dict__["_index"] = CellIndex.build(self.locator("scan"), *box)
+        if self._builds_grid(n_points, "_index"):
+            scan = self.locator("scan")  # over the regions' boxes: no feasible set to compute
+            finite = np.all(np.isfinite(scan.lb) & np.isfinite(scan.ub), axis=1)
+            if finite.any():
+                lb, ub = scan.lb[finite].min(axis=0), scan.ub[finite].max(axis=0)
+                if np.all(ub > lb):
+                    self.__dict__["_index"] = CellIndex.build(scan, lb, ub)
         return self.__dict__.get("_index")
 
-    def _grid_box(self, n_points, name):
-        """The box ``(lb, ub)`` for a grid ``name`` not built yet that a lookup of
-        ``n_points`` points should build, else None."""
-        if name in self.__dict__ or n_points < lookup.GRID_MIN_STATES or self.nx > lookup.GRID_MAX_DIM:
-            return None
-        lb, ub = self.domain.bounding_box()
-        return (lb, ub) if np.all(ub > lb) else None
+    def _builds_grid(self, n_points, name):
+        """Whether a lookup of ``n_points`` points builds the grid ``name`` (not built yet)."""
+        return name not in self.__dict__ and n_points >= lookup.GRID_MIN_STATES and self.nx <= lookup.GRID_MAX_DIM
 
     @cached_property
     def _locators(self):
@@ -379,7 +380,10 @@ class Partition(KeepsArraysReadOnly):
         ----------
         points : array_like, shape (N, nx)
         method : {"auto", "scan", "tree"}
-            See :meth:`locator`.
+            See :meth:`locator`.  The first scan of at least ``lookup.GRID_MIN_STATES`` points
+            in up to ``lookup.GRID_MAX_DIM`` dimensions builds a :class:`empc.lookup.CellIndex`
+            over the regions' boxes, once, and later scans test each point against its cell's
+            regions only (the same answers).
         tol : float
             Distance a point may lie outside a region and still count as inside.
         strict : bool

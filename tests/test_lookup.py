@@ -315,6 +315,20 @@ def test_a_large_scan_builds_the_cell_index_once(monkeypatch):
     assert (part.locate(Y, method="scan", tol=1e-3) >= 0).all()
 
 
+def test_the_cell_index_of_a_partition_stopped_by_a_limit_needs_no_feasible_set(monkeypatch):
+    # over the regions' boxes: a stopped search records no feasible set, and projecting one
+    # for a grid's box could cost more than the search
+    monkeypatch.setattr(empc.lookup, "GRID_MIN_STATES", 1_000)
+    q = empc.examples.triple_integrator(N=5).to_mpqp()
+    part = empc.solve_explicit(q, max_regions=40)
+    assert part.feasible_set is None
+    monkeypatch.setattr(type(q), "feasible_set", lambda self: pytest.fail("projected the feasible set"))
+    scan = part.locator("scan")
+    X = np.random.default_rng(9).uniform(scan.lb.min(0) - 1, scan.ub.max(0) + 1, size=(3_000, 3))
+    np.testing.assert_array_equal(part.locate(X, method="scan"), scan.locate(X, 1e-9))
+    assert "_index" in part.__dict__
+
+
 def _most_inside_reference(part, X, tol=1e-9):
     """The lookup rule in plain numpy over every region: the smallest worst row violation, ties
     to the lowest index, -1 beyond ``tol``; also whether the answer is clear of rounding (the
