@@ -7,10 +7,10 @@ of a box's mpQP with active set ``A`` is the region of ``A`` cut by the box, so 
 the whole problem is found in a box it meets, as one piece or as several:
 
 * a region found whole (no cut among its facets) is the whole problem's region, kept as found;
-* a region cut by a box's upper row is solved again on the whole problem, in that box's task,
-  from the candidate that found it (:func:`empc._candidates.evaluate`), so that it is exact,
-  once; one cut by a box's lower row only is left to the box below, and solved by the driver
-  where that box did not find it (its piece there too thin).
+* a region cut by a box's row is solved again on the whole problem, in the task of one of the
+  two boxes beside the cut (half the regions each), from the candidate that found it
+  (:func:`empc._candidates.evaluate`), so that it is exact, once; the driver solves the few
+  that box did not find (their piece there too thin).
 
 A piece of a region holds a ball at least half as wide as the region's (a cut leaves one side
 of the ball at least half of it), so the boxes are searched with half the thinness bound, and
@@ -74,7 +74,7 @@ def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progr
     status = _combined(statuses)
     if pending and clock() > deadline:  # pieces, not regions of the whole problem: left out
         status = EnumerationStatus.TIME_LIMIT
-    elif pending:  # cut by a box's lower row only, and the box below did not find them
+    elif pending:  # the box that was to solve them did not find them
         origin_row = {int(j): i for i, j in enumerate(P.origin)}
         candidates = [tuple(sorted(origin_row[j] for j in rows)) for rows in pending.values()]
         for region in _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
@@ -92,12 +92,13 @@ class BoxResult(NamedTuple):
     ----------
     regions : list of Region
         Regions of the whole problem: those found whole in the box, and those cut by its
-        upper row, solved again on the whole problem.
+        rows that it solves again on the whole problem (:func:`_below_solves`).
     settled : set of tuple
         The active sets (mpQP rows) the box solved again on the whole problem, regions or not.
     pending : dict
-        Active set → candidate (mpQP rows) of the regions cut by the box's lower row only:
-        the box below solves them, unless it did not find them (too thin on its side).
+        Active set → candidate (mpQP rows) of the regions cut by a row of the box that the
+        box on the other side of the row solves, unless it did not find them (too thin on
+        its side): then the driver does.
     status : EnumerationStatus
     stats : dict
     """
@@ -115,9 +116,9 @@ def search_box(mpqp, index, n_boxes, whole, region_radius, max_regions, time_lim
     ``whole`` is the pickled ``(P, mpqp)`` of the whole problem and ``region_radius`` its
     thinness bound (in ``P``'s units).  The box is searched with half that bound (a cut may
     halve a region's ball); a region found whole and clear of the bound is kept as found, and
-    one cut by the box's upper row, or near the bound, is solved again on the whole problem
-    from the candidate that found it.  A box that holds no interior point of the feasible set
-    has no region.
+    one near the bound, or cut by a row of the box on the side this box solves
+    (:func:`_below_solves`), is solved again on the whole problem from the candidate that
+    found it.  A box that holds no interior point of the feasible set has no region.
     """
     t0 = time.perf_counter()
     deadline = t0 + time_limit
@@ -136,12 +137,15 @@ def search_box(mpqp, index, n_boxes, whole, region_radius, max_regions, time_lim
         rows = tuple(int(j) for j in B.origin[list(active)])
         cuts = {s.index for sources in region.facet_sources for s in sources
                 if s.kind is FacetKind.DOMAIN and s.index >= first_cut}
-        if upper in cuts or (not cuts and region.radius <= NEAR_THIN * region_radius * P.s):
+        if not cuts:
+            if region.radius <= NEAR_THIN * region_radius * P.s:
+                again[region.active_set] = rows
+            else:
+                kept.append(region)
+        elif cuts == {lower, upper} or (upper in cuts) == _below_solves(region.active_set):
             again[region.active_set] = rows
-        elif lower in cuts:
+        else:  # the box on the other side of its cut solves it
             pending[region.active_set] = rows
-        else:
-            kept.append(region)
     status, stats = search.status, dict(search.stats)
     if again and time.perf_counter() > deadline:  # pieces: left out
         return BoxResult(kept, set(), pending, EnumerationStatus.TIME_LIMIT, stats)
@@ -163,6 +167,13 @@ def _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
         elif outcome.kind is not Kind.THIN:
             raise AssertionError(f"a region of a box's mpQP is a {outcome.kind.name} set of the whole problem")
     return out
+
+
+def _below_solves(active_set):
+    """Whether the box below a cut solves again a region the cut crosses (else the box above):
+    half the regions each, by the parity of the active set's rows, so that both boxes of a
+    cut share its work."""
+    return sum(active_set) % 2 == 0
 
 
 def _boxes(mpqp, P, n):
