@@ -34,7 +34,7 @@ from ._candidates import Kind, evaluate
 from ._combinatorial import _COUNTER, finish, search_regions
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError
-from .partition import EnumerationStatus, FacetKind
+from .partition import EnumerationStatus, FacetKind, FacetSource, Region
 from .polytope import Polytope
 
 #: Each cut is moved by this fraction of a box's width off the box's even split, so that it
@@ -64,12 +64,13 @@ def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progr
         statuses.append(result.status)
         for name, value in result.stats.items():
             stats[name] = stats.get(name, 0) + value
-        for region in result.regions:
+        regions = _unpack(result.regions, mpqp.nu)
+        for region in regions:
             found.setdefault(region.active_set, region)
         settled.update(result.settled)
         pending.update(result.pending)
         if progress:
-            sys.stderr.write(f"box {i + 1} of {len(boxes)}: {len(result.regions):,} regions\n")
+            sys.stderr.write(f"box {i + 1} of {len(boxes)}: {len(regions):,} regions\n")
     pending = {key: rows for key, rows in pending.items() if key not in settled}
     status = _combined(statuses)
     if pending and clock() > deadline:  # pieces, not regions of the whole problem: left out
@@ -90,7 +91,7 @@ class BoxResult(NamedTuple):
 
     Attributes
     ----------
-    regions : list of Region
+    regions : PackedRegions
         Regions of the whole problem: those found whole in the box, and those cut by its
         rows that it solves again on the whole problem (:func:`_below_solves`).
     settled : set of tuple
@@ -128,7 +129,7 @@ def search_box(mpqp, index, n_boxes, whole, region_radius, max_regions, time_lim
         search = search_regions(mpqp, B, 0.5 * region_radius * P.s / B.s, max_regions, deadline, False, exhaustive,
                                 time.perf_counter)
     except InfeasibleError:
-        return BoxResult([], set(), {}, EnumerationStatus.COMPLETE, {})
+        return BoxResult(_pack([], mpqp.nx, mpqp.nz), set(), {}, EnumerationStatus.COMPLETE, {})
     first_cut = whole_mpqp.domain.n_constraints if whole_mpqp.domain is not None else 0
     lower = first_cut if index > 0 else None
     upper = first_cut + (index > 0) if index < n_boxes - 1 else None
@@ -148,11 +149,11 @@ def search_box(mpqp, index, n_boxes, whole, region_radius, max_regions, time_lim
             pending[region.active_set] = rows
     status, stats = search.status, dict(search.stats)
     if again and time.perf_counter() > deadline:  # pieces: left out
-        return BoxResult(kept, set(), pending, EnumerationStatus.TIME_LIMIT, stats)
+        return BoxResult(_pack(kept, mpqp.nx, mpqp.nz), set(), pending, EnumerationStatus.TIME_LIMIT, stats)
     origin_row = {int(j): i for i, j in enumerate(P.origin)}
     candidates = [tuple(sorted(origin_row[j] for j in rows)) for rows in again.values()]
     kept += _whole_regions(P, whole_mpqp, candidates, region_radius, exhaustive, stats)
-    return BoxResult(kept, set(again), pending, status, stats)
+    return BoxResult(_pack(kept, mpqp.nx, mpqp.nz), set(again), pending, status, stats)
 
 
 def _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
@@ -166,6 +167,84 @@ def _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
             out.append(outcome.region)
         elif outcome.kind is not Kind.THIN:
             raise AssertionError(f"a region of a box's mpQP is a {outcome.kind.name} set of the whole problem")
+    return out
+
+
+class PackedRegions(NamedTuple):
+    """Regions as a few stacked arrays, which a worker sends back in a fraction of the time
+    that pickling the :class:`Region` objects takes (5,505 regions: 0.11 s to pack against
+    0.49 s to pickle, and unpacking costs the driver about a third of unpickling).
+
+    ``counts`` holds, per region, its rows, its active constraints and its facet sources;
+    the other arrays stack the regions' fields in order (see :func:`_pack`).
+    """
+
+    counts: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    active: np.ndarray
+    L: np.ndarray
+    l: np.ndarray
+    Z: np.ndarray
+    z0: np.ndarray
+    P: np.ndarray
+    q: np.ndarray
+    r: np.ndarray
+    centre: np.ndarray
+    radius: np.ndarray
+    degenerate: np.ndarray
+    n_sources: np.ndarray
+    source_kind: np.ndarray
+    source_index: np.ndarray
+
+
+_KINDS = tuple(FacetKind)
+
+
+def _pack(regions, nx, nz):
+    """The :class:`PackedRegions` of ``regions`` (a list of :class:`Region`)."""
+    def stack(field, tail, dtype=float):
+        blocks = [np.asarray(field(r), dtype=dtype).reshape((-1, *tail)) for r in regions]
+        return np.concatenate(blocks) if blocks else np.zeros((0, *tail), dtype=dtype)
+
+    sources = [srcs for r in regions for srcs in r.facet_sources]
+    counts = np.array([(r.polytope.n_constraints, len(r.active_set)) for r in regions], dtype=np.int64)
+    return PackedRegions(
+        counts=counts.reshape(-1, 2),
+        A=stack(lambda r: r.polytope.A, (nx,)), b=stack(lambda r: r.polytope.b, ()),
+        active=stack(lambda r: r.active_set, (), np.int64),
+        L=stack(lambda r: r.L, (nx,)), l=stack(lambda r: r.l, ()),
+        Z=stack(lambda r: r.Z, (nz, nx)), z0=stack(lambda r: r.z0, (nz,)),
+        P=stack(lambda r: r.P, (nx, nx)), q=stack(lambda r: r.q, (nx,)), r=stack(lambda r: r.r, ()),
+        centre=stack(lambda r: r.interior_point, (nx,)), radius=stack(lambda r: r.radius, ()),
+        degenerate=stack(lambda r: r.degenerate, (), bool),
+        n_sources=np.array([len(srcs) for srcs in sources], dtype=np.int64),
+        source_kind=np.array([_KINDS.index(s.kind) for srcs in sources for s in srcs], dtype=np.int8),
+        source_index=np.array([s.index for srcs in sources for s in srcs], dtype=np.int64))
+
+
+def _unpack(packed, nu):
+    """The :class:`Region` objects of ``packed``: read-only views of its arrays."""
+    for arr in packed:
+        arr.setflags(write=False)
+    rows, actives = packed.counts[:, 0], packed.counts[:, 1]
+    row_end, active_end = np.cumsum(rows).tolist(), np.cumsum(actives).tolist()
+    source_end = np.cumsum(packed.n_sources).tolist()
+    kinds, indices = [_KINDS[k] for k in packed.source_kind.tolist()], packed.source_index.tolist()
+    active = packed.active.tolist()
+    out, row, act, src = [], 0, 0, 0
+    for i in range(len(rows)):
+        facets = []
+        for f in range(row, row_end[i]):
+            facets.append(tuple(FacetSource(kinds[e], indices[e]) for e in range(src, source_end[f])))
+            src = source_end[f]
+        out.append(Region(polytope=Polytope.trusted(packed.A[row:row_end[i]], packed.b[row:row_end[i]]),
+                          active_set=tuple(active[act:active_end[i]]), Z=packed.Z[i], z0=packed.z0[i],
+                          L=packed.L[act:active_end[i]], l=packed.l[act:active_end[i]], P=packed.P[i],
+                          q=packed.q[i], r=float(packed.r[i]), interior_point=packed.centre[i],
+                          radius=float(packed.radius[i]), facet_sources=tuple(facets),
+                          degenerate=bool(packed.degenerate[i]), nu=nu))
+        row, act = row_end[i], active_end[i]
     return out
 
 
