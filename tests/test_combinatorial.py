@@ -252,6 +252,29 @@ def test_boxes_keep_the_serial_runs_thinness_bound(example):
     assert keys(parallel) == keys(serial)
 
 
+def test_packed_regions_come_back_as_they_were(example):
+    from dataclasses import fields
+
+    from empc import _subboxes
+
+    q, part = example("coupled_masses_N3")
+    regions = list(part.regions[:40]) + [r for r in part.regions if r.degenerate][:5]
+    back = _subboxes._unpack(_subboxes._pack(regions, q.nx, q.nz), q.nu)
+    assert len(back) == len(regions)
+    for a, b in zip(regions, back):
+        for f in fields(type(a)):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if f.name == "polytope":
+                np.testing.assert_array_equal(x.A, y.A)
+                np.testing.assert_array_equal(x.b, y.b)
+            elif isinstance(x, np.ndarray):
+                np.testing.assert_array_equal(x, y)
+                assert not y.flags.writeable
+            else:
+                assert x == y, f.name
+    assert _subboxes._unpack(_subboxes._pack([], q.nx, q.nz), q.nu) == []
+
+
 def test_limits_hold_across_boxes(example, capsys):
     q, serial = example("triple_integrator_N5")
     exact = {r.active_set: r for r in serial.regions}
