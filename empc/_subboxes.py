@@ -1,10 +1,11 @@
 """The combinatorial search spread over an executor by cutting the parameter set into boxes.
 
 The feasible set's longest side is cut into as many slabs ("boxes") as the executor has
-workers, and each box's mpQP (the mpQP with the box's rows added to its domain) is searched
-apart, with no shared state, by :func:`empc._combinatorial.search_regions`.  A critical region
-of a box's mpQP with active set ``A`` is the region of ``A`` cut by the box, so every region of
-the whole problem is found in a box it meets, as one piece or as several:
+workers, and each box (the whole problem's mpLDP with the box's rows added to its parameter
+rows, so that its rows, units and active sets are the whole problem's) is searched apart,
+with no shared state, by :func:`empc._combinatorial.search_regions`.  A critical region of a
+box with active set ``A`` is the region of ``A`` cut by the box, so every region of the whole
+problem is found in a box it meets, as one piece or as several:
 
 * a region found whole (no cut among its facets) is the whole problem's region, kept as found;
 * a region cut by a box's row is solved again on the whole problem, in the task of one of the
@@ -53,12 +54,12 @@ def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progr
     deadline = t0 + time_limit
     P = to_mpldp(mpqp)
     region_radius = 2.0 * region_tol  # in P's units, as the serial search
-    boxes = _boxes(mpqp, P, _workers(executor))
     whole = pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL)
-    futures = [executor.submit(search_box, box, i, len(boxes), whole, region_radius, max_regions,
-                               max(0.0, deadline - clock()), exhaustive) for i, box in enumerate(boxes)]
+    cuts = _cuts(P, _workers(executor), *_cut_sources(mpqp))
+    futures = [executor.submit(search_box, whole, rows, region_radius, max_regions, max(0.0, deadline - clock()),
+                               exhaustive) for rows in cuts]
     found, settled, pending, statuses = {}, set(), {}, []
-    stats = dict(boxes=len(boxes), resolved=0)
+    stats = dict(boxes=len(cuts), resolved=0)
     for i, future in enumerate(futures):
         result = future.result()
         statuses.append(result.status)
@@ -70,15 +71,13 @@ def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progr
         settled.update(result.settled)
         pending.update(result.pending)
         if progress:
-            sys.stderr.write(f"box {i + 1} of {len(boxes)}: {len(regions):,} regions\n")
-    pending = {key: rows for key, rows in pending.items() if key not in settled}
+            sys.stderr.write(f"box {i + 1} of {len(cuts)}: {len(regions):,} regions\n")
+    pending = {key: active for key, active in pending.items() if key not in settled}
     status = _combined(statuses)
     if pending and clock() > deadline:  # pieces, not regions of the whole problem: left out
         status = EnumerationStatus.TIME_LIMIT
     elif pending:  # the box that was to solve them did not find them
-        origin_row = {int(j): i for i, j in enumerate(P.origin)}
-        candidates = [tuple(sorted(origin_row[j] for j in rows)) for rows in pending.values()]
-        for region in _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
+        for region in _whole_regions(P, mpqp, list(pending.values()), region_radius, exhaustive, stats):
             found.setdefault(region.active_set, region)
     regions = sorted(found.values(), key=lambda r: r.active_set)
     if len(regions) > max_regions:
@@ -95,70 +94,74 @@ class BoxResult(NamedTuple):
         Regions of the whole problem: those found whole in the box, and those cut by its
         rows that it solves again on the whole problem (:func:`_below_solves`).
     settled : set of tuple
-        The active sets (mpQP rows) the box solved again on the whole problem, regions or not.
+        The active sets the box solved again on the whole problem, regions or not.
     pending : dict
-        Active set → candidate (mpQP rows) of the regions cut by a row of the box that the
+        Active set → candidate (mpLDP rows) of the regions cut by a row of the box that the
         box on the other side of the row solves, unless it did not find them (too thin on
         its side): then the driver does.
     status : EnumerationStatus
     stats : dict
     """
 
-    regions: list
+    regions: "PackedRegions"
     settled: set
     pending: dict
     status: EnumerationStatus
     stats: dict
 
 
-def search_box(mpqp, index, n_boxes, whole, region_radius, max_regions, time_limit, exhaustive):
-    """The search of box ``index`` of ``n_boxes`` (its mpQP ``mpqp``), a task for an executor.
+def search_box(whole, rows, region_radius, max_regions, time_limit, exhaustive):
+    """The search of one box, a task for an executor.
 
-    ``whole`` is the pickled ``(P, mpqp)`` of the whole problem and ``region_radius`` its
-    thinness bound (in ``P``'s units).  The box is searched with half that bound (a cut may
-    halve a region's ball); a region found whole and clear of the bound is kept as found, and
-    one near the bound, or cut by a row of the box on the side this box solves
-    (:func:`_below_solves`), is solved again on the whole problem from the candidate that
-    found it.  A box that holds no interior point of the feasible set has no region.
+    ``whole`` is the pickled ``(P, mpqp)`` of the whole problem, ``rows`` the box's
+    ``(A, b, sources)``, parameter rows added to ``P``'s (its cuts), and ``region_radius``
+    the thinness bound.  The box is searched with half the bound (a cut may halve a region's
+    ball); a region found whole and clear of the bound is kept as found, and one near the
+    bound, or cut by a row of the box on the side this box solves (:func:`_below_solves`),
+    is solved again on the whole problem from the candidate that found it.  A box that holds
+    no interior point of the feasible set has no region.
     """
     t0 = time.perf_counter()
     deadline = t0 + time_limit
-    P, whole_mpqp = pickle.loads(whole)
+    P, mpqp = pickle.loads(whole)
+    A, b, sources = rows
+    B = replace(P, theta_A=np.vstack([P.theta_A, A]), theta_b=np.concatenate([P.theta_b, b]),
+                theta_source=tuple(P.theta_source) + tuple(sources))
     try:
-        B = to_mpldp(mpqp)
-        search = search_regions(mpqp, B, 0.5 * region_radius * P.s / B.s, max_regions, deadline, False, exhaustive,
+        search = search_regions(mpqp, B, 0.5 * region_radius, max_regions, deadline, False, exhaustive,
                                 time.perf_counter)
     except InfeasibleError:
         return BoxResult(_pack([], mpqp.nx, mpqp.nz), set(), {}, EnumerationStatus.COMPLETE, {})
-    first_cut = whole_mpqp.domain.n_constraints if whole_mpqp.domain is not None else 0
-    lower = first_cut if index > 0 else None
-    upper = first_cut + (index > 0) if index < n_boxes - 1 else None
     kept, again, pending = [], {}, {}
+    lower, upper = _cut_sources(mpqp)
     for region, active in zip(search.regions, search.candidates):
-        rows = tuple(int(j) for j in B.origin[list(active)])
-        cuts = {s.index for sources in region.facet_sources for s in sources
-                if s.kind is FacetKind.DOMAIN and s.index >= first_cut}
+        cuts = {s for facet in region.facet_sources for s in facet if s in (lower, upper)}
         if not cuts:
             if region.radius <= NEAR_THIN * region_radius * P.s:
-                again[region.active_set] = rows
+                again[region.active_set] = active
             else:
                 kept.append(region)
-        elif cuts == {lower, upper} or (upper in cuts) == _below_solves(region.active_set):
-            again[region.active_set] = rows
+        elif len(cuts) == 2 or (upper in cuts) == _below_solves(region.active_set):
+            again[region.active_set] = active
         else:  # the box on the other side of its cut solves it
-            pending[region.active_set] = rows
+            pending[region.active_set] = active
     status, stats = search.status, dict(search.stats)
     if again and time.perf_counter() > deadline:  # pieces: left out
         return BoxResult(_pack(kept, mpqp.nx, mpqp.nz), set(), pending, EnumerationStatus.TIME_LIMIT, stats)
-    origin_row = {int(j): i for i, j in enumerate(P.origin)}
-    candidates = [tuple(sorted(origin_row[j] for j in rows)) for rows in again.values()]
-    kept += _whole_regions(P, whole_mpqp, candidates, region_radius, exhaustive, stats)
+    kept += _whole_regions(P, mpqp, list(again.values()), region_radius, exhaustive, stats)
     return BoxResult(_pack(kept, mpqp.nx, mpqp.nz), set(again), pending, status, stats)
+
+
+def _cut_sources(mpqp):
+    """The facet sources of a box's lower cut (``x_axis ≥ c``) and upper cut (``≤``): domain
+    rows past the mpQP's own."""
+    first = mpqp.domain.n_constraints if mpqp.domain is not None else 0
+    return FacetSource(FacetKind.DOMAIN, first), FacetSource(FacetKind.DOMAIN, first + 1)
 
 
 def _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
     """The regions of the whole problem (mpLDP ``P``) from ``candidates`` that gave regions of
-    a box's mpQP: each is a region or, near the thinness bound, a thin set of the whole."""
+    a box: each is a region or, near the thinness bound, a thin set of the whole."""
     stats["resolved"] = stats.get("resolved", 0) + len(candidates)
     out = []
     for outcome in evaluate(P, mpqp, candidates, region_radius, exhaustive) if candidates else []:
@@ -166,7 +169,7 @@ def _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
         if outcome.kind is Kind.REGION:
             out.append(outcome.region)
         elif outcome.kind is not Kind.THIN:
-            raise AssertionError(f"a region of a box's mpQP is a {outcome.kind.name} set of the whole problem")
+            raise AssertionError(f"a region of a box is a {outcome.kind.name} set of the whole problem")
     return out
 
 
@@ -255,26 +258,26 @@ def _below_solves(active_set):
     return sum(active_set) % 2 == 0
 
 
-def _boxes(mpqp, P, n):
-    """``n`` mpQPs, each ``mpqp`` with its domain cut to one slab of the feasible set's
-    bounding box along its longest side (``P``'s box, in the units of x)."""
-    lo, hi = P.centre + P.s * P.lo, P.centre + P.s * P.hi
-    axis = int(np.argmax(hi - lo))
-    width = (hi[axis] - lo[axis]) / n
-    cuts = lo[axis] + width * (np.arange(1, n) + CUT_OFFSET)
-    A0, b0 = (mpqp.domain.A, mpqp.domain.b) if mpqp.domain is not None else (np.zeros((0, mpqp.nx)), np.zeros(0))
-    e = np.zeros(mpqp.nx)
+def _cuts(P, n, lower, upper):
+    """The rows ``(A, b, sources)`` (``P``'s parameter units) that cut ``P``'s box into ``n``
+    slabs along its longest side; ``lower``, ``upper`` name a slab's two cuts."""
+    axis = int(np.argmax(P.hi - P.lo))
+    width = (P.hi[axis] - P.lo[axis]) / n
+    at = P.lo[axis] + width * (np.arange(1, n) + CUT_OFFSET)
+    e = np.zeros(P.ntheta)
     e[axis] = 1.0
     out = []
     for i in range(n):
-        A, b = [A0], [b0]
-        if i > 0:  # x_axis ≥ cut
-            A.append(-e[None])
-            b.append([-cuts[i - 1]])
-        if i < n - 1:  # x_axis ≤ cut
-            A.append(e[None])
-            b.append([cuts[i]])
-        out.append(replace(mpqp, domain=Polytope(np.vstack(A), np.concatenate(b))))
+        A, b, sources = [], [], []
+        if i > 0:  # θ_axis ≥ cut
+            A.append(-e)
+            b.append(-at[i - 1])
+            sources.append(lower)
+        if i < n - 1:  # θ_axis ≤ cut
+            A.append(e)
+            b.append(at[i])
+            sources.append(upper)
+        out.append((np.array(A).reshape(-1, P.ntheta), np.array(b, dtype=float), tuple(sources)))
     return out
 
 
