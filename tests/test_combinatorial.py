@@ -10,6 +10,7 @@ import pytest
 import empc
 from empc import EnumerationStatus, MPQP, Polytope
 from empc._combinatorial import solve_combinatorial
+from fuzz_problems import degenerate_mpqp
 
 
 # one xdist worker runs the modules that share conftest's solved problems (pyproject.toml)
@@ -273,6 +274,20 @@ def test_packed_regions_come_back_as_they_were(example):
             else:
                 assert x == y, f.name
     assert _subboxes._unpack(_subboxes._pack([], q.nx, q.nz), q.nu) == []
+
+
+@pytest.mark.parametrize("seed", [4, 6, 16, 40, 41, 0, 1, 2])
+def test_boxes_give_the_serial_partition_of_degenerate_problems(seed):
+    # duplicated, summed, scaled and zero rows: cutting the mpQP and presolving it again had
+    # merged rows differently on seeds 4, 6, 16, 40 and 41 (a box's region had a row the whole
+    # problem had merged away); the boxes are now the whole problem's mpLDP with rows added
+    q = degenerate_mpqp(seed)
+    serial = empc.solve_explicit(q)
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        parallel = empc.solve_explicit(q, executor=pool)
+    assert parallel.status is serial.status
+    assert [r.active_set for r in parallel.regions] == keys(serial)
+    same_regions(parallel, serial)
 
 
 def test_limits_hold_across_boxes(example, capsys):
