@@ -2,6 +2,7 @@
 
 Run:  python benchmarks/study_stalls.py [--quick] [--epochs 5000] [--inits 4] [--draws 3]
                                         [--test-draws 100] [--paper-epochs 50000] [--sizes 25 50]
+                                        [--trainings paper improved] [--weight-decay 0 1e-3]
 
 Part 1, on the data of ``ExperimentConfig()`` (seed 0: its S25 and S50 training sets, ten per
 size, drawn in the order of ``run_experiment``, and its test sets), the paper's protocol at
@@ -18,12 +19,13 @@ size, drawn in the order of ``run_experiment``, and its test sets), the paper's 
   spread of the test NMSE over initializations of the same set, and Spearman's rank
   correlation between training loss and test NMSE over those initializations.
 
-Part 2 (``--draws D``): the targets.  For data seeds 0 … D−1 the data of
+Part 2 (``--draws D``): the targets.  For data seeds F … F+D−1 (``--first-draw F``, 0) the data of
 ``ExperimentConfig(set_sizes=(S,), seed=d)`` (ten training sets, then the test set), the
 paper's protocol (``--paper-epochs``) and ``TrainConfig.improved()`` with γ = 1; each cell is
 also scored on ``--test-draws`` further test sets drawn the same way.  Printed: the cell on
 its own test set, the share of (training draw, test draw) pairs that beat the paper's Table
-1, the spread (max − min of the per-net dB) and the CPU seconds per cell.
+1, the spread (max − min of the per-net dB) and the CPU seconds per cell.  ``--weight-decay``
+runs each training of ``--trainings`` once per value of ``TrainConfig.weight_decay`` (default 0).
 
 NMSE in dB as in the paper: 10·log10 of the NMSE averaged over a cell's ten nets.  The CPU
 times are ``time.process_time`` (the machine may be shared).
@@ -31,6 +33,7 @@ times are ``time.process_time`` (the machine may be shared).
 
 import argparse
 import time
+from dataclasses import replace
 
 import numpy as np
 from scipy.stats import spearmanr
@@ -152,17 +155,21 @@ def choices(train, test, epochs, inits, names):
                   f"{loss.size} | {spread:.1f} | {rho:.2f} | {seconds:.0f} |", flush=True)
 
 
-def targets(problem, sizes, draws, test_draws, paper_epochs, improved):
+def targets(problem, sizes, draws, test_draws, paper_epochs, improved, trainings=("paper", "improved"),
+            decays=(0.0,), first_draw=0):
     print(f"\n## Targets: γ = 1 over {draws} training draws × {test_draws} test draws "
-          f"(paper: {paper_epochs} epochs; improved: {improved})\n")
+          f"(paper: {paper_epochs} epochs; improved: {improved}; weight decay {list(decays)})\n")
     print("| set | training | draw | cell dB (own test set) | pairs beating the paper | spread max − min per-net dB "
-          "| CPU s |")
-    print("|---|---|---|---|---|---|---|")
+          "| std of per-net dB | CPU s |")
+    print("|---|---|---|---|---|---|---|---|")
     for s in sizes:
         paper = PAPER_RESULTS["table1"][str(s)]["best_db"]
-        for label, config in (("paper", TrainConfig(max_epochs=paper_epochs)), ("improved", improved)):
+        bases = {"paper": TrainConfig(max_epochs=paper_epochs), "improved": improved}
+        runs = [(name if not wd else f"{name}, wd {wd:g}", replace(bases[name], weight_decay=wd))
+                for name in trainings for wd in decays]
+        for label, config in runs:
             beat, total = 0, 0
-            for d in range(draws):
+            for d in range(first_draw, first_draw + draws):
                 rng = np.random.default_rng(d)  # the draws of ExperimentConfig(set_sizes=(s,), seed=d)
                 train = [problem.draw(s, rng) for _ in range(NETS)]
                 tests = [problem.draw(100, rng) for _ in range(1 + test_draws)]
@@ -173,8 +180,8 @@ def targets(problem, sizes, draws, test_draws, paper_epochs, improved):
                 cells = np.array([cell_db(nets, range(NETS), t)[1] for t in tests])
                 beat, total = beat + int((cells < paper).sum()), total + len(cells)
                 print(f"| S{s} | {label} | {d} | {cell:.1f} | {(cells < paper).sum()} / {len(cells)} | "
-                      f"{db.max() - db.min():.1f} | {seconds:.0f} |", flush=True)
-            print(f"| S{s} | {label} | all | – | **{beat} / {total} ({100 * beat / total:.0f} %)** | – | – |",
+                      f"{db.max() - db.min():.1f} | {db.std():.1f} | {seconds:.0f} |", flush=True)
+            print(f"| S{s} | {label} | all | – | **{beat} / {total} ({100 * beat / total:.0f} %)** | – | – | – |",
                   flush=True)
 
 
@@ -186,9 +193,14 @@ def main():
     ap.add_argument("--only", nargs="*", choices=list(CHOICES), help="training choices of part 1 to run")
     ap.add_argument("--skip-part1", action="store_true")
     ap.add_argument("--draws", type=int, default=0, help="training draws of part 2 (0: skip it)")
+    ap.add_argument("--first-draw", type=int, default=0, help="data seed of part 2's first training draw")
     ap.add_argument("--test-draws", type=int, default=100, help="further test sets per training draw in part 2")
     ap.add_argument("--paper-epochs", type=int, default=50_000, help="epoch cap of the paper's protocol in part 2")
     ap.add_argument("--sizes", type=int, nargs="+", default=[25, 50], help="set sizes of part 2")
+    ap.add_argument("--trainings", nargs="+", choices=["paper", "improved"], default=["paper", "improved"],
+                    help="trainings of part 2")
+    ap.add_argument("--weight-decay", type=float, nargs="+", default=[0.0],
+                    help="values of TrainConfig.weight_decay in part 2, each with every training")
     args = ap.parse_args()
     if args.quick:
         args.epochs, args.inits, args.paper_epochs, args.test_draws = 300, 3, 300, 5
@@ -205,7 +217,8 @@ def main():
         trajectory(train, args.epochs)
         choices(train, tests, args.epochs, args.inits, args.only or list(CHOICES))
     if args.draws:
-        targets(problem, args.sizes, args.draws, args.test_draws, args.paper_epochs, improved)
+        targets(problem, args.sizes, args.draws, args.test_draws, args.paper_epochs, improved, args.trainings,
+                args.weight_decay, args.first_draw)
 
 
 if __name__ == "__main__":

@@ -33,6 +33,13 @@ class ParameterLayout:
     ----------
     widths : sequence of int
         ``(nx, h_1, …, h_L, nu)``.
+
+    Attributes
+    ----------
+    size : int
+        ``P``, the parameters per net.
+    weight_mask : ndarray, shape (P,)
+        1.0 at the entries of the weight matrices, 0.0 at the biases (for the weight decay).
     """
 
     def __init__(self, widths):
@@ -44,6 +51,23 @@ class ParameterLayout:
                                 n_out, n_in))
             off += n_out * (n_in + 1)
         self.size = off
+        self.weight_mask = np.zeros(self.size)
+        for sw, _, _, _ in self.slices:
+            self.weight_mask[sw] = 1.0
+
+    def weight_penalty(self, theta):
+        """Per-net sum of the squared weight-matrix entries (biases left out), shape (E,).
+
+        Parameters
+        ----------
+        theta : ndarray, shape (E, P)
+
+        Returns
+        -------
+        ndarray, shape (E,)
+            ``Σ_l ‖W_l‖_F²`` of each net; its gradient is ``2 theta * weight_mask``.
+        """
+        return (theta * theta * self.weight_mask).sum(axis=1)
 
     def views(self, theta):
         """``[(W (E, out, in), b (E, out)), …]`` as views into ``theta`` (E, P)."""

@@ -6,7 +6,8 @@ most 50,000 epochs.  :func:`train_ensemble` runs that protocol for many nets in 
 each with its own data, seed, batch order, optimizer state and stopping epoch;
 :func:`train_reference` is the same protocol as an ordinary PyTorch loop over one net, kept as
 the cross-check and as the benchmark's peer.  :class:`TrainConfig` also holds options beyond
-the paper (restarts, an L-BFGS polish, data-placed initial kinks), all off by default.
+the paper (restarts, an L-BFGS polish, data-placed initial kinks, weight decay), all off by
+default.
 """
 
 import time
@@ -90,6 +91,15 @@ class TrainConfig:
         sample ``i``'s weighs ``γ min(1, m / ‖u′_i‖²_F)``, with ``m`` the median over the
         net's training set (:func:`learn.losses.gradient_weights`), so that the few states
         with very large gains do not decide the fit.
+    weight_decay : float
+        ``λ ≥ 0``: the training objective of a net becomes its loss on its training set plus
+        ``λ Σ_l ‖W_l‖_F²`` over its weight matrices (not its biases), an L2 penalty (Krogh &
+        Hertz, "A simple weight decay can improve generalization", NIPS 1991).  ``0`` (the
+        paper's): none.  Each mini-batch of ``b`` of the net's ``n`` samples carries
+        ``λ (b/n) Σ‖W‖²``, so that the batches of an epoch add up to the full-set objective;
+        the stopping test (``stop_loss``), ``keep_best``, ``restarts``, the polish and
+        ``TrainedNets.final_loss`` all use the penalized objective.  A net then stops early
+        only where ``λ Σ‖W‖²`` alone is below ``stop_loss``.
     """
 
     hidden: tuple = DEFAULT_HIDDEN
@@ -106,6 +116,7 @@ class TrainConfig:
     polish_steps: int = 2000
     init: str = "torch"
     gradient_weights: str = "uniform"
+    weight_decay: float = 0.0
 
     def __post_init__(self):
         try:
@@ -134,6 +145,7 @@ class TrainConfig:
         if self.gradient_weights not in GRADIENT_WEIGHTS:
             raise InvalidValueError(f"gradient_weights must be one of {GRADIENT_WEIGHTS}, "
                                     f"got {self.gradient_weights!r}")
+        object.__setattr__(self, "weight_decay", as_positive(self.weight_decay, "weight_decay", strict=False))
 
     @classmethod
     def improved(cls, **overrides):
@@ -179,7 +191,8 @@ class TrainedNets(KeepsArraysReadOnly):
         Epochs each net trained for.
     final_loss : ndarray, shape (E,)
         The loss of the returned parameters on the net's whole training set (those at the
-        end, or with ``keep_best`` those of the best epoch).
+        end, or with ``keep_best`` those of the best epoch), with ``TrainConfig.weight_decay``
+        the penalized one.
     converged : ndarray of bool, shape (E,)
         Whether it stopped by reaching ``stop_loss`` (otherwise by the epoch cap).
     wall_time : float
@@ -431,12 +444,14 @@ def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
     S_full = stack_inputs(X).reshape(E, nx, 1 + nx, n_pad)
     schedule = _BatchSchedule(rngs, sizes, config.batch_size, n_pad - 1)
     B = config.batch_size
+    wd, mask = config.weight_decay, layout.weight_mask
 
     def full_loss(th_rows, nets):
         """Each net's loss on its whole training set (columns beyond the largest set cut)."""
         cols = sizes[nets].max()
         S, Tn, Wn = (A[nets][..., :cols].reshape(len(nets), A.shape[1], -1) for A in (S_full, T, Wt))
-        return sobolev_loss_and_grad(layout, th_rows, S, Tn, Wn, cols, grad=False)
+        loss = sobolev_loss_and_grad(layout, th_rows, S, Tn, Wn, cols, grad=False)
+        return loss + wd * layout.weight_penalty(th_rows) if wd else loss
 
     epochs = np.zeros(E, dtype=int)
     best_loss = np.full(E, np.inf)
@@ -452,12 +467,16 @@ def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
     t = 0
     while len(active):
         idx = schedule.take(active, chunk_steps)
+        if wd:  # each step's share b/n of the penalty: b real samples (not the pad) of the net's n
+            share = 2.0 * wd * (idx != n_pad - 1).sum(axis=2) / sizes[active][:, None]
         for k in range(chunk_steps):
             sel = idx[:, k]
             S_batch[:, :, 0, :] = np.take_along_axis(Xa, sel[:, None, :], axis=2)
             Tb = np.take_along_axis(Ta, sel[:, None, None, :], axis=3).reshape(len(active), nu, -1)
             Wb = np.take_along_axis(Wta, sel[:, None, None, :], axis=3).reshape(len(active), 1, -1)
             _, g = sobolev_loss_and_grad(layout, th, S_batch.reshape(len(active), nx, -1), Tb, Wb, B)
+            if wd:
+                g += share[:, k, None] * th * mask
             t += 1
             lr = config.lr if config.lr_final is None else config.lr_at((t - 1) // nba)
             adam_step(th, g, m, v, t, lr=lr, beta1=beta1, beta2=beta2, eps=config.eps)
@@ -487,6 +506,8 @@ def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
             converged[nets] = full[done] <= config.stop_loss
             keep = np.setdiff1d(np.arange(len(active)), rows)
             active, idx, nba = active[keep], idx[keep], nba[keep]
+            if wd:
+                share = share[keep]
             th, m, v, S_batch = th[keep], m[keep], v[keep], S_batch[keep]
             Xa, Ta, Wta = Xa[keep], Ta[keep], Wta[keep]
             if not len(active):
@@ -502,6 +523,9 @@ def _adam(layout, datasets, gammas, rngs, config, callback, chunk_steps):
                 rows = np.flatnonzero(sizes[nets] == n)
                 S, Tn, Wn = (A[nets[rows]][..., :n].reshape(len(rows), A.shape[1], -1) for A in (S_full, T, Wt))
                 f[rows], g[rows] = sobolev_loss_and_grad(layout, th_rows[rows], S, Tn, Wn, n)
+            if wd:
+                f += wd * layout.weight_penalty(th_rows)
+                g += 2.0 * wd * th_rows * mask
             return f, g
 
         polished, loss, _ = lbfgs(loss_and_grad, theta, config.polish_steps, _POLISH_MEMORY)
@@ -550,6 +574,11 @@ def train_reference(dataset, gamma, seed, config=TrainConfig()):
                        np.array([converged]), time.perf_counter() - start)
 
 
+def _weight_penalty(net):
+    """``Σ_l ‖W_l‖_F²`` of a :func:`learn.models.mlp` (biases left out), differentiable."""
+    return sum((lin.weight ** 2).sum() for lin in net[::2])
+
+
 def _net_params(net):
     return [(lin.weight.detach().numpy().copy(), lin.bias.detach().numpy().copy()) for lin in net[::2]]
 
@@ -562,6 +591,13 @@ def _reference_run(dataset, gamma, rng, config):
     w = (None if config.gradient_weights == "uniform"
          else torch.tensor(gradient_weights(dataset.du, config.gradient_weights)))
     n, B = len(dataset), config.batch_size
+    wd = config.weight_decay
+
+    def objective():
+        """The loss on the whole training set, with the weight penalty if any."""
+        loss = sobolev_loss(net, x, u, du, gamma, w)
+        return loss + wd * _weight_penalty(net) if wd else loss
+
     full, best, best_params = np.nan, np.inf, None
     for epoch in range(1, config.max_epochs + 1):
         for group in opt.param_groups:
@@ -570,10 +606,13 @@ def _reference_run(dataset, gamma, rng, config):
         for s in range(0, n, B):
             b = perm[s: s + B]
             opt.zero_grad()
-            sobolev_loss(net, x[b], u[b], du[b], gamma, None if w is None else w[b]).backward()
+            loss = sobolev_loss(net, x[b], u[b], du[b], gamma, None if w is None else w[b])
+            if wd:
+                loss = loss + wd * len(b) / n * _weight_penalty(net)
+            loss.backward()
             opt.step()
         with torch.no_grad():
-            full = float(sobolev_loss(net, x, u, du, gamma, w))
+            full = float(objective())
         if not np.isfinite(full):
             raise _diverged([0], epoch, [dataset], float(config.lr_at(epoch - 1)))
         if full < best:
@@ -589,13 +628,13 @@ def _reference_run(dataset, gamma, rng, config):
 
         def closure():
             lbfgs.zero_grad()
-            loss = sobolev_loss(net, x, u, du, gamma, w)
+            loss = objective()
             loss.backward()
             return loss
 
         lbfgs.step(closure)
         with torch.no_grad():
-            polished = float(sobolev_loss(net, x, u, du, gamma, w))
+            polished = float(objective())
         if polished < loss:
             params, loss = _net_params(net), polished
         converged = converged or loss <= config.stop_loss

@@ -1,5 +1,5 @@
 """learn.train's options beyond the paper's protocol: restarts, the L-BFGS polish, data-placed kinks,
-capped gradient weights."""
+capped gradient weights, weight decay."""
 
 from dataclasses import replace
 
@@ -29,15 +29,16 @@ def small_problem():
     return [affine_data(rng, 10), affine_data(rng, 25), random_data(rng, 12)]
 
 
-def recomputed_loss(nets, i, data, gamma, weights="uniform"):
-    """The Sobolev loss of net ``i`` on ``data``, from its returned parameters (numpy)."""
+def recomputed_loss(nets, i, data, gamma, weights="uniform", weight_decay=0.0):
+    """The Sobolev loss of net ``i`` on ``data`` (plus the weight penalty), from its returned parameters (numpy)."""
     h, J = data.x, np.broadcast_to(np.eye(2), (len(data), 2, 2))
     for l, (W, b) in enumerate(nets.params[i]):
         h, J = h @ W.T + b, np.einsum("oi,nij->noj", W, J)
         if l < len(nets.params[i]) - 1:
             h, J = h * (h > 0), J * (h > 0)[:, :, None]
     w = gradient_weights(data.du, weights)
-    return ((h - data.u) ** 2).sum() + gamma * (w[:, None, None] * (J - data.du) ** 2).sum()
+    penalty = weight_decay * sum((W ** 2).sum() for W, _ in nets.params[i])
+    return ((h - data.u) ** 2).sum() + gamma * (w[:, None, None] * (J - data.du) ** 2).sum() + penalty
 
 
 def test_the_paper_protocol_is_unchanged(small_problem):
@@ -63,13 +64,21 @@ def test_options_are_validated():
         TrainConfig(init="xavier")
     with pytest.raises(empc.InvalidValueError, match="gradient_weights"):
         TrainConfig(gradient_weights="huber")
+    for bad in (-1e-3, np.nan, np.inf):
+        with pytest.raises(empc.InvalidValueError, match="weight_decay"):
+            TrainConfig(weight_decay=bad)
+    with pytest.raises(empc.ArgumentError, match="weight_decay"):
+        TrainConfig(weight_decay="1e-3")
+    assert TrainConfig().weight_decay == 0.0 and TrainConfig.improved().weight_decay == 0.0
     assert TrainConfig.improved() == TrainConfig(**IMPROVED)
     assert TrainConfig.improved(max_epochs=7).max_epochs == 7
 
 
 @pytest.mark.parametrize("options", [dict(restarts=3), dict(polish="lbfgs", polish_steps=50),
                                      dict(init="data", restarts=2, polish="lbfgs", polish_steps=50),
-                                     dict(gradient_weights="capped", polish="lbfgs", polish_steps=20)])
+                                     dict(gradient_weights="capped", polish="lbfgs", polish_steps=20),
+                                     dict(weight_decay=1e-2, restarts=2, keep_best=True, polish="lbfgs",
+                                          polish_steps=20)])
 def test_each_net_is_the_same_alone_or_beside_others(small_problem, options):
     config = TrainConfig(hidden=(8, 8), max_epochs=30, **options)
     gammas, seeds = [0.0, 1.0, 0.5], [11, 12, 13]
@@ -81,7 +90,8 @@ def test_each_net_is_the_same_alone_or_beside_others(small_problem, options):
         # Adam's epoch losses sum over as many columns as the largest set beside the net: rounding
         assert together.final_loss[i] == pytest.approx(alone.final_loss[0], rel=1e-12)
         assert together.final_loss[i] == pytest.approx(
-            recomputed_loss(together, i, small_problem[i], gammas[i], config.gradient_weights), rel=1e-10)
+            recomputed_loss(together, i, small_problem[i], gammas[i], config.gradient_weights,
+                            config.weight_decay), rel=1e-10)
 
 
 def test_restarts_keep_the_lowest_training_loss_and_match_the_plain_loop(small_problem):
@@ -151,3 +161,49 @@ def test_capped_gradient_weights_train_as_the_plain_loop(small_problem):
     plain = train_reference(steep, 1.0, 5, config)
     assert ens.final_loss[0] == pytest.approx(plain.final_loss[0], rel=1e-8)
     assert ens.final_loss[0] == pytest.approx(recomputed_loss(ens, 0, steep, 1.0, "capped"), rel=1e-10)
+
+
+def test_weight_decay_zero_is_the_paper_protocol_to_the_bit(small_problem):
+    """``weight_decay=0.0`` takes no penalty path at all: the same bits as the default config."""
+    config = TrainConfig(hidden=(8, 8), max_epochs=40, polish="lbfgs", polish_steps=20)
+    default = train_ensemble(small_problem, [0.0, 1.0, 0.5], [11, 12, 13], config)
+    zero = train_ensemble(small_problem, [0.0, 1.0, 0.5], [11, 12, 13], replace(config, weight_decay=0.0))
+    assert np.array_equal(default.final_loss, zero.final_loss)
+    for net, net0 in zip(default.params, zero.params):
+        assert all(np.array_equal(W, W0) and np.array_equal(b, b0) for (W, b), (W0, b0) in zip(net, net0))
+
+
+@pytest.mark.parametrize("options", [dict(), dict(keep_best=True, restarts=2),
+                                     dict(polish="lbfgs", polish_steps=30)])
+def test_weight_decay_trains_as_the_plain_loop(small_problem, options):
+    # set 1 has 25 samples: five full batches; set 2 has 12: a padded last batch (2 of 5 samples)
+    for i in (1, 2):
+        config = TrainConfig(hidden=(8, 8), max_epochs=30, weight_decay=0.05, **options)
+        ens = train_ensemble([small_problem[i]], 1.0, [5], config)
+        plain = train_reference(small_problem[i], 1.0, 5, config)
+        assert ens.final_loss[0] == pytest.approx(recomputed_loss(ens, 0, small_problem[i], 1.0,
+                                                                  weight_decay=0.05), rel=1e-10)
+        if config.polish is None:  # the two polishes differ (torch's strong Wolfe search): Adam agrees
+            assert ens.final_loss[0] == pytest.approx(plain.final_loss[0], rel=1e-8)
+            for (W, b), (W1, b1) in zip(ens.params[0], plain.params[0]):
+                np.testing.assert_allclose(W, W1, atol=1e-10)
+                np.testing.assert_allclose(b, b1, atol=1e-10)
+        else:
+            assert plain.final_loss[0] == pytest.approx(recomputed_loss(plain, 0, small_problem[i], 1.0,
+                                                                        weight_decay=0.05), rel=1e-10)
+
+
+def test_a_large_weight_decay_shrinks_the_weights_and_not_the_biases(small_problem):
+    config = TrainConfig(hidden=(8, 8), max_epochs=200)
+    gammas, seeds = [0.0, 1.0, 0.5], [11, 12, 13]
+    plain = train_ensemble(small_problem, gammas, seeds, config)
+    decayed = train_ensemble(small_problem, gammas, seeds, replace(config, weight_decay=10.0))
+    for net, net_d in zip(plain.params, decayed.params):
+        # Σ‖W‖² from 9.0 / 9.6 / 10.5 to 0.56 / 2.9 / 0.33; Σ‖b‖² from 1.5 / 3.3 / 2.0 to 1.2 / 6.3 / 2.9
+        norm, norm_d = (sum((W ** 2).sum() for W, _ in p) for p in (net, net_d))
+        bias, bias_d = (sum((b ** 2).sum() for _, b in p) for p in (net, net_d))
+        assert norm_d < 0.35 * norm and bias_d > 0.7 * bias
+    # the penalty is part of the objective the polish minimizes
+    polished = train_ensemble(small_problem, gammas, seeds, replace(config, weight_decay=10.0, polish="lbfgs",
+                                                                     polish_steps=100))
+    assert np.all(polished.final_loss <= decayed.final_loss)
