@@ -54,6 +54,9 @@ CHOICES = {
     "L-BFGS polish": dict(polish="lbfgs"),
     "kinks through data": dict(init="data"),
     "kinks through data + polish": dict(init="data", polish="lbfgs"),
+    "weight decay 1e-4": dict(weight_decay=1e-4),
+    "weight decay 1e-3": dict(weight_decay=1e-3),
+    "weight decay 1e-2": dict(weight_decay=1e-2),
 }
 NETS = 10
 
@@ -160,8 +163,8 @@ def targets(problem, sizes, draws, test_draws, paper_epochs, improved, trainings
     print(f"\n## Targets: γ = 1 over {draws} training draws × {test_draws} test draws "
           f"(paper: {paper_epochs} epochs; improved: {improved}; weight decay {list(decays)})\n")
     print("| set | training | draw | cell dB (own test set) | pairs beating the paper | spread max − min per-net dB "
-          "| std of per-net dB | CPU s |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| std of per-net dB | worst net (dB) | CPU s |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for s in sizes:
         paper = PAPER_RESULTS["table1"][str(s)]["best_db"]
         bases = {"paper": TrainConfig(max_epochs=paper_epochs), "improved": improved}
@@ -180,8 +183,9 @@ def targets(problem, sizes, draws, test_draws, paper_epochs, improved, trainings
                 cells = np.array([cell_db(nets, range(NETS), t)[1] for t in tests])
                 beat, total = beat + int((cells < paper).sum()), total + len(cells)
                 print(f"| S{s} | {label} | {d} | {cell:.1f} | {(cells < paper).sum()} / {len(cells)} | "
-                      f"{db.max() - db.min():.1f} | {db.std():.1f} | {seconds:.0f} |", flush=True)
-            print(f"| S{s} | {label} | all | – | **{beat} / {total} ({100 * beat / total:.0f} %)** | – | – | – |",
+                      f"{db.max() - db.min():.1f} | {db.std():.1f} | {np.argmax(db)} ({db.max():.1f}) | "
+                      f"{seconds:.0f} |", flush=True)
+            print(f"| S{s} | {label} | all | – | **{beat} / {total} ({100 * beat / total:.0f} %)** | – | – | – | – |",
                   flush=True)
 
 
