@@ -7,6 +7,7 @@ Usage::
     empc-reproduce --system coupled_masses --quick   # the same protocol on the 4-state masses
     empc-reproduce --training improved   # data-placed kinks and an L-BFGS polish (TrainConfig.improved)
     empc-reproduce --system coupled_masses --gradient-weights capped   # no steep state decides the fit
+    empc-reproduce --weight-decay 1e-3   # an L2 penalty on the weights (beyond the paper)
     python -m learn.reproduce --out results/ --seed 0
 """
 
@@ -147,6 +148,9 @@ def main(argv=None):
     parser.add_argument("--gradient-weights", choices=["uniform", "capped"], default=None,
                         help="each sample's weight in the gradient term: uniform (the paper's) or capped at a "
                              "typical sample's (TrainConfig.gradient_weights)")
+    parser.add_argument("--weight-decay", type=float, default=None, metavar="LAMBDA",
+                        help="L2 penalty on the weight matrices (TrainConfig.weight_decay; the paper's: 0); "
+                             "1e-3 to 1e-2 beat Table 1 in every draw measured (benchmarks/RESULTS.md)")
     parser.add_argument("--no-progress", action="store_true", help="do not draw the progress bar")
     args = parser.parse_args(argv)
     make = ExperimentConfig.quick if args.quick else ExperimentConfig
@@ -154,7 +158,8 @@ def main(argv=None):
     if args.training == "improved":
         train = replace(train, **IMPROVED)  # on top of --quick's epoch cap
     given = dict(hidden=tuple(args.hidden) if args.hidden else None, lr_final=args.lr_final,
-                 keep_best=args.keep_best or None, gradient_weights=args.gradient_weights)
+                 keep_best=args.keep_best or None, gradient_weights=args.gradient_weights,
+                 weight_decay=args.weight_decay)
     train = replace(train, **{k: v for k, v in given.items() if v is not None})
     config = make(seed=args.seed, sampler=args.sampler, train=train)
     steps = max(-(-s // config.train.batch_size) for s in config.set_sizes) * config.train.max_epochs

@@ -29,12 +29,12 @@ def test_quick_reproduce_writes_everything(tmp_path, capsys):
 
 def test_training_options_reach_the_recorded_config(tmp_path):
     argv = ["--quick", "--out", str(tmp_path), "--no-progress", "--keep-best", "--lr-final", "1e-4",
-            "--hidden", "8", "8", "--training", "improved", "--gradient-weights", "capped"]
+            "--hidden", "8", "8", "--training", "improved", "--gradient-weights", "capped", "--weight-decay", "1e-3"]
     assert main(argv) == 0
     train = json.loads((tmp_path / "results.json").read_text())["config"]["train"]
     assert train["keep_best"] is True and train["lr_final"] == 1e-4 and train["hidden"] == [8, 8]
     assert train["polish"] == "lbfgs" and train["init"] == "data" and train["max_epochs"] == 300
-    assert train["gradient_weights"] == "capped"
+    assert train["gradient_weights"] == "capped" and train["weight_decay"] == 1e-3
 
 
 def test_system_option_runs_the_protocol_on_another_problem(tmp_path, monkeypatch):
