@@ -11,9 +11,10 @@ empc is timed four ways on each problem:
 * ``combinatorial``: ``solve_explicit(q)`` (the default method), best of ``--repeats`` runs in
   this process after a warm-up call;
 * ``geometric``: ``solve_explicit(q, method="geometric")``, the facet walk, best of the runs;
-* ``2 processes``: ``solve_explicit(q, executor=pool)`` with a
-  ``concurrent.futures.ProcessPoolExecutor(2)`` created once, outside the timing, and warmed up
-  by one untimed call on the paper's problem; best of the runs.
+* ``2 processes``: ``solve_explicit(q, executor=pool)`` (two sub-boxes searched apart,
+  :mod:`empc._subboxes`) with a ``concurrent.futures.ProcessPoolExecutor(2)`` created once,
+  outside the timing, and warmed up by one untimed call on the paper's problem; best of the
+  runs.
 
 A variant stops repeating once its runs have taken ``--empc-budget`` seconds in all (at least one
 run is always made).  From the combinatorial run's ``Partition.stats`` the table gives the
