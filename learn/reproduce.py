@@ -150,7 +150,8 @@ def main(argv=None):
                              "typical sample's (TrainConfig.gradient_weights)")
     parser.add_argument("--weight-decay", type=float, default=None, metavar="LAMBDA",
                         help="L2 penalty on the weight matrices (TrainConfig.weight_decay; the paper's: 0); "
-                             "1e-3 and 1e-2 beat Table 1 in all 606 pairs of draws measured at S25 and S50 (benchmarks/RESULTS.md)")
+                             "1e-3 and 1e-2 beat Table 1 in all 606 pairs of draws measured at S25 and S50 "
+                             "(benchmarks/RESULTS.md)")
     parser.add_argument("--no-progress", action="store_true", help="do not draw the progress bar")
     args = parser.parse_args(argv)
     make = ExperimentConfig.quick if args.quick else ExperimentConfig
