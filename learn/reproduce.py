@@ -5,7 +5,7 @@ Usage::
     empc-reproduce                 # the paper's full protocol (120 nets, ≤ 50,000 epochs)
     empc-reproduce --quick         # a small version (seconds)
     empc-reproduce --system coupled_masses --quick   # the same protocol on the 4-state masses
-    empc-reproduce --training improved   # data-placed kinks and an L-BFGS polish (TrainConfig.improved)
+    empc-reproduce --training improved   # data-placed kinks, an L-BFGS polish, weight decay (TrainConfig.improved)
     empc-reproduce --system coupled_masses --gradient-weights capped   # no steep state decides the fit
     empc-reproduce --weight-decay 1e-3   # an L2 penalty on the weights (beyond the paper)
     python -m learn.reproduce --out results/ --seed 0

@@ -39,7 +39,7 @@ INITS = ("torch", "data")
 #: L-BFGS curvature pairs kept per net in the polish (torch.optim.LBFGS's default history).
 _POLISH_MEMORY = 10
 #: The settings of :meth:`TrainConfig.improved` (measured in benchmarks/study_stalls.py).
-IMPROVED = dict(init="data", polish="lbfgs")
+IMPROVED = dict(init="data", polish="lbfgs", weight_decay=1e-3)
 
 
 @dataclass(frozen=True)
@@ -149,14 +149,19 @@ class TrainConfig:
 
     @classmethod
     def improved(cls, **overrides):
-        """The paper's protocol with first-layer kinks through the data and an L-BFGS polish.
+        """The paper's protocol with first-layer kinks through the data, an L-BFGS polish and
+        a weight decay of 1e-3.
 
         Chosen with ``benchmarks/study_stalls.py``: on the paper's problem the polish lowers
         the training loss (at 5,000 epochs the γ = 1 nets' median from 0.15 to 0.07 at S25, by
         15 % at S50) and the data-placed kinks gave the best S25 cells, while restarts chosen
-        by training loss did
-        not help the test NMSE (its rank correlation with the training loss over
-        initializations of one training set is about zero) and are left at 1.
+        by training loss did not help the test NMSE (its rank correlation with the training
+        loss over initializations of one training set is about zero) and are left at 1.  The
+        weight decay (session 10, γ = 1, two training draws × 101 test sets each) lifted every
+        cell, by 2.3–8.7 dB (S25: −24.6 and −21.8 dB against −20.8 and −13.1; S50: −27.1 and
+        −26.4 against −24.3 and −24.1), and all 404 pairs beat the paper's Table 1, against
+        400 without it.  Nets with a weight decay rarely reach the stopping loss, so they train
+        to the epoch cap.
 
         Parameters
         ----------

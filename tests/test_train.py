@@ -69,7 +69,7 @@ def test_options_are_validated():
             TrainConfig(weight_decay=bad)
     with pytest.raises(empc.ArgumentError, match="weight_decay"):
         TrainConfig(weight_decay="1e-3")
-    assert TrainConfig().weight_decay == 0.0 and TrainConfig.improved().weight_decay == 0.0
+    assert TrainConfig().weight_decay == 0.0 and TrainConfig.improved().weight_decay == 1e-3
     assert TrainConfig.improved() == TrainConfig(**IMPROVED)
     assert TrainConfig.improved(max_epochs=7).max_epochs == 7
 
@@ -121,8 +121,11 @@ def test_the_polish_lowers_the_training_loss_in_both_trainers(small_problem):
 def test_improved_training_converges_where_the_paper_protocol_stalls(di_partition):
     """Training set 1 of the paper's pipeline (seed 0, S25, γ = 1), 300 epochs.
 
-    The paper's protocol ends at a loss of 0.96 there, the improved one at 0.058 (16× lower).
-    Not a general law: benchmarks/study_stalls.py measures how often and how much.
+    The paper's protocol ends at a loss of 0.96 there; the improved one without its weight
+    decay at 0.058, 16× lower, and with it (the preset) at a fit (its loss less the decay's
+    penalty) of 0.24, 4× lower: the decay trades fit on the training set for the test NMSE
+    it was chosen by.  Not a general law: benchmarks/study_stalls.py measures how often and
+    how much.
     """
     mpc, part = di_partition
     C = empc.max_control_invariant_set(mpc.A, mpc.B, mpc.X, mpc.U)
@@ -132,9 +135,12 @@ def test_improved_training_converges_where_the_paper_protocol_stalls(di_partitio
         x0 = empc.uniform_rejection(C, 1, rng=rng)[0]
         sets.append(label_by_lookup(part, SAMPLERS["paper"](C, 25, rng=rng, x0=x0)))
     paper = train_ensemble(sets[1:], 1.0, [1], TrainConfig(max_epochs=300))
-    improved = train_ensemble(sets[1:], 1.0, [1], TrainConfig.improved(max_epochs=300))
     assert not paper.converged[0] and paper.final_loss[0] > 0.5
-    assert improved.final_loss[0] < 0.1 * paper.final_loss[0]
+    for config, factor in ((TrainConfig.improved(max_epochs=300, weight_decay=0.0), 0.1),
+                           (TrainConfig.improved(max_epochs=300), 0.3)):
+        improved = train_ensemble(sets[1:], 1.0, [1], config)
+        penalty = config.weight_decay * sum(float(np.sum(W**2)) for W, _ in improved.params[0])
+        assert improved.final_loss[0] - penalty < factor * paper.final_loss[0]
 
 
 def test_capped_gradient_weights_bound_each_samples_share():
