@@ -165,7 +165,7 @@ def _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
     stats["resolved"] = stats.get("resolved", 0) + len(candidates)
     out = []
     for outcome in evaluate(P, mpqp, candidates, region_radius, exhaustive) if candidates else []:
-        stats[_COUNTER[outcome.kind]] += 1
+        stats[_COUNTER[outcome.kind]] = stats.get(_COUNTER[outcome.kind], 0) + 1
         if outcome.kind is Kind.REGION:
             out.append(outcome.region)
         elif outcome.kind is not Kind.THIN:
@@ -175,8 +175,10 @@ def _whole_regions(P, mpqp, candidates, region_radius, exhaustive, stats):
 
 class PackedRegions(NamedTuple):
     """Regions as a few stacked arrays, which a worker sends back in a fraction of the time
-    that pickling the :class:`Region` objects takes (5,505 regions: 0.11 s to pack against
-    0.49 s to pickle, and unpacking costs the driver about a third of unpickling).
+    that pickling the :class:`Region` objects takes: for the 5,505 regions of
+    coupled_masses N=8, 0.08–0.15 s to pack and pickle against 0.43–0.64 s to pickle the
+    objects, and 0.08–0.16 s to load and unpack against 0.35–0.51 s to unpickle (three runs,
+    best of 7 each).
 
     ``counts`` holds, per region, its rows, its active constraints and its facet sources;
     the other arrays stack the regions' fields in order (see :func:`_pack`).
@@ -233,13 +235,16 @@ def _unpack(packed, nu):
     rows, actives = packed.counts[:, 0], packed.counts[:, 1]
     row_end, active_end = np.cumsum(rows).tolist(), np.cumsum(actives).tolist()
     source_end = np.cumsum(packed.n_sources).tolist()
-    kinds, indices = [_KINDS[k] for k in packed.source_kind.tolist()], packed.source_index.tolist()
+    # one FacetSource per distinct (kind, row): neighbours share their facets' sources
+    known = {}
+    sources = [known.setdefault(key, FacetSource(_KINDS[key[0]], key[1]))
+               for key in zip(packed.source_kind.tolist(), packed.source_index.tolist())]
     active = packed.active.tolist()
     out, row, act, src = [], 0, 0, 0
     for i in range(len(rows)):
         facets = []
         for f in range(row, row_end[i]):
-            facets.append(tuple(FacetSource(kinds[e], indices[e]) for e in range(src, source_end[f])))
+            facets.append(tuple(sources[src:source_end[f]]))
             src = source_end[f]
         out.append(Region(polytope=Polytope.trusted(packed.A[row:row_end[i]], packed.b[row:row_end[i]]),
                           active_set=tuple(active[act:active_end[i]]), Z=packed.Z[i], z0=packed.z0[i],

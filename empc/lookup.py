@@ -52,7 +52,7 @@ CHUNK_ENTRIES = 2**22
 #: ``GRID_MAX_DIM`` dimensions: in 6-D a grid has 8 cells per axis, and the cell index of the
 #: 4,514-region 6-state partition took 12 s to build.  A grid is built by the first lookup of
 #: at least ``GRID_MIN_STATES`` states.  Its build (0.04-0.11 s for the law grid on the
-#: benchmark partitions, 0.6 s for the cell index of the 14,623 regions of coupled_masses N=10)
+#: benchmark partitions, 0.6-1.0 s for the cell index of the 14,623 regions of coupled_masses N=10)
 #: can cost more than that call saves, once: a call of 10⁶ states, or the calls that follow,
 #: repay it (``benchmarks/RESULTS.md``).
 GRID_CELLS = 2**18

@@ -289,7 +289,7 @@ class Partition(KeepsArraysReadOnly):
     def _cell_index(self, n_points):
         """The scan's :class:`empc.lookup.CellIndex`, built and cached as :meth:`_law_grid`
         is (on the 14,623 regions of coupled_masses N=10 it located 2.85e6 states/s against
-        2.31e4 for the scan alone, and took about 0.6 s to build: ``benchmarks/RESULTS.md``)."""
+        2.31e4 for the scan alone, and took 0.6-1.0 s to build: ``benchmarks/RESULTS.md``)."""
         if self._builds_grid(n_points, "_index"):
             scan = self.locator("scan")  # over the regions' boxes: no feasible set to compute
             finite = np.all(np.isfinite(scan.lb) & np.isfinite(scan.ub), axis=1)
