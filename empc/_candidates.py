@@ -5,9 +5,9 @@
 :class:`Outcome` each.  The compiled batch (:func:`empc._candidate.evaluate_batch`) decides
 most candidates with no DAQP call; one it cannot certify costs a DAQP Chebyshev LP (and
 cddlib's certified LP near zero radius).  A full-dimensional set also costs a Chebyshev LP
-for its centre and its minimal representation (``daqp.minrep`` about that centre, scaled by
-the radius: :data:`MINREP_SCALE`), which both the output region and the face-restricted moves
-need.
+for its centre and its minimal representation (:func:`_irredundant`: the compiled walk of
+:mod:`empc._vertices` in up to 4-D, ``daqp.minrep`` about that centre otherwise), which both
+the output region and the face-restricted moves need.
 """
 
 import enum
@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import _daqp
+from . import _daqp, _vertices
 from ._candidate import OK as OK_STATUS
 from ._candidate import (
     CONSTANT_INFEASIBLE,
@@ -56,6 +56,14 @@ MINREP_TRUST = 1e-5
 #: its neighbour.  In ``φ`` the region holds a ball of radius ≥ 1 and the tolerance is at most
 #: 1e-9 in ``θ``, below the thinness bound; minimal rows are the same in any affine coordinates.
 MINREP_SCALE = 1e-3
+#: The walk's tolerance (relative, :func:`empc._vertices.minimal_rows`): a row that cuts no
+#: vertex deeper than this is redundant; in ``θ``, where the problem's box has half-width ≈ 1,
+#: about 1e-9 or less deep, below the thinness bound.
+WALK_TOL = 1e-9
+#: Largest dimension in which the walk decides (above, DAQP is faster: :func:`_irredundant`).
+WALK_MAX_DIM = 4
+#: Bases the walk may visit per region before DAQP decides its minimal rows.
+WALK_BASES = 1024
 #: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
 T_MAX = 4.0
 
@@ -104,10 +112,30 @@ class Outcome(NamedTuple):
 INFEASIBLE = Outcome(Kind.INFEASIBLE, (), (), None)
 
 
-def _irredundant(A, b, theta):
-    """The irredundant rows (bool, shape (p,)) of ``{θ : A θ ≤ b}``, found by DAQP about a point
-    ``theta`` strictly inside every row (:data:`MINREP_SCALE`)."""
+def _irredundant(A, b, theta, radius):
+    """The irredundant rows (bool, shape (p,)) of ``{θ : A θ ≤ b}`` (unit rows), about a point
+    ``theta`` whose ball of ``radius`` lies inside every row.
+
+    In 2 to :data:`WALK_MAX_DIM` dimensions the compiled walk
+    (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks pass.  Elsewhere a
+    sliver (``radius`` < :data:`MINREP_TRUST`) gets Qhull's rows and a wider set DAQP's
+    minrep, about ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3
+    in one process, one core loaded by another job): on coupled_masses(N=8), 37 µs a region
+    against DAQP's 78, the rows of DAQP wherever DAQP's are minimal (DAQP kept rows an LP proves
+    redundant, by up to 0.035, in 99 of 4,925 regions), 47 regions left to DAQP (a basis too
+    ill-conditioned); on its 580 slivers the rows of Qhull, 36 left to Qhull.  In 6-D the walk
+    cost 240 µs a region against DAQP's 112 (random_mpc(0, nx=6, N=3), 99 vertices a region).
+    """
     slack = b - A @ theta
+    if 2 <= A.shape[1] <= WALK_MAX_DIM and len(b) > A.shape[1]:
+        facet = np.empty(len(b), dtype=bool)
+        if _vertices.minimal_rows(A, slack, WALK_TOL, WALK_BASES, facet) == _vertices.OK:
+            return facet
+    if radius < MINREP_TRUST:
+        try:
+            return np.isin(np.arange(len(b)), minimal_rows(A, b, ball=(theta, radius)))
+        except SolverError:  # HiGHS gave up on one of its LPs (a 6-state problem): DAQP's rows
+            pass
     return ~_daqp.redundant_rows(A, slack / min(float(np.min(slack)), MINREP_SCALE))
 
 
@@ -206,21 +234,18 @@ class Workspace:
         if t < MINREP_TRUST:
             # a sliver: scaled to its width, its long sides lie 1e5 widths or more away, too
             # far for DAQP's tolerance (on coupled_masses(N=8) it left a 2.8e-8 sliver
-            # unbounded).  cddlib's ball and Qhull's dual hull decide, ten times dearer.
+            # unbounded).  cddlib's ball, then the walk or Qhull's dual hull decide.
             ball = chebyshev_ball(*self._with_box(A, b))
             if ball[0] is not None and ball[1] > self.region_radius:
                 theta, t = ball
-            try:
-                keep = live[minimal_rows(A, b, ball=(theta, t))]
-            except SolverError:  # HiGHS gave up on one of its LPs (a 6-state problem): DAQP's rows
-                keep = live[_irredundant(A, b, theta)]
+            keep = live[_irredundant(A, b, theta, t)]
             Ak, bk = self.A_lp[keep], self.b_lp[keep]
             certified = _radius_at(Ak, bk, theta)  # on the rows kept, about cddlib's centre
             if certified <= self.region_radius:
                 return self._thin(active, flags)
             t = min(float(t), certified)
         else:
-            keep = live[_irredundant(A, b, theta)]
+            keep = live[_irredundant(A, b, theta, t)]
             Ak, bk = self.A_lp[keep], self.b_lp[keep]
         identical = tuple(j for j in np.flatnonzero(flags == ROW_IDENTICAL).tolist() if j not in active)
         rows = RegionRows(Ak[:, :-1], bk, keep, theta, t, identical)
@@ -273,8 +298,7 @@ class Workspace:
             if theta is None or t <= self.region_radius or np.min(b - A @ theta) <= 0:
                 continue
             # a sliver's rows from Qhull, as in _region
-            keep = _irredundant(A, b, theta) if t >= MINREP_TRUST else np.isin(
-                np.arange(len(b)), minimal_rows(A, b, ball=(theta, t)))
+            keep = _irredundant(A, b, theta, t)
             parts.append((A[keep], b[keep], live[keep]))
         if not parts:
             return rows

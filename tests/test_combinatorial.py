@@ -397,3 +397,23 @@ def test_a_facet_cutting_less_than_daqps_tolerance_is_kept():
     report = part.verify(n=5000, rng=np.random.default_rng(0))
     assert report.overlaps == 0 and report.holes == 0
     assert report.ok
+
+
+def test_minimal_rows_come_from_the_walk_and_from_daqp_where_it_cannot_certify(monkeypatch):
+    """A region's rows: the compiled walk decides in 2-4 dimensions; a basis too ill-conditioned
+    for it (two rows 1e-7 apart in angle) and 5-D regions go to DAQP's minrep."""
+    from empc import _candidates, _daqp
+    calls = []
+    real = _daqp.redundant_rows
+    monkeypatch.setattr(_daqp, "redundant_rows", lambda A, b: calls.append(len(b)) or real(A, b))
+    cube = np.vstack([np.eye(3), -np.eye(3), [[1.0, 1, 1]]])
+    np.testing.assert_array_equal(_candidates._irredundant(cube, np.array([1.0] * 6 + [5]), np.zeros(3), 1.0),
+                                  [True] * 6 + [False])
+    assert calls == []
+    e = 1e-7
+    wedge = np.array([[0, 1.0], [e, 1.0], [-1, 0], [0, -1], [1, 0]])
+    _candidates._irredundant(wedge, np.array([1, 1 + e / 2, 1, 1, 1]), np.zeros(2), 0.5)
+    assert calls == [5]
+    five = np.vstack([np.eye(5), -np.eye(5)])
+    np.testing.assert_array_equal(_candidates._irredundant(five, np.ones(10), np.zeros(5), 1.0), [True] * 10)
+    assert calls == [5, 10]

@@ -231,3 +231,75 @@ def test_a_region_past_the_work_bound_goes_to_qhull_behind_one_that_fills_the_bu
     assert calls == [0, 0, 0, 0]
     for r, V in zip([small, large], got):
         assert_same_points(V, qhull_vertices(r.polytope.A, r.polytope.b, r.interior_point))
+
+
+# ---- minimal rows (facets) by rays and the walk: empc._vertices.minimal_rows ----------------
+
+
+def lp_facets(A, b, tol=1e-7):
+    """Facets by LPs: row ``j`` is one when ``max a_j x`` over the other rows exceeds ``b_j``
+    (HiGHS; a reference independent of the walk)."""
+    from scipy.optimize import linprog
+    out = np.zeros(len(b), dtype=bool)
+    for j in range(len(b)):
+        others = np.delete(np.arange(len(b)), j)
+        res = linprog(-A[j], A_ub=A[others], b_ub=b[others], bounds=[(None, None)] * A.shape[1], method="highs")
+        out[j] = res.status == 3 or (res.status == 0 and -res.fun - b[j] > tol * np.linalg.norm(A[j]))
+    return out
+
+
+def walk_facets(A, b, max_bases=1024):
+    facet = np.zeros(len(b), dtype=bool)
+    status = _vertices.minimal_rows(np.asarray(A, dtype=float), np.asarray(b, dtype=float), 1e-9, max_bases, facet)
+    return facet, int(status)
+
+
+@pytest.mark.parametrize("nx", [2, 3, 4, 5])
+def test_minimal_rows_are_the_facets_an_lp_finds(nx):
+    """Random polytopes around the origin with many redundant rows (bounded by a box of
+    half-width 5, itself often redundant): the facets are the LPs'."""
+    rng = np.random.default_rng(nx)
+    for _ in range(25):
+        m = int(rng.integers(nx + 3, 50))
+        A = np.vstack([rng.standard_normal((m, nx)), np.eye(nx), -np.eye(nx)])
+        b = np.concatenate([rng.uniform(0.2, 2.0, m) * np.linalg.norm(A[:m], axis=1), np.full(2 * nx, 5.0)])
+        facet, status = walk_facets(A, b)
+        assert status == _vertices.OK
+        np.testing.assert_array_equal(facet, lp_facets(A, b))
+
+
+def test_minimal_rows_of_a_cube_with_duplicated_scaled_and_weakly_redundant_rows():
+    """Duplicates and scaled copies of a facet are facets (the caller merges them, as after
+    DAQP's minrep); a row through one vertex only (weakly redundant) and a far row are not."""
+    A = np.vstack([np.eye(3), -np.eye(3), [[1, 0, 0], [2, 0, 0], [1, 1, 1], [1, 1, 0]]])
+    b = np.array([1, 1, 1, 1, 1, 1, 1, 2, 3, 5.0])
+    facet, status = walk_facets(A, b)
+    assert status == _vertices.OK
+    np.testing.assert_array_equal(facet, [True] * 6 + [True, True, False, False])
+
+
+def test_minimal_rows_from_a_simplex_whose_axis_rays_find_too_few_facets():
+    """The rays along the axes meet only some facets of a long simplex: the start then aims
+    where no facet found so far stops a ray."""
+    A = np.array([[-1.0, 0, 0], [0, -1, 0], [0, 0, -1], [1, 1, 1], [1, 0, 0]])
+    b = np.array([1e-3, 1e-3, 1e-3, 10.0, 20.0])
+    facet, status = walk_facets(A, b)
+    assert status == _vertices.OK
+    np.testing.assert_array_equal(facet, [True, True, True, True, False])
+
+
+@pytest.mark.parametrize("A, b", [
+    ([[1.0, 0], [0, 1], [-1, 0]], [1.0, 1, 1]),  # unbounded: no row stops the ray along -y
+    ([[1.0, 0], [0, 1], [-1, 0], [0, -1]], [1.0, 1, 1, 0]),  # the origin is on a row, not inside
+    ([[1.0, 0], [0, 0], [-1, 0], [0, -1], [0, 1]], [1.0, 1, 1, 1, 1]),  # a zero row
+])
+def test_minimal_rows_refuses_what_it_cannot_certify(A, b):
+    facet, status = walk_facets(A, b)
+    assert status == _vertices.BAD_ROWS
+
+
+def test_minimal_rows_past_its_bases_fails_rather_than_guesses():
+    """A 4-cube has 16 vertices; with 8 bases the walk stops, and says so."""
+    A = np.vstack([np.eye(4), -np.eye(4)])
+    assert walk_facets(A, np.ones(8), max_bases=8)[1] == _vertices.TOO_MANY_BASES
+    assert walk_facets(A, np.ones(8))[1] == _vertices.OK
