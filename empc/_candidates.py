@@ -126,17 +126,26 @@ def _irredundant(A, b, theta, radius):
     ill-conditioned); on its 580 slivers the rows of Qhull, 36 left to Qhull.  In 6-D the walk
     cost 240 µs a region against DAQP's 112 (random_mpc(0, nx=6, N=3), 99 vertices a region).
     """
-    slack = b - A @ theta
-    if 2 <= A.shape[1] <= WALK_MAX_DIM and len(b) > A.shape[1]:
-        facet = np.empty(len(b), dtype=bool)
-        if _vertices.minimal_rows(A, slack, WALK_TOL, WALK_BASES, facet) == _vertices.OK:
-            return facet
+    facet = _walked(A, b, theta)
+    if facet is not None:
+        return facet
     if radius < MINREP_TRUST:
         try:
             return np.isin(np.arange(len(b)), minimal_rows(A, b, ball=(theta, radius)))
         except SolverError:  # HiGHS gave up on one of its LPs (a 6-state problem): DAQP's rows
             pass
+    slack = b - A @ theta
     return ~_daqp.redundant_rows(A, slack / min(float(np.min(slack)), MINREP_SCALE))
+
+
+def _walked(A, b, theta):
+    """The compiled walk's irredundant rows (bool, shape (p,)) about ``theta``, strictly inside
+    every row; None where the walk is not tried (dimension) or fails a self-check."""
+    if not 2 <= A.shape[1] <= WALK_MAX_DIM or len(b) <= A.shape[1]:
+        return None
+    facet = np.empty(len(b), dtype=bool)
+    status = _vertices.minimal_rows(A, b - A @ theta, WALK_TOL, WALK_BASES, facet)
+    return facet if status == _vertices.OK else None
 
 
 def _radius_at(A_lp, b_lp, theta):
@@ -234,13 +243,18 @@ class Workspace:
         if t < MINREP_TRUST:
             # a sliver: scaled to its width, its long sides lie 1e5 widths or more away, too
             # far for DAQP's tolerance (on coupled_masses(N=8) it left a 2.8e-8 sliver
-            # unbounded).  cddlib's ball, then the walk or Qhull's dual hull decide.
-            ball = chebyshev_ball(*self._with_box(A, b))
-            if ball[0] is not None and ball[1] > self.region_radius:
-                theta, t = ball
-            keep = live[_irredundant(A, b, theta, t)]
+            # unbounded).  The walk decides about the certified centre; where it cannot,
+            # cddlib's ball and Qhull's dual hull, ten times dearer.
+            facet = _walked(A, b, theta)
+            if facet is not None:
+                keep = live[facet]
+            else:
+                ball = chebyshev_ball(*self._with_box(A, b))
+                if ball[0] is not None and ball[1] > self.region_radius:
+                    theta, t = ball
+                keep = live[_irredundant(A, b, theta, t)]
             Ak, bk = self.A_lp[keep], self.b_lp[keep]
-            certified = _radius_at(Ak, bk, theta)  # on the rows kept, about cddlib's centre
+            certified = _radius_at(Ak, bk, theta)  # on the rows kept, about the centre used
             if certified <= self.region_radius:
                 return self._thin(active, flags)
             t = min(float(t), certified)
