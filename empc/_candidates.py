@@ -62,6 +62,10 @@ MINREP_SCALE = 1e-3
 WALK_TOL = 1e-9
 #: Largest dimension in which the walk decides (above, DAQP is faster: :func:`_irredundant`).
 WALK_MAX_DIM = 4
+#: Slivers go to the walk up to this dimension: Qhull's dual hull and its LPs cost 34 ms a
+#: sliver of random_mpc(0, nx=6, N=3) against the walk's 0.29 ms (35 of its 67 slivers; the
+#: others have a basis too ill-conditioned for the walk).
+SLIVER_WALK_MAX_DIM = 8
 #: Bases the walk may visit per region before DAQP decides its minimal rows.
 WALK_BASES = 1024
 #: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
@@ -116,8 +120,8 @@ def _irredundant(A, b, theta, radius):
     """The irredundant rows (bool, shape (p,)) of ``{θ : A θ ≤ b}`` (unit rows), about a point
     ``theta`` whose ball of ``radius`` lies inside every row.
 
-    In 2 to :data:`WALK_MAX_DIM` dimensions the compiled walk
-    (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks pass.  Elsewhere a
+    In 2 to :data:`WALK_MAX_DIM` dimensions (:data:`SLIVER_WALK_MAX_DIM` for a sliver) the
+    compiled walk (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks pass.  Elsewhere a
     sliver (``radius`` < :data:`MINREP_TRUST`) gets Qhull's rows and a wider set DAQP's
     minrep, about ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3
     in one process, one core loaded by another job): on coupled_masses(N=8), 37 µs a region
@@ -126,7 +130,7 @@ def _irredundant(A, b, theta, radius):
     ill-conditioned); on its 580 slivers the rows of Qhull, 36 left to Qhull.  In 6-D the walk
     cost 240 µs a region against DAQP's 112 (random_mpc(0, nx=6, N=3), 99 vertices a region).
     """
-    facet = _walked(A, b, theta)
+    facet = _walked(A, b, theta, SLIVER_WALK_MAX_DIM if radius < MINREP_TRUST else None)
     if facet is not None:
         return facet
     if radius < MINREP_TRUST:
@@ -138,10 +142,11 @@ def _irredundant(A, b, theta, radius):
     return ~_daqp.redundant_rows(A, slack / min(float(np.min(slack)), MINREP_SCALE))
 
 
-def _walked(A, b, theta):
+def _walked(A, b, theta, max_dim=None):
     """The compiled walk's irredundant rows (bool, shape (p,)) about ``theta``, strictly inside
-    every row; None where the walk is not tried (dimension) or fails a self-check."""
-    if not 2 <= A.shape[1] <= WALK_MAX_DIM or len(b) <= A.shape[1]:
+    every row; None where the walk is not tried (above ``max_dim`` dimensions, default
+    :data:`WALK_MAX_DIM`) or fails a self-check."""
+    if not 2 <= A.shape[1] <= (WALK_MAX_DIM if max_dim is None else max_dim) or len(b) <= A.shape[1]:
         return None
     facet = np.empty(len(b), dtype=bool)
     status = _vertices.minimal_rows(A, b - A @ theta, WALK_TOL, WALK_BASES, facet)
@@ -245,7 +250,7 @@ class Workspace:
             # far for DAQP's tolerance (on coupled_masses(N=8) it left a 2.8e-8 sliver
             # unbounded).  The walk decides about the certified centre; where it cannot,
             # cddlib's ball and Qhull's dual hull, ten times dearer.
-            facet = _walked(A, b, theta)
+            facet = _walked(A, b, theta, SLIVER_WALK_MAX_DIM)
             if facet is not None:
                 keep = live[facet]
             else:

@@ -128,7 +128,7 @@ def _feasible_set(mpqp, regions, scale):
         A_lp = np.vstack([A_lp, np.hstack([np.zeros((dom.n_constraints, nz)), dom.A])])
         b_lp = np.concatenate([b_lp, dom.b])
     boundary = given.copy()
-    radius = _radius(A_lp, b_lp)
+    radius = _daqp.extent_bounds(A_lp, b_lp)
     for f in np.flatnonzero(~given & ~mirrored):
         c = np.concatenate([np.zeros(nz), -A[f]])
         answer = _daqp.lp_min_bound(c, A_lp, b_lp, radius)
@@ -142,22 +142,6 @@ def _feasible_set(mpqp, regions, scale):
         else:
             boundary[f] = -answer[0] <= b[f]
     return Polytope(A[boundary], b[boundary]).minimal()
-
-
-def _radius(A, b):
-    """Bounds ``|p_i| ≤ radius_i`` on the set ``A p ≤ b`` (twice DAQP's extent, plus one, so
-    that its tolerances cannot make them too small), or None where DAQP gives no extent."""
-    n = A.shape[1]
-    extent = np.zeros(n)
-    for i in range(n):
-        for sign in (1.0, -1.0):
-            c = np.zeros(n)
-            c[i] = -sign
-            value = _daqp.lp_min(c, A, b)
-            if value is None:
-                return None
-            extent[i] = max(extent[i], abs(value))
-    return 2.0 * extent + 1.0
 
 
 def _region_beyond(regions, a, beta):

@@ -129,7 +129,7 @@ def least_distance_many(M, D):
 def lp_min(c, A, b):
     """``min cᵀx  s.t.  A x ≤ b`` (bounded): the optimal value, or None if DAQP gave no answer."""
     answer = _lp(c, A, b)
-    return None if answer is None else answer[0]
+    return None if answer is None else answer[1]
 
 
 def lp_min_bound(c, A, b, radius):
@@ -142,24 +142,46 @@ def lp_min_bound(c, A, b, radius):
     margin covers the rounding of the sums).  Without bounds (``radius`` None) the bound is
     ``-inf``.
     """
+    answer = lp_solve_bound(c, A, b, radius)
+    return None if answer is None else answer[1:]
+
+
+def lp_solve_bound(c, A, b, radius):
+    """:func:`lp_min_bound` with DAQP's minimizer first: ``(x (n,), value, bound)`` or None."""
     answer = _lp(c, A, b)
     if answer is None:
         return None
-    value, lam = answer
+    x, value, lam = answer
     if radius is None:
-        return value, -np.inf
+        return x, value, -np.inf
     lam = np.maximum(lam, 0.0)
     residual = np.abs(c + A.T @ lam) @ radius
     size = np.abs(lam) @ np.abs(b) + (np.abs(lam) @ np.abs(A) + np.abs(c)) @ radius
     rounding = (len(b) + len(c)) * np.finfo(float).eps * size
-    return value, float(-(lam @ b) - residual - rounding)
+    return x, value, float(-(lam @ b) - residual - rounding)
+
+
+def extent_bounds(A, b):
+    """Bounds ``|p_i| ≤ radius_i`` on the set ``A p ≤ b`` (twice DAQP's extent, plus one, so
+    that its tolerances cannot make them too small), or None where DAQP gives no extent."""
+    n = A.shape[1]
+    extent = np.zeros(n)
+    for i in range(n):
+        for sign in (1.0, -1.0):
+            c = np.zeros(n)
+            c[i] = -sign
+            value = lp_min(c, A, b)
+            if value is None:
+                return None
+            extent[i] = max(extent[i], abs(value))
+    return 2.0 * extent + 1.0
 
 
 def _lp(c, A, b):
-    """DAQP's optimal value and multipliers of ``min cᵀx  s.t.  A x ≤ b``, or None."""
-    _, fval, flag, info = daqp.solve(None, _buffer(c), _buffer(A), _buffer(b), np.full(len(b), -1e30),
+    """DAQP's minimizer, optimal value and multipliers of ``min cᵀx  s.t.  A x ≤ b``, or None."""
+    x, fval, flag, info = daqp.solve(None, _buffer(c), _buffer(A), _buffer(b), np.full(len(b), -1e30),
                                      np.zeros(len(b), dtype=np.int32), iter_limit=LP_ITERATIONS)
-    return (float(fval), np.asarray(info["lam"])) if flag in _SOLVED else None
+    return (np.asarray(x), float(fval), np.asarray(info["lam"])) if flag in _SOLVED else None
 
 
 def qp(H, f, A, b):

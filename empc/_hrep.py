@@ -16,7 +16,7 @@ norm, those below about 1e-154 underflow, and LP solvers work to absolute tolera
 import numpy as np
 import scipy.linalg
 
-from . import _cdd, _qhull
+from . import _cdd, _daqp, _qhull
 from .exceptions import InfeasibleError, SolverError
 from .solvers import LPStatus, solve_lp
 
@@ -319,16 +319,20 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
         alive = np.ones(len(idx), dtype=bool)
         facet = _first_hits(An, bn, center) if exact and radius > tol and len(idx) > 1 else ~alive
         undecided = ~facet
-    # (3) one LP per undecided row, on the rows still alive
+    # (3) one LP per undecided row, on the rows still alive: DAQP's where it certifies its
+    # verdict, cddlib's otherwise
+    box = _lp_box(An, bn) if np.any(undecided) and np.isfinite(radius) else None
     for i in np.flatnonzero(undecided):
         alive[i] = False
         rows = np.flatnonzero(alive)
         # relaxing row i (b + 1) keeps the LP bounded when row i is a facet of a bounded set
         A_lp = np.vstack([An[rows], An[i]])
         b_lp = np.concatenate([bn[rows], [bn[i] + 1.0]])
-        res = solve_lp(-An[i], A_lp, b_lp)
-        if not (res.optimal and -res.fun <= bn[i] + tol):
-            alive[i] = True
+        verdict = None if box is None else _facet_by_daqp(A_lp, b_lp, center, tol, box)
+        if verdict is None:
+            res = solve_lp(-An[i], A_lp, b_lp)
+            verdict = not (res.optimal and -res.fun <= bn[i] + tol)
+        alive[i] = verdict
     order = np.argsort(idx[alive])
     keep = idx[alive][order]
     if not with_vertices:
@@ -341,6 +345,45 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
     else:
         incidence = incidence[alive]
     return keep, V, incidence[order]
+
+
+def _lp_box(An, bn):
+    """Rows ``|x_k| ≤ R_k`` of a box about the bounded ``{An x ≤ bn}`` with room around it
+    (:func:`empc._daqp.extent_bounds`), and ``R`` (n,); None where DAQP gives no extent."""
+    R = _daqp.extent_bounds(An, bn)
+    if R is None:
+        return None
+    n = An.shape[1]
+    return np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([R, R]), R
+
+
+def _facet_by_daqp(A_lp, b_lp, center, tol, box):
+    """Whether the last row of ``A_lp x ≤ b_lp`` (relaxed by 1) is a facet of the set of all
+    rows, by DAQP's LP ``max a x`` with a proof; None where DAQP proves neither answer.
+
+    The LP runs inside the box ``box`` about the set: the box changes no verdict, since a point
+    of the other rows beyond the row can be moved towards ``center`` until it lies just past
+    the row, close to the set and so inside the box.  *Redundant* is proven by DAQP's
+    multipliers (a weak-duality bound below ``b + tol``, :func:`empc._daqp.lp_solve_bound`);
+    *a facet* by a point: DAQP's maximizer moved towards ``center`` until it satisfies every
+    other row, still beyond the row by more than ``tol``.
+    """
+    A_box, b_box, R = box
+    a, beta = A_lp[-1], b_lp[-1] - 1.0
+    answer = _daqp.lp_solve_bound(-a, np.vstack([A_lp, A_box]), np.concatenate([b_lp, b_box]), R)
+    if answer is None:
+        return None
+    x, _, bound = answer
+    if -bound <= beta + tol:
+        return False
+    others_A, others_b = A_lp[:-1], b_lp[:-1]
+    slack = others_b - others_A @ center  # > 0: the centre is strictly inside
+    excess = np.maximum(others_A @ x - others_b, 0.0)
+    shrink = float(np.max(excess / (excess + slack), initial=0.0))
+    y = center + (1.0 - 2.0 * shrink) * (x - center) if shrink < 0.5 else None
+    if y is not None and np.all(others_A @ y <= others_b) and a @ y > beta + tol:
+        return True
+    return None
 
 
 def _dual_hull(An, bn, center):

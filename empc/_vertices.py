@@ -583,6 +583,28 @@ def _direction(nx, seed, d):
 
 
 @numba.njit(cache=True)
+def _shoot_near(A, b, m, d, in_S, tol, e, d_try):
+    """:func:`_shoot` along ``d``, else along ``d`` turned a little (by 1e-3 of its size, in
+    pseudo-random directions, ``MAX_TRIES`` at most) while the ray meets a lower face or a
+    row of ``in_S``.  ``e`` and ``d_try`` (nx,) are work buffers."""
+    size = 0.0
+    for k in range(len(d)):
+        size = max(size, abs(d[k]))
+    hit = -2
+    for attempt in range(MAX_TRIES):
+        for k in range(len(d)):
+            d_try[k] = d[k]
+        if attempt > 0:
+            _direction(len(d), attempt, e)
+            for k in range(len(d)):
+                d_try[k] += 1e-3 * size * e[k]
+        hit = _shoot(A, b, m, d_try, in_S, tol)
+        if hit != -2 and hit != -3:
+            break
+    return hit
+
+
+@numba.njit(cache=True)
 def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
     """The facets of a bounded polytope ``{x : A x ≤ b}`` that holds the origin strictly inside,
     found by rays from the origin and by this module's walk over the facets found so far.
@@ -615,8 +637,8 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
     int
         ``OK``, or a negative status where the answer is not certain (the caller decides with
         another method): the walk's failures, and ``BAD_ROWS`` for a zero row, a ``b ≤ 0``, a
-        ray that no row stops, that hits a face of lower dimension in every direction tried,
-        or that meets a facet already found before a violated row.
+        ray that no row stops, or one that meets a face of lower dimension or a facet already
+        found in every direction tried about it (:func:`_shoot_near`).
 
     Notes
     -----
@@ -645,15 +667,20 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
     S = np.empty(MAX_ROWS, dtype=np.int64)
     n_S = 0
     d = np.empty(nx)
+    e = np.empty(nx)
+    d_try = np.empty(nx)
     # the start: rays along the axes; then, while S has at most nx rows (P_S is unbounded),
     # along a direction that no row of S stops: one where they do not change, or A_S d = -1
-    for attempt in range(2 * nx + nx + 1):
+    # (pseudo-random directions while every ray so far met a lower face)
+    for attempt in range(2 * nx + MAX_TRIES):
         if attempt < 2 * nx:
             for k in range(nx):
                 d[k] = 0.0
             d[attempt // 2] = 1.0 if attempt % 2 == 0 else -1.0
         elif n_S > nx:
             break
+        elif n_S == 0:
+            _direction(nx, attempt, d)
         else:
             A_start = np.empty((n_S, nx))
             for p in range(n_S):
@@ -663,14 +690,14 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
             if n_S < nx or sv[n_S - 1] < 1e-9:  # a direction along which no row of S changes
                 for k in range(nx):
                     d[k] = Vt[nx - 1, k]
-                if _shoot(A, b, m, d, in_S, tol) < 0:
+                if _shoot_near(A, b, m, d, in_S, tol, e, d_try) < 0:
                     for k in range(nx):
                         d[k] = -d[k]
             else:
                 y = np.linalg.solve(A_start, -np.ones(n_S))
                 for k in range(nx):
                     d[k] = y[k]
-        hit = _shoot(A, b, m, d, in_S, tol)
+        hit = _shoot(A, b, m, d, in_S, tol) if attempt < 2 * nx else _shoot_near(A, b, m, d, in_S, tol, e, d_try)
         if hit == -1:
             return BAD_ROWS  # unbounded
         if hit >= 0:
@@ -736,19 +763,9 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
                     continue
                 # the ray to the vertex meets a violated row before the facets of S through it;
                 # where it meets a lower face, aim a little off the vertex
-                for attempt in range(MAX_TRIES):
-                    for k in range(nx):
-                        d[k] = V[w, k]
-                    if attempt > 0:
-                        _direction(nx, attempt, res)
-                        size = 0.0
-                        for k in range(nx):
-                            size = max(size, abs(V[w, k]))
-                        for k in range(nx):
-                            d[k] += 1e-3 * size * res[k]
-                    hit = _shoot(A, b, m, d, in_S, tol)
-                    if hit != -2:
-                        break
+                for k in range(nx):
+                    d[k] = V[w, k]
+                hit = _shoot_near(A, b, m, d, in_S, tol, e, d_try)
                 if hit < 0:
                     return BAD_ROWS
                 new = True

@@ -140,6 +140,37 @@ def test_minimal_rows_agrees_with_lp_only_path_on_random_polytopes():
         assert keep.tolist() == np.flatnonzero(facets).tolist()
 
 
+@pytest.mark.parametrize("decider", ["daqp", "cddlib"])
+def test_minimal_rows_without_qhull_decides_by_proven_daqp_lps_or_cddlib(monkeypatch, decider):
+    """Where Qhull fails (as on the 1,086 rows of a 6-D feasible set), each row the rays leave
+    undecided gets an LP: DAQP's where its multipliers or a point prove the verdict, cddlib's
+    otherwise; either way the facets are those the reference LPs find."""
+    import empc._hrep as hrep
+    monkeypatch.setattr(hrep, "_dual_hull", lambda *args: None)
+    if decider == "cddlib":
+        monkeypatch.setattr(hrep, "_facet_by_daqp", lambda *args: None)
+    decided = []
+    real = hrep._facet_by_daqp
+    monkeypatch.setattr(hrep, "_facet_by_daqp", lambda *args: decided.append(real(*args)) or decided[-1])
+    rng = np.random.default_rng(4)
+    for trial in range(20):
+        n = 2 + trial % 4
+        A = np.vstack([rng.standard_normal((30, n)), np.eye(n), -np.eye(n)])
+        b = np.concatenate([rng.uniform(0.5, 2.0, 30) * np.linalg.norm(A[:30], axis=1), np.full(2 * n, 3.0)])
+        keep = minimal_rows(A, b)
+        facets = []
+        for i in range(len(b)):
+            rest = np.arange(len(b)) != i
+            res = solve_lp(-A[i], np.vstack([A[rest], A[i]]), np.r_[b[rest], b[i] + 1])
+            facets.append(-res.fun > b[i] + 1e-9 * np.linalg.norm(A[i]))
+        assert keep.tolist() == np.flatnonzero(facets).tolist()
+    proven = [v for v in decided if v is not None]
+    if decider == "daqp":
+        assert len(proven) >= 0.9 * len(decided) and True in proven and False in proven
+    else:
+        assert proven == []
+
+
 def test_dual_hull_test_in_chunks_gives_the_same_rows(monkeypatch):
     # the point-to-facet distances are formed in chunks (in higher dimensions the full matrix
     # reached 36,138 × 16,726); one row per chunk must give the same answer as one chunk

@@ -303,3 +303,12 @@ def test_minimal_rows_past_its_bases_fails_rather_than_guesses():
     A = np.vstack([np.eye(4), -np.eye(4)])
     assert walk_facets(A, np.ones(8), max_bases=8)[1] == _vertices.TOO_MANY_BASES
     assert walk_facets(A, np.ones(8))[1] == _vertices.OK
+
+
+def test_minimal_rows_where_every_axis_ray_meets_a_vertex():
+    """A square turned by 45° (a diamond) about its centre: each ray along an axis meets a
+    vertex, two rows at once, so no facet is certain from them; other directions find them."""
+    A = np.array([[1.0, 1], [1, -1], [-1, 1], [-1, -1], [1, 0]])
+    facet, status = walk_facets(A, np.array([1, 1, 1, 1, 2.0]))
+    assert status == _vertices.OK
+    np.testing.assert_array_equal(facet, [True] * 4 + [False])
