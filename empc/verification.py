@@ -120,7 +120,8 @@ def _strict_counts(X, regions, margin):
 
 
 def _online(mpqp, X):
-    """Online solutions ``z`` (N, nz) and multipliers (N, m) at the rows of ``X``; NaN where infeasible."""
+    """Online solutions ``z`` (N, nz) and multipliers (N, m) at the rows of ``X``, each polished
+    (:func:`_polished`); NaN where infeasible."""
     Z = np.full((len(X), mpqp.nz), np.nan)
     lam = np.full((len(X), mpqp.n_constraints), np.nan)
     for i, x in enumerate(X):
@@ -128,8 +129,69 @@ def _online(mpqp, X):
             sol = mpqp.solve_at(x)
         except InfeasibleError:
             continue
-        Z[i], lam[i] = sol.z, sol.multipliers
+        Z[i], lam[i] = _polished(mpqp, x, sol.z, sol.multipliers)
     return Z, lam
+
+
+#: Besides exceeding its slack, an active row's multiplier exceeds this fraction of the largest
+#: (an interior-point method leaves every multiplier slightly positive).
+POLISH_ACTIVE = 1e-9
+#: The polish stops after this many changes of its active set (then Clarabel's answer stands).
+POLISH_STEPS = 20
+#: The polished solution is kept when it violates no row, and has no multiplier below zero,
+#: by more than this (relative).
+POLISH_TOL = 1e-12
+
+
+def _polished(mpqp, x, z, lam):
+    """The QP's solution at ``x`` from the KKT equations of its active rows, found from
+    Clarabel's ``(z, lam)``; ``(z, lam)`` as they are where that fails.
+
+    An interior-point solution is accurate to its tolerance only where the problem is well
+    posed: at a state 1.5e-7 inside a sliver of coupled_masses(N=10), where two multipliers are
+    nearly zero, Clarabel's input was 1.35e-6 off the exact one (its tolerance 1e-10) while
+    the region's law solved the KKT equations to 1e-14.  The polish takes the rows whose
+    multiplier exceeds their slack (and :data:`POLISH_ACTIVE`) as active (OSQP's rule:
+    Stellato et al., Math. Prog. Comp. 12, 2020, §5.2), solves
+    ``[H G_Aᵀ; G_A 0] [z; λ_A] = [-(F x + c); w_A + S_A x]``, then drops the most negative
+    multiplier or else adds the most violated row, one at a time (a primal active-set step:
+    Nocedal & Wright, *Numerical Optimization*, §16.5), until the solution is feasible with
+    ``λ_A ≥ 0`` (both to :data:`POLISH_TOL`), the KKT conditions of the convex QP, so its
+    optimum.  Singular equations (dependent active rows) or :data:`POLISH_STEPS` changes
+    leave Clarabel's answer.
+    """
+    rhs = mpqp.w + mpqp.S @ x
+    size = np.maximum(1.0, np.abs(rhs))
+    floor = POLISH_ACTIVE * max(1.0, float(np.abs(lam).max(initial=0.0)))
+    working = set(np.flatnonzero(lam > np.maximum(rhs - mpqp.G @ z, floor)).tolist())
+    q = mpqp.F @ x + mpqp.c
+    for _ in range(POLISH_STEPS):
+        active = np.array(sorted(working), dtype=int)
+        k = len(active)
+        G_A = mpqp.G[active]
+        kkt = np.block([[mpqp.H, G_A.T], [G_A, np.zeros((k, k))]])
+        try:
+            sol = np.linalg.solve(kkt, np.concatenate([-q, rhs[active]]))
+        except np.linalg.LinAlgError:
+            return z, lam
+        if not np.all(np.isfinite(sol)):
+            return z, lam
+        z_p, lam_a = sol[: mpqp.nz], sol[mpqp.nz:]
+        scale_lam = max(1.0, float(np.abs(lam_a).max(initial=0.0)))
+        if k and lam_a.min() < -POLISH_TOL * scale_lam:
+            working.discard(int(active[np.argmin(lam_a)]))  # first: a row too many, or dependent
+            continue
+        excess = (mpqp.G @ z_p - rhs) / size
+        worst = int(np.argmax(excess))
+        if excess[worst] > POLISH_TOL:
+            if worst in working:  # rounding of nearly dependent rows
+                return z, lam
+            working.add(worst)
+            continue
+        lam_p = np.zeros_like(lam)
+        lam_p[active] = np.maximum(lam_a, 0.0)
+        return z_p, lam_p
+    return z, lam
 
 
 def _law_errors(part, X, idx, Z_qp, lam_qp, compare):
@@ -163,7 +225,8 @@ def verify(part, n=10_000, rng=None, *, margin=0.1, atol=1e-6, tol=1e-9, overlap
     The states are the interior point of every region, then ``n`` uniform draws from the
     bounding box of ``part.domain`` widened by ``margin`` times its side on every side.  At
     each, the QP is solved online (:meth:`MPQP.solve_at`, Clarabel, ~1 ms: the default
-    ``n`` takes about 10 s) and the state is located (:meth:`Partition.locate`).  With
+    ``n`` takes about 10 s), its answer polished on the KKT equations of its active rows
+    (:func:`_polished`), and the state is located (:meth:`Partition.locate`).  With
     ``s`` the longest side of the domain's bounding box, a state is
 
     * *QP-feasible* when the online solution violates no row of :math:`G z \le w + S x` by

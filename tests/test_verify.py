@@ -142,3 +142,33 @@ def test_boundary_band_is_not_counted(part):
     # a band wider than the box: every state is "at the boundary", so the hole is forgiven
     rep = rebuilt(part, part.regions[1:]).verify(n=N, boundary_tol=1.0)
     assert rep.holes == 0 and rep.n_boundary == rep.n_samples
+
+
+def test_the_online_reference_is_polished_to_the_exact_solution():
+    """Clarabel's answer off by 1e-6 (as it was 1.35e-6 off inside a sliver of coupled_masses
+    N=10, where two multipliers nearly vanish): the polish finds the KKT point of the active
+    rows, which is the region's law; where those rows are dependent it leaves the answer."""
+    from empc.verification import _polished
+    mpqp = empc.examples.double_integrator(N=3).to_mpqp()
+    part = empc.solve_explicit(mpqp)
+    rng = np.random.default_rng(1)
+    for region in part.regions:
+        x = region.interior_point
+        exact = region.Z @ x + region.z0
+        sol = mpqp.solve_at(x)
+        noisy_z = sol.z + 1e-6 * rng.standard_normal(mpqp.nz)
+        noisy_lam = np.abs(sol.multipliers + 1e-7 * rng.standard_normal(len(sol.multipliers)))
+        z, lam = _polished(mpqp, x, noisy_z, noisy_lam)
+        np.testing.assert_allclose(z, exact, atol=1e-12)
+        expected = np.zeros(mpqp.n_constraints)
+        expected[list(region.active_set)] = region.L @ x + region.l
+        np.testing.assert_allclose(lam, expected, atol=1e-10)
+    # a row repeated, both copies taken as active: a copy is dropped (its multiplier comes out
+    # negative, or the equations are singular and the answer is left); either way the result
+    # at x = 0 is the optimum z = 0 with non-negative multipliers
+    twice = empc.MPQP(H=mpqp.H, F=mpqp.F, c=mpqp.c, G=np.vstack([mpqp.G, mpqp.G[:1]]),
+                      w=np.r_[mpqp.w, mpqp.w[:1]], S=np.vstack([mpqp.S, mpqp.S[:1]]), Y=mpqp.Y, nu=mpqp.nu)
+    z0, lam0 = np.zeros(mpqp.nz), np.r_[np.ones(1), np.zeros(mpqp.n_constraints - 1), np.ones(1)]
+    z, lam = _polished(twice, np.zeros(mpqp.nx), z0, lam0)
+    np.testing.assert_allclose(z, 0.0, atol=1e-12)
+    assert np.all(lam >= 0)
