@@ -24,6 +24,7 @@ multiparametric quadratic programming", Automatica 47(9), 2011.
 """
 
 import bisect
+import itertools
 import sys
 import time
 from typing import NamedTuple
@@ -114,14 +115,15 @@ def _feasible_set(mpqp, regions, scale):
     """
     A = np.vstack([r.polytope.A for r in regions])
     b = np.concatenate([r.polytope.b for r in regions])
-    given = np.array([any(s.kind in (FacetKind.DOMAIN, FacetKind.PARAMETER) for s in src)
-                      for r in regions for src in r.facet_sources])
     rows = np.column_stack([A, b / scale])
     first, _ = quantized_unique(rows, PLANE_QUANTUM)
-    A, b, given = A[first], b[first], given[first]
+    A, b = A[first], b[first]
     keys = quantize(rows[first], PLANE_QUANTUM)
-    present = {k.tobytes() for k in keys}
-    mirrored = np.array([(0.0 - k).tobytes() in present for k in keys])  # 0.0 - k: no -0.0 key
+    mirrored = _rows_in(0.0 - keys, keys)  # 0.0 - k: no -0.0 key
+    sources = list(itertools.chain.from_iterable(r.facet_sources for r in regions))
+    given = np.zeros(len(first), dtype=bool)  # looked at only where no region lies beyond
+    for f in np.flatnonzero(~mirrored):
+        given[f] = any(s.kind in _GIVEN for s in sources[first[f]])
     nz, dom = mpqp.nz, mpqp.domain
     A_lp, b_lp = np.hstack([mpqp.G, -mpqp.S]), mpqp.w
     if dom is not None:
@@ -142,6 +144,17 @@ def _feasible_set(mpqp, regions, scale):
         else:
             boundary[f] = -answer[0] <= b[f]
     return Polytope(A[boundary], b[boundary]).minimal()
+
+
+#: Facet kinds that lie on the feasible set's boundary by definition.
+_GIVEN = (FacetKind.DOMAIN, FacetKind.PARAMETER)
+
+
+def _rows_in(X, Y):
+    """Whether each row of the integer array ``X`` (k, n) is a row of ``Y`` (l, n), shape (k,)."""
+    void = np.dtype((np.void, X.dtype.itemsize * X.shape[1]))
+    X, Y = np.ascontiguousarray(X), np.ascontiguousarray(Y, dtype=X.dtype)
+    return np.isin(X.view(void).ravel(), Y.view(void).ravel())
 
 
 def _region_beyond(regions, a, beta):
