@@ -121,9 +121,9 @@ def _irredundant(A, b, theta, radius):
     ``theta`` whose ball of ``radius`` lies inside every row.
 
     In 2 to :data:`WALK_MAX_DIM` dimensions (:data:`SLIVER_WALK_MAX_DIM` for a sliver) the
-    compiled walk (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks pass.  Elsewhere a
-    sliver (``radius`` < :data:`MINREP_TRUST`) gets Qhull's rows and a wider set DAQP's
-    minrep, about ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3
+    compiled walk (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks
+    pass.  Elsewhere a sliver (``radius`` < :data:`MINREP_TRUST`) gets Qhull's rows and a
+    wider set DAQP's minrep, about ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3
     in one process, one core loaded by another job): on coupled_masses(N=8), 37 µs a region
     against DAQP's 78, the rows of DAQP wherever DAQP's are minimal (DAQP kept rows an LP proves
     redundant, by up to 0.035, in 99 of 4,925 regions), 47 regions left to DAQP (a basis too
@@ -316,7 +316,7 @@ class Workspace:
                 theta, t = chebyshev_ball(*self._with_box(A, b))
             if theta is None or t <= self.region_radius or np.min(b - A @ theta) <= 0:
                 continue
-            # a sliver's rows from Qhull, as in _region
+            # a sliver's rows as in _region
             keep = _irredundant(A, b, theta, t)
             parts.append((A[keep], b[keep], live[keep]))
         if not parts:
