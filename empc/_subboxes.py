@@ -23,6 +23,7 @@ On coupled_masses N=10 the two halves held 8,788 and 8,178 pieces of the 14,623 
 halves cost about the same.
 """
 
+import concurrent.futures
 import pickle
 import sys
 import time
@@ -60,7 +61,8 @@ def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progr
                                exhaustive) for rows in cuts]
     found, settled, pending, statuses = {}, set(), {}, []
     stats = dict(boxes=len(cuts), resolved=0)
-    for i, future in enumerate(futures):
+    # in the order the boxes finish: the first one's regions are unpacked while the others run
+    for done, future in enumerate(concurrent.futures.as_completed(futures)):
         result = future.result()
         statuses.append(result.status)
         for name, value in result.stats.items():
@@ -71,7 +73,8 @@ def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progr
         settled.update(result.settled)
         pending.update(result.pending)
         if progress:
-            sys.stderr.write(f"box {i + 1} of {len(cuts)}: {len(regions):,} regions\n")
+            sys.stderr.write(f"box {futures.index(future) + 1} of {len(cuts)} ({done + 1} done): "
+                             f"{len(regions):,} regions\n")
     pending = {key: active for key, active in pending.items() if key not in settled}
     status = _combined(statuses)
     if pending and clock() > deadline:  # pieces, not regions of the whole problem: left out
