@@ -610,7 +610,8 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
     found by rays from the origin and by this module's walk over the facets found so far.
 
     Clarkson's output-sensitive scheme with the LPs replaced by vertices: ``S`` starts with the
-    rows that rays along the axes meet first (each such row is a facet).  Then the walk lists
+    rows that rays along the axes meet first (each such row is a facet), and while it has too
+    few rows to bound ``P_S``, those met by rays that no row of ``S`` stops.  Then the walk lists
     the vertices of ``P_S = {A_S x ≤ b_S}``, which contains the polytope; a row that no vertex
     violates (beyond the tolerance) is redundant, since ``P_S`` is their convex hull, and the
     ray towards a vertex that violates some row meets a row outside ``S`` first, a new facet.
