@@ -364,9 +364,12 @@ def _facet_by_daqp(A_lp, b_lp, center, tol, box):
     """Whether the last row of ``A_lp x ≤ b_lp`` (relaxed by 1) is a facet of the set of all
     rows, by DAQP's LP ``max a x`` with a proof; None where DAQP proves neither answer.
 
-    The LP runs inside the box ``box`` about the set: the box changes no verdict, since a point
-    of the other rows beyond the row can be moved towards ``center`` until it lies just past
-    the row, close to the set and so inside the box.  *Redundant* is proven by DAQP's
+    The LP runs inside the box ``box`` about the set, which bounds DAQP's multipliers' residual.
+    Without a tolerance the box changes no verdict: a point of the other rows beyond the row
+    can be moved towards ``center`` until it lies just past the row, close to the set and so
+    inside the box.  With ``tol`` it can only call redundant a row whose points beyond it lie
+    within ``tol`` of it everywhere inside the box (a facet of almost no area whose beyond part
+    widens only far away).  *Redundant* is proven by DAQP's
     multipliers (a weak-duality bound below ``b + tol``, :func:`empc._daqp.lp_solve_bound`);
     *a facet* by a point: DAQP's maximizer moved towards ``center`` until it satisfies every
     other row, still beyond the row by more than ``tol``.
