@@ -275,7 +275,12 @@ def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, a
         min_pivot = min(min_pivot, C[i, i])
         for c in range(nt + 1):
             lam_size += abs(D[active[i], c])
-    lam_size = lam_size * inv2 if from_m else lam_size / (min_pivot * min_pivot)
+    amplification = inv2 if from_m else 1.0 / (min_pivot * min_pivot)
+    # the data's own rounding (d_scale) passes through K_AA⁻¹ too: with the rows of a set
+    # through the unconstrained optimum (D_A of 1e-16), a basis of eigenvalue 1e-6 gave λ rows
+    # of 2.5e-10 noise, which unit rows made into halfspaces (degenerate fuzz seed 1678: the
+    # region of such a set was cut to a 2e-6 sliver and left a hole of 20 % of the feasible set)
+    lam_size = max(lam_size, d_scale) * amplification
     row = np.empty(nt + 1)
     status = OK
     pos = 0  # position of j in the (sorted) active set

@@ -157,6 +157,14 @@ def test_degenerate_problem(seed):
     assert not failures, f"seed {seed} ({q}): " + "; ".join(failures)
 
 
+def test_degenerate_problem_1678_rows_through_the_unconstrained_optimum_leave_no_hole():
+    # four rows through the unconstrained optimum (d ≡ 0, dependent): the λ rows of their
+    # bases were rounding noise (2.5e-10) that unit rows made into halfspaces, so their
+    # region came out a 2e-6 sliver and left a hole of 20 % of the feasible set, COMPLETE
+    # (found by a fuzz of seeds 500-3000, beyond the N_DEGENERATE above)
+    test_degenerate_problem(1678)
+
+
 def test_degenerate_problem_460_domain_does_not_cut_its_feasible_set():
     # two rows of Partition.domain cut 9.5e-7 off the feasible set while DAQP alone decided
     # which facet hyperplanes support it (found by the exact domain check above)
