@@ -33,6 +33,7 @@ from fuzz_problems import (
 )
 
 import empc
+from empc.verification import _polished
 from empc import MPQP, EnumerationStatus, Polytope, SolverError
 
 N_DEGENERATE = 500  # problems in 2–3 parameters
@@ -63,15 +64,19 @@ def _without_repeated_rows(q):
 
 
 def online_inputs(q, X):
-    """``u*(x)`` (N, nu) at the rows of ``X`` (feasible parameters) by the online QP."""
+    """``u*(x)`` (N, nu) at the rows of ``X`` (feasible parameters) by the online QP, polished
+    on its active rows as ``Partition.verify`` does (Clarabel was 3.2e-6 off at a state of
+    seed 2061, where the law solves the KKT equations to 2e-16)."""
     out = np.empty((len(X), q.nu))
     reduced = None
     for i, x in enumerate(X):
         try:
-            out[i] = q.solve_at(x).u
+            sol = q.solve_at(x)
         except SolverError:
             reduced = _without_repeated_rows(q) if reduced is None else reduced
             out[i] = reduced.solve_at(x).u
+            continue
+        out[i] = _polished(q, x, sol.z, sol.multipliers)[0][: q.nu]
     return out
 
 
