@@ -122,18 +122,24 @@ def _irredundant(A, b, theta, radius):
 
     In 2 to :data:`WALK_MAX_DIM` dimensions (:data:`SLIVER_WALK_MAX_DIM` for a sliver) the
     compiled walk (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks
-    pass.  Elsewhere a sliver (``radius`` < :data:`MINREP_TRUST`) gets Qhull's rows and a
-    wider set DAQP's minrep, about ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3
+    pass.  Where they fail, and for a sliver (``radius`` < :data:`MINREP_TRUST`) above them,
+    Qhull's dual hull with certified LPs decides; a wider set in more dimensions gets DAQP's
+    minrep, about ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3
     in one process, one core loaded by another job): on coupled_masses(N=8), 37 µs a region
     against DAQP's 78, the rows of DAQP wherever DAQP's are minimal (DAQP kept rows an LP proves
     redundant, by up to 0.035, in 99 of 4,925 regions), 47 regions left to DAQP (a basis too
     ill-conditioned); on its 580 slivers the rows of Qhull, 36 left to Qhull.  In 6-D the walk
     cost 240 µs a region against DAQP's 112 (random_mpc(0, nx=6, N=3), 99 vertices a region).
     """
-    facet = _walked(A, b, theta, SLIVER_WALK_MAX_DIM if radius < MINREP_TRUST else None)
+    max_dim = SLIVER_WALK_MAX_DIM if radius < MINREP_TRUST else WALK_MAX_DIM
+    facet = _walked(A, b, theta, max_dim)
     if facet is not None:
         return facet
-    if radius < MINREP_TRUST:
+    if radius < MINREP_TRUST or 2 <= A.shape[1] <= max_dim:
+        # a sliver, or a region the walk could not certify (mostly a basis of two facets
+        # 1e-6 apart in angle): Qhull's dual hull and certified LPs.  DAQP's tolerance had
+        # dropped such a facet, cutting 1.1e-6 deep, of a region of degenerate fuzz seed 900,
+        # so that it overlapped its neighbour with another law
         try:
             return np.isin(np.arange(len(b)), minimal_rows(A, b, ball=(theta, radius)))
         except SolverError:  # HiGHS gave up on one of its LPs (a 6-state problem): DAQP's rows

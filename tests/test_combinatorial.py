@@ -399,21 +399,25 @@ def test_a_facet_cutting_less_than_daqps_tolerance_is_kept():
     assert report.ok
 
 
-def test_minimal_rows_come_from_the_walk_and_from_daqp_where_it_cannot_certify(monkeypatch):
+def test_minimal_rows_come_from_the_walk_then_qhull_where_it_cannot_certify_and_daqp_above(monkeypatch):
     """A region's rows: the compiled walk decides in 2-4 dimensions; a basis too ill-conditioned
-    for it (two rows 1e-7 apart in angle) and 5-D regions go to DAQP's minrep."""
+    for it (two rows 1e-7 apart in angle) goes to Qhull's dual hull with certified LPs (DAQP's
+    tolerance dropped such a facet: degenerate fuzz seed 900), and a 5-D region to DAQP."""
     from empc import _candidates, _daqp
-    calls = []
-    real = _daqp.redundant_rows
-    monkeypatch.setattr(_daqp, "redundant_rows", lambda A, b: calls.append(len(b)) or real(A, b))
+    daqp_calls, qhull_calls = [], []
+    real_daqp, real_qhull = _daqp.redundant_rows, _candidates.minimal_rows
+    monkeypatch.setattr(_daqp, "redundant_rows", lambda A, b: daqp_calls.append(len(b)) or real_daqp(A, b))
+    monkeypatch.setattr(_candidates, "minimal_rows",
+                        lambda A, b, **kw: qhull_calls.append(len(b)) or real_qhull(A, b, **kw))
     cube = np.vstack([np.eye(3), -np.eye(3), [[1.0, 1, 1]]])
     np.testing.assert_array_equal(_candidates._irredundant(cube, np.array([1.0] * 6 + [5]), np.zeros(3), 1.0),
                                   [True] * 6 + [False])
-    assert calls == []
+    assert daqp_calls == qhull_calls == []
     e = 1e-7
     wedge = np.array([[0, 1.0], [e, 1.0], [-1, 0], [0, -1], [1, 0]])
-    _candidates._irredundant(wedge, np.array([1, 1 + e / 2, 1, 1, 1]), np.zeros(2), 0.5)
-    assert calls == [5]
+    facets = _candidates._irredundant(wedge, np.array([1, 1 + e / 2, 1, 1, 1]), np.zeros(2), 0.5)
+    assert qhull_calls == [5] and daqp_calls == []
+    np.testing.assert_array_equal(facets, [True] * 5)  # the second row cuts 5e-8 deep at x = 1
     five = np.vstack([np.eye(5), -np.eye(5)])
     np.testing.assert_array_equal(_candidates._irredundant(five, np.ones(10), np.zeros(5), 1.0), [True] * 10)
-    assert calls == [5, 10]
+    assert daqp_calls == [10]

@@ -170,6 +170,13 @@ def test_degenerate_problem_1678_rows_through_the_unconstrained_optimum_leave_no
     test_degenerate_problem(1678)
 
 
+def test_degenerate_problem_900_keeps_a_facet_nearly_parallel_to_another():
+    # a region bounded by two λ rows 1e-6 apart in angle: the walk cannot certify the basis
+    # where they meet, and DAQP's minrep dropped the one cutting 1.1e-6 deep, so the region
+    # overlapped its neighbour (with another law) in a strip that wide; Qhull keeps it
+    test_degenerate_problem(900)
+
+
 def test_degenerate_problem_460_domain_does_not_cut_its_feasible_set():
     # two rows of Partition.domain cut 9.5e-7 off the feasible set while DAQP alone decided
     # which facet hyperplanes support it (found by the exact domain check above)
