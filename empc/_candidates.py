@@ -6,7 +6,8 @@
 most candidates with no DAQP call; one it cannot certify costs a DAQP Chebyshev LP (and
 cddlib's certified LP near zero radius).  A full-dimensional set also costs a Chebyshev LP
 for its centre and its minimal representation (:func:`_irredundant`: the compiled walk of
-:mod:`empc._vertices` in up to 4-D, ``daqp.minrep`` about that centre otherwise), which both
+:mod:`empc._vertices` in up to 4-D, Qhull's dual hull where the walk fails, ``daqp.minrep``
+about that centre in more dimensions), which both
 the output region and the face-restricted moves need.
 """
 
@@ -127,7 +128,7 @@ def _irredundant(A, b, theta, radius):
     minrep, about ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3
     in one process, one core loaded by another job): on coupled_masses(N=8), 37 µs a region
     against DAQP's 78, the rows of DAQP wherever DAQP's are minimal (DAQP kept rows an LP proves
-    redundant, by up to 0.035, in 99 of 4,925 regions), 47 regions left to DAQP (a basis too
+    redundant, by up to 0.035, in 99 of 4,925 regions), 47 regions left to another method (a basis too
     ill-conditioned); on its 580 slivers the rows of Qhull, 36 left to Qhull.  In 6-D the walk
     cost 240 µs a region against DAQP's 112 (random_mpc(0, nx=6, N=3), 99 vertices a region).
     """
