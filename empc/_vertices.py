@@ -246,10 +246,26 @@ def _pivot(X, n_rows, T, i, j, out):
 
 
 @numba.njit(cache=True)
-def _walk(A_in, b_in, m, c, tol_rel, max_bases, A, b, bases, masks, slots, table, shift, M, invs, Ts, depth, back, res,
-          s, cand, V, V_mask, V_degenerate, ray):
-    """Vertices of one region into ``V`` (returns their count, or a negative status).  On
-    ``UNBOUNDED``, ``ray`` (nx,) holds the direction of the edge that no row stops."""
+def _workspace(max_bases, rows, nx):
+    """The buffers of :func:`_walk` for regions of up to ``rows`` rows (at most ``MAX_ROWS``)."""
+    bits = 1
+    while (1 << bits) < 2 * max_bases:
+        bits += 1
+    return (np.empty((rows, nx)), np.empty(rows), np.empty((max_bases, nx), dtype=np.int64),
+            np.empty(max_bases, dtype=np.uint64), np.empty(max_bases, dtype=np.int64),
+            np.full(1 << bits, -1, dtype=np.int64), 64 - bits, np.empty((nx, nx)), np.empty((max_bases, nx, nx)),
+            np.empty(max_bases, dtype=np.int64), np.empty(max_bases, dtype=np.int64),
+            np.empty((max_bases, rows, nx)),  # untouched pages are never committed
+            np.empty(nx), np.empty(rows), np.empty(rows, dtype=np.int64), np.empty(max_bases, dtype=np.uint64),
+            np.empty(max_bases, dtype=np.bool_))
+
+
+@numba.njit(cache=True)
+def _walk(A_in, b_in, m, c, tol_rel, max_bases, work, V, ray):
+    """Vertices of one region into ``V`` (max_bases, nx) (returns their count, or a negative
+    status), with the buffers ``work`` of :func:`_workspace`.  On ``UNBOUNDED``, ``ray`` (nx,)
+    holds the direction of the edge that no row stops."""
+    A, b, bases, masks, slots, table, shift, M, invs, depth, back, Ts, res, s, cand, V_mask, V_degenerate = work
     nx = A_in.shape[1]
     if m > MAX_ROWS or m < nx + 1:
         return BAD_ROWS
@@ -480,31 +496,12 @@ def region_vertices(A_rows, b_rows, row_ptr, interior, tol_rel, max_bases, start
     m_max = 1
     for r in range(R):
         m_max = max(m_max, min(row_ptr[r + 1] - row_ptr[r], MAX_ROWS))  # more rows fail at once
-    A = np.empty((m_max, nx))
-    b = np.empty(m_max)
-    bases = np.empty((max_bases, nx), dtype=np.int64)
-    masks = np.empty(max_bases, dtype=np.uint64)
-    slots = np.empty(max_bases, dtype=np.int64)
-    bits = 1
-    while (1 << bits) < 2 * max_bases:
-        bits += 1
-    table = np.full(1 << bits, -1, dtype=np.int64)
-    M = np.empty((nx, nx))
-    invs = np.empty((max_bases, nx, nx))
-    depth = np.empty(max_bases, dtype=np.int64)
-    back = np.empty(max_bases, dtype=np.int64)
-    Ts = np.empty((max_bases, m_max, nx))  # untouched pages are never committed
-    res = np.empty(nx)
-    s = np.empty(m_max)
-    cand = np.empty(m_max, dtype=np.int64)
+    work = _workspace(max_bases, m_max, nx)
     V = np.empty((max_bases, nx))
-    V_mask = np.empty(max_bases, dtype=np.uint64)
-    V_degenerate = np.empty(max_bases, dtype=np.bool_)
     ray = np.empty(nx)
     for r in range(start, R):
         lo, hi = row_ptr[r], row_ptr[r + 1]
-        nv = _walk(A_rows[lo:hi], b_rows[lo:hi], hi - lo, interior[r], tol_rel, max_bases, A, b, bases, masks,
-                   slots, table, 64 - bits, M, invs, Ts, depth, back, res, s, cand, V, V_mask, V_degenerate, ray)
+        nv = _walk(A_rows[lo:hi], b_rows[lo:hi], hi - lo, interior[r], tol_rel, max_bases, work, V, ray)
         first = ptr[r]
         if nv < 0:
             status[r] = nv
@@ -709,29 +706,10 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
             return BAD_ROWS
     if n_S <= nx:
         return BAD_ROWS
-    # the walk's buffers, for up to MAX_ROWS rows
-    bits = 1
-    while (1 << bits) < 2 * max_bases:
-        bits += 1
-    table = np.full(1 << bits, -1, dtype=np.int64)
+    work = _workspace(max_bases, MAX_ROWS, nx)
     A_S = np.empty((MAX_ROWS, nx))
     b_S = np.empty(MAX_ROWS)
-    A_w = np.empty((MAX_ROWS, nx))
-    b_w = np.empty(MAX_ROWS)
-    bases = np.empty((max_bases, nx), dtype=np.int64)
-    masks = np.empty(max_bases, dtype=np.uint64)
-    slots = np.empty(max_bases, dtype=np.int64)
-    M = np.empty((nx, nx))
-    invs = np.empty((max_bases, nx, nx))
-    depth = np.empty(max_bases, dtype=np.int64)
-    back = np.empty(max_bases, dtype=np.int64)
-    Ts = np.empty((max_bases, MAX_ROWS, nx))
-    res = np.empty(nx)
-    s = np.empty(MAX_ROWS)
-    cand = np.empty(MAX_ROWS, dtype=np.int64)
     V = np.empty((max_bases, nx))
-    V_mask = np.empty(max_bases, dtype=np.uint64)
-    V_degenerate = np.empty(max_bases, dtype=np.bool_)
     origin = np.zeros(nx)
     added = np.empty(MAX_ROWS, dtype=np.int64)
     for _ in range(MAX_ROWS):
@@ -739,8 +717,7 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
             for k in range(nx):
                 A_S[q, k] = A[S[q], k]
             b_S[q] = b[S[q]]
-        nv = _walk(A_S[:n_S], b_S[:n_S], n_S, origin, tol_rel, max_bases, A_w, b_w, bases, masks, slots, table,
-                   64 - bits, M, invs, Ts, depth, back, res, s, cand, V, V_mask, V_degenerate, d)
+        nv = _walk(A_S[:n_S], b_S[:n_S], n_S, origin, tol_rel, max_bases, work, V, d)
         n_added = 0
         if nv == UNBOUNDED:
             hit = _shoot(A, b, m, d, in_S, tol)  # d: P_S's unbounded edge, which the polytope stops
