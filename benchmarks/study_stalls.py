@@ -277,17 +277,19 @@ def decompose(problem, sizes, draws, first_draw, config, inits):
                        between_best=spread(db.min(axis=0)), cell_first=cell(db[0]),
                        cell_kept3=cell(kept(min(3, inits))), cell_best=cell(db.min(axis=0)), cpu_s=seconds)
             rows.append(row)
-            print(f"| S{s} | {d} | {row['first']:.1f} | {row['kept3']:.1f} / {row['kept_all']:.1f} | "
-                  f"{row['within_median']:.1f} / {row['within_max']:.1f} | {row['between_median']:.1f} / "
-                  f"{row['between_best']:.1f} | {row['cell_first']:.1f} / {row['cell_kept3']:.1f} / "
-                  f"{row['cell_best']:.1f} | {seconds:.0f} |", flush=True)
+            print(_decompose_line(s, d, row), flush=True)
         mine = [r for r in rows if r["size"] == s]
         med = {k: np.median([r[k] for r in mine]) for k in mine[0] if k not in ("size", "draw")}
-        print(f"| S{s} | median | {med['first']:.1f} | {med['kept3']:.1f} / {med['kept_all']:.1f} | "
-              f"{med['within_median']:.1f} / {med['within_max']:.1f} | {med['between_median']:.1f} / "
-              f"{med['between_best']:.1f} | {med['cell_first']:.1f} / {med['cell_kept3']:.1f} / "
-              f"{med['cell_best']:.1f} | {med['cpu_s']:.0f} |", flush=True)
+        print(_decompose_line(s, "median", med), flush=True)
     return rows
+
+
+def _decompose_line(size, draw, row):
+    """One row of part 3's table: a draw's figures, or their medians."""
+    return (f"| S{size} | {draw} | {row['first']:.1f} | {row['kept3']:.1f} / {row['kept_all']:.1f} | "
+            f"{row['within_median']:.1f} / {row['within_max']:.1f} | {row['between_median']:.1f} / "
+            f"{row['between_best']:.1f} | {row['cell_first']:.1f} / {row['cell_kept3']:.1f} / "
+            f"{row['cell_best']:.1f} | {row['cpu_s']:.0f} |")
 
 
 def draw_data(problem, size, d, tests):
