@@ -136,11 +136,16 @@ def _irredundant(A, b, theta, radius):
     facet = _walked(A, b, theta, max_dim)
     if facet is not None:
         return facet
-    if radius < MINREP_TRUST or 2 <= A.shape[1] <= max_dim:
-        # a sliver, or a region the walk could not certify (mostly a basis of two facets
-        # 1e-6 apart in angle): Qhull's dual hull and certified LPs.  DAQP's tolerance had
-        # dropped such a facet, cutting 1.1e-6 deep, of a region of degenerate fuzz seed 900,
-        # so that it overlapped its neighbour with another law
+    return _unwalked(A, b, theta, radius, radius < MINREP_TRUST or 2 <= A.shape[1] <= max_dim)
+
+
+def _unwalked(A, b, theta, radius, by_qhull):
+    """:func:`_irredundant` where the walk did not decide: Qhull's dual hull and certified LPs
+    if ``by_qhull`` (a sliver, or a region the walk could not certify, mostly for a basis of
+    two facets 1e-6 apart in angle: DAQP's tolerance had dropped such a facet, cutting 1.1e-6
+    deep, of a region of degenerate fuzz seed 900, so that it overlapped its neighbour with
+    another law), else DAQP's minrep."""
+    if by_qhull:
         try:
             return np.isin(np.arange(len(b)), minimal_rows(A, b, ball=(theta, radius)))
         except SolverError:  # HiGHS gave up on one of its LPs (a 6-state problem): DAQP's rows
@@ -258,13 +263,12 @@ class Workspace:
             # unbounded).  The walk decides about the certified centre; where it cannot,
             # cddlib's ball and Qhull's dual hull, ten times dearer.
             facet = _walked(A, b, theta, SLIVER_WALK_MAX_DIM)
-            if facet is not None:
-                keep = live[facet]
-            else:
+            if facet is None:  # Qhull wants a well-centred point: cddlib's ball
                 ball = chebyshev_ball(*self._with_box(A, b))
                 if ball[0] is not None and ball[1] > self.region_radius:
                     theta, t = ball
-                keep = live[_irredundant(A, b, theta, t)]
+                facet = _unwalked(A, b, theta, t, True)
+            keep = live[facet]
             Ak, bk = self.A_lp[keep], self.b_lp[keep]
             certified = _radius_at(Ak, bk, theta)  # on the rows kept, about the centre used
             if certified <= self.region_radius:
