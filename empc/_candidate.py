@@ -191,6 +191,38 @@ def _qr_solve(Q, R, X):
 
 
 @numba.njit(cache=True)
+def _licq(K, M, nz, active, C, alpha):
+    """The LICQ screen of ``active``: the Cholesky factor ``C`` (k, k) of ``K_AA``, and where
+    the rows depend linearly, the dependency ``m_p = Σ_{q<p} alpha[q] m_{active[q]}``.
+
+    Returns ``(pivot, from_m, Q, R, inv2)``: ``pivot`` the position ``p`` of the dependent row,
+    -1 where LICQ holds; ``from_m`` whether the set's rows are formed from ``M`` by the QR
+    ``Q``, ``R`` (a nearly dependent set), with ``inv2 = ‖R⁻¹‖_F²`` (1 otherwise).
+    """
+    k = active.shape[0]
+    Q, R = np.zeros((0, 0)), np.zeros((0, 0))
+    # more than nz rows in ℝ^nz are dependent whatever rounding says: the first nz
+    # (independent, or the factor would have stopped) span row nz
+    stop = _cholesky(K, active, C, LICQ_TOL, nz)
+    if stop >= 0:
+        _dependency(C, stop, alpha)
+        return stop, False, Q, R, 1.0
+    # LICQ holds, but is K_AA well enough conditioned for its multipliers to mean anything?
+    # ‖C⁻¹‖_F² ≥ ‖K_AA⁻¹‖₂ = 1 / λ_min.  A nearly dependent set has its rows formed from M by
+    # QR; one nearly dependent even so is treated as dependent, its last row taken as the
+    # combination of the others
+    from_m = _needs_qr(C)
+    inv2 = 1.0
+    if from_m:
+        Q, R = _qr(M, active)
+        inv2 = _inverse_norm2(np.ascontiguousarray(R.T))
+        if inv2 * LICQ_EIG_QR > 1.0:
+            _dependency(C, k - 1, alpha)
+            return k - 1, True, Q, R, inv2
+    return -1, from_m, Q, R, inv2
+
+
+@numba.njit(cache=True)
 def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alpha):
     """Rows of the critical set of ``active``, or the linear dependency that breaks LICQ.
 
@@ -230,27 +262,13 @@ def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, a
     nt = D.shape[1] - 1
     k = active.shape[0]
     C = np.zeros((k, k))
-    # more than nz rows in ℝ^nz are dependent whatever rounding says: the first nz
-    # (independent, or the factor would have stopped) span row nz
-    stop = _cholesky(K, active, C, LICQ_TOL, nz)
-    if stop >= 0:
-        _dependency(C, stop, alpha)
-        return DEPENDENT, stop
-    # LICQ holds, but is K_AA well enough conditioned for its multipliers to mean anything?
-    # ‖C⁻¹‖_F² ≥ ‖K_AA⁻¹‖₂ = 1 / λ_min.  A nearly dependent set has its rows formed from M by
-    # QR; one nearly dependent even so is treated as dependent, its last row taken as the
-    # combination of the others
-    from_m = _needs_qr(C)
-    inv2 = 1.0  # ‖R⁻¹‖_F² where formed from M
+    pivot, from_m, Q, R, inv2 = _licq(K, M, nz, active, C, alpha)
+    if pivot >= 0:
+        return DEPENDENT, pivot
     X = np.empty((k, nt + 1))
     for i in range(k):
         X[i, :] = D[active[i]]
     if from_m:
-        Q, R = _qr(M, active)
-        inv2 = _inverse_norm2(np.ascontiguousarray(R.T))
-        if inv2 * LICQ_EIG_QR > 1.0:
-            _dependency(C, k - 1, alpha)
-            return DEPENDENT, k - 1
         W = _qr_solve(Q, R, X)  # X = K_AA⁻¹ D_A, W = M_Aᵀ X
     else:
         _cholesky_solve(C, X)  # X = K_AA⁻¹ D_A by two triangular solves, (k, nθ + 1)
@@ -530,6 +548,11 @@ def farkas(A, b, y, shift, theta_bound):
 KIND_DEPENDENT, KIND_INFEASIBLE, KIND_THIN, KIND_REGION, KIND_UNCERTAIN = 0, 1, 2, 3, 4
 #: Coefficients of a linear dependency below this (relative) are not part of the circuit.
 CIRCUIT_TOL = 1e-9
+#: A circuit coefficient of the entering row's sign below this (relative) still counts as
+#: opposite (:func:`region_swaps`): rounding cannot prune a swap.
+SWAP_SIGN_TOL = 1e-7
+#: Two unit rows agreeing to this much are the same hyperplane (:func:`region_swaps`).
+SAME_ROW_TOL = 1e-9
 #: A row touches a thin critical set when its slack at a point of the set is below this (in θ).
 THIN_TOUCH = 1e-6
 
@@ -556,6 +579,76 @@ def dependent_moves(active, pivot, alpha, exhaustive, out):
             n += 1
     out[n] = active[pivot]
     return n + 1
+
+
+@numba.njit(cache=True)
+def _same_row(A_lp, b_lp, i, j, nt):
+    """Whether the unit rows ``i`` and ``j`` of ``A_lp θ ≤ b_lp`` are one hyperplane (to ``SAME_ROW_TOL``)."""
+    dot = 0.0
+    for c in range(nt):
+        dot += A_lp[i, c] * A_lp[j, c]
+    return dot > 1.0 - SAME_ROW_TOL and abs(b_lp[i] - b_lp[j]) < SAME_ROW_TOL * max(1.0, abs(b_lp[i]))
+
+
+@numba.njit(cache=True)
+def region_swaps(K, M, nz, active, adds, A_lp, b_lp, is_facet, out_adds, out_swaps):
+    """Split the adds of a full-dimensional region into adds and swaps.
+
+    Across the facet ``μ_j = 0`` of the region of the independent set ``A`` (``active``) the
+    optimal active set gains ``j``.  Where ``A ∪ {j}`` violates LICQ, with the circuit
+    ``Σ β_i m_i = 0`` (``β_j ≠ 0``), the multipliers on the facet are ``λ(t) = (λ_A, 0) + t β``
+    up to scale, and moving across it is the dual simplex step: ``t`` grows from 0 (the sign
+    of ``β_j``) until the first row of the circuit with the opposite sign reaches zero and
+    leaves.  So the set beyond the facet is ``(A ∪ {j}) − {q}`` with ``β_q β_j < 0`` (which
+    ``q`` depends on the point of the facet), and with no such ``q`` the problem is infeasible
+    beyond it (Arnström & Axehill 2024, §IV; the dual simplex ratio test).  Other swaps of the
+    circuit give infeasible sets, which :func:`dependent_moves` would search through: a pruning
+    rule checked against the exhaustive search in the tests.  The argument needs ``λ_q > 0``
+    on the facet; a row ``q`` whose λ row is the facet's own hyperplane (``is_facet[q]`` and
+    the same row of ``A_lp``, ``b_lp``: a degenerate region) leaves whatever its sign.
+
+    Writes the adds whose set is independent to ``out_adds`` and the swaps ``(j, q)`` to
+    ``out_swaps`` (shape (≥ n, 2)); returns their numbers.
+    """
+    nt = A_lp.shape[1] - 1
+    k = active.shape[0]
+    T = np.empty(k + 1, dtype=np.int64)
+    C = np.zeros((k + 1, k + 1))
+    alpha = np.zeros(k + 1)
+    n_adds = 0
+    n_swaps = 0
+    for a in range(adds.shape[0]):
+        j = adds[a]
+        pj = k  # T = A ∪ {j}, sorted, with j at position pj
+        for i in range(k):
+            if active[i] > j:
+                pj = i
+                break
+        for i in range(k + 1):
+            T[i] = active[i] if i < pj else (j if i == pj else active[i - 1])
+        pivot, _, _, _, _ = _licq(K, M, nz, T, C, alpha)
+        if pivot < 0:
+            out_adds[n_adds] = j
+            n_adds += 1
+            continue
+        top = 1.0
+        for q in range(pivot):
+            top = max(top, abs(alpha[q]))
+        bj = 1.0 if pj == pivot else (-alpha[pj] if pj < pivot else 0.0)
+        if abs(bj) <= CIRCUIT_TOL * top:  # j outside the circuit (A itself dependent): searched as it is
+            out_adds[n_adds] = j
+            n_adds += 1
+            continue
+        for q in range(pivot + 1):
+            bq = 1.0 if q == pivot else -alpha[q]
+            # a coefficient of the sign of β_j only by rounding still leaves: SWAP_SIGN_TOL
+            if q == pj or abs(bq) <= CIRCUIT_TOL * top:
+                continue
+            if bq * np.sign(bj) < SWAP_SIGN_TOL * top or (is_facet[T[q]] and _same_row(A_lp, b_lp, j, T[q], nt)):
+                out_swaps[n_swaps, 0] = j
+                out_swaps[n_swaps, 1] = T[q]
+                n_swaps += 1
+    return n_adds, n_swaps
 
 
 @numba.njit(cache=True)

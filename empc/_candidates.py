@@ -30,6 +30,7 @@ from ._candidate import (
     ROW_IDENTICAL,
     candidate_rows,
     dependent_moves,
+    region_swaps,
     evaluate_batch,
     thin_moves,
 )
@@ -112,6 +113,7 @@ class Outcome(NamedTuple):
     region: object = None
     key: tuple = None
     by_daqp: bool = False  # the compiled test could not certify it: DAQP decided
+    swaps: tuple = ()  # pairs (j, q): add j and drop q (a full-dimensional region's dependent adds)
 
 
 INFEASIBLE = Outcome(Kind.INFEASIBLE, (), (), None)
@@ -188,6 +190,7 @@ class Workspace:
         self.alpha = np.zeros(m)
         self.is_active = np.zeros(m, dtype=bool)
         self.moves = np.zeros(m, dtype=np.int64)
+        self.swaps = np.zeros((m * (problem.nz + 1), 2), dtype=np.int64)
         self.everything = tuple(range(m))
 
     def _rows(self, active):
@@ -292,9 +295,16 @@ class Workspace:
         self.is_active[idx] = True
         in_active = self.is_active[facets]
         self.is_active[idx] = False
-        adds = tuple(int(j) for j in facets[~in_active])
         drops = tuple(int(j) for j in facets[in_active])
-        return Outcome(Kind.REGION, adds if len(active) <= P.nz else (), drops, region, key)
+        if len(active) > P.nz:
+            return Outcome(Kind.REGION, (), drops, region, key)
+        adds = facets[~in_active]
+        self.is_active[facets] = True  # here: whether a row is a facet of the region
+        n_adds, n_swaps = region_swaps(P.K, P.M, P.nz, idx, adds, self.A_lp, self.b_lp, self.is_active, self.moves,
+                                       self.swaps)
+        self.is_active[facets] = False
+        return Outcome(Kind.REGION, tuple(self.moves[:n_adds].tolist()), drops, region, key,
+                       swaps=tuple(map(tuple, self.swaps[:n_swaps].tolist())))
 
     def _union_of_bases(self, T, rows):
         """The region where the dependent set ``T`` is active: the union of its bases' parts.

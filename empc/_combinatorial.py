@@ -11,7 +11,11 @@ checked against the unpruned search (``exhaustive=True``) in the tests:
   row is a facet of it and drop only one whose multiplier row is (a change of optimal active set
   happens on the region's boundary, where that row's slack or multiplier vanishes);
 * **circuit swaps**: from an LICQ-violating set, drop only the constraints of the linear
-  dependency, so that every child is independent again.
+  dependency, so that every child is independent again;
+* **signed swaps**: where a region's add ``j`` makes its set dependent, go straight to the swaps
+  ``A ∪ {j} − {q}`` with ``q`` of the circuit on the other side of ``j`` (the dual simplex
+  ratio test, :func:`empc._candidate.region_swaps`): the other swaps are infeasible.  On
+  coupled_masses(N=10) the search tests 49,202 candidates instead of 87,235.
 
 Lower-dimensional sets are searched through but not output; a set identically weakly active
 with another gives the same region, output once.
@@ -243,6 +247,11 @@ def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exha
             for j in out.drops:
                 k = active.index(j)
                 child = active[:k] + active[k + 1:]
+                if child not in visited:
+                    visited.add(child)
+                    nxt.append(child)
+            for j, q in out.swaps:
+                child = tuple(sorted(set(active).union((j,)).difference((q,))))
                 if child not in visited:
                     visited.add(child)
                     nxt.append(child)

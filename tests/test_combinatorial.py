@@ -9,6 +9,7 @@ import pytest
 
 import empc
 from empc import EnumerationStatus, MPQP, Polytope
+from empc._candidate import region_swaps
 from empc._combinatorial import solve_combinatorial
 from fuzz_problems import degenerate_mpqp
 
@@ -97,6 +98,45 @@ def test_pruned_search_finds_what_the_exhaustive_one_does(name, small):
     assert full.status is EnumerationStatus.COMPLETE
     assert keys(pruned) == keys(full)
     assert pruned.stats["candidates"] <= full.stats["candidates"]
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_pruned_search_finds_what_the_exhaustive_one_does_on_degenerate_problems(seed):
+    # the swaps from a region's dependent adds (region_swaps) keep only the circuit's rows of
+    # the other sign: checked where rows are duplicated, scaled, parallel or sums of others
+    q = degenerate_mpqp(seed)
+    pruned, full = empc.solve_explicit(q), empc.solve_explicit(q, exhaustive=True)
+    assert full.status is EnumerationStatus.COMPLETE
+    assert keys(pruned) == keys(full)
+
+
+def _swaps(M, active, adds, facets=(), nt=1):
+    """``region_swaps`` of the mpLDP rows ``M`` (m, nz), with ``facets`` the region's λ rows
+    that are facets (every row of the set the same hyperplane ``θ ≤ 1``)."""
+    M = np.asarray(M, dtype=float)
+    m, nz = M.shape
+    A_lp = np.hstack([np.ones((m, nt)) / np.sqrt(nt), np.ones((m, 1))])
+    is_facet = np.isin(np.arange(m), facets)
+    out_adds, out_swaps = np.zeros(m, dtype=np.int64), np.zeros((m * m, 2), dtype=np.int64)
+    n_adds, n_swaps = region_swaps(M @ M.T, M, nz, np.array(active, dtype=np.int64), np.array(adds, dtype=np.int64),
+                                   A_lp, np.ones(m), is_facet, out_adds, out_swaps)
+    return out_adds[:n_adds].tolist(), sorted(map(tuple, out_swaps[:n_swaps].tolist()))
+
+
+def test_a_dependent_add_swaps_only_the_rows_of_the_other_sign():
+    # m_1 = m_0 (a tighter bound on the same direction): across the facet row 1 replaces row 0
+    assert _swaps([[1.0], [1.0]], [0], [1]) == ([], [(1, 0)])
+    # m_1 = -m_0 (the opposite bound): both active only on a thin set, nothing lies beyond
+    assert _swaps([[1.0], [-1.0]], [0], [1]) == ([], [])
+    # m_2 = m_0 + m_1: adding 2 leaves 0 or 1; m_2 = m_0 - m_1 leaves 0 only
+    for row, leaving in (([1, 1], [(2, 0), (2, 1)]), ([1, -1], [(2, 0)])):
+        assert _swaps([[1, 0], [0, 1], row], [0, 1], [2]) == ([], leaving)
+    # in any order of the rows: m_0 = m_1 + m_2 with 1 and 2 active and 0 added
+    assert _swaps([[1, 1], [1, 0], [0, 1]], [1, 2], [0]) == ([], [(0, 1), (0, 2)])
+    # an independent add stays an add
+    assert _swaps(np.eye(3), [0, 1], [2]) == ([2], [])
+    # a λ row on the facet's own hyperplane (a degenerate region) leaves whatever its sign
+    assert _swaps([[1.0], [-1.0]], [0], [1], facets=[0]) == ([], [(1, 0)])
 
 
 # ----------------------------------------------------------------------------- degeneracy
