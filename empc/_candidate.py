@@ -544,6 +544,119 @@ def farkas(A, b, y, shift, theta_bound):
     return by < -0.5 and np.sqrt(res) * theta_bound < -0.5 * by
 
 
+#: Iterations of :func:`chebyshev_centre` before it gives up (DAQP decides then).
+LP_ITERATIONS = 200
+#: A multiplier of :func:`chebyshev_centre` above ``-LP_DUAL_TOL`` counts as non-negative.
+LP_DUAL_TOL = 1e-12
+
+
+@numba.njit(cache=True)
+def _null_step(G, W, k, c, d, mult):
+    """Project ``c`` onto the null space of the working rows ``G[W[:k]]``: ``d = c - G_Wᵀ μ``
+    with ``μ`` (``mult[:k]``) the least-squares multipliers, by Gram–Schmidt on the rows.
+    Returns False when the rows are dependent (a pivot below rounding)."""
+    n = G.shape[1]
+    Q = np.zeros((k, n))
+    R = np.zeros((k, k))
+    for i in range(k):
+        for a in range(n):
+            Q[i, a] = G[W[i], a]
+        for _ in range(2):
+            for q in range(i):
+                dot = 0.0
+                for a in range(n):
+                    dot += Q[q, a] * Q[i, a]
+                R[q, i] += dot
+                for a in range(n):
+                    Q[i, a] -= dot * Q[q, a]
+        norm = 0.0
+        for a in range(n):
+            norm += Q[i, a] * Q[i, a]
+        norm = np.sqrt(norm)
+        if norm <= 1e-12:
+            return False
+        R[i, i] = norm
+        for a in range(n):
+            Q[i, a] /= norm
+    for a in range(n):
+        d[a] = c[a]
+    proj = np.zeros(k)
+    for i in range(k):
+        dot = 0.0
+        for a in range(n):
+            dot += Q[i, a] * c[a]
+        proj[i] = dot
+        for a in range(n):
+            d[a] -= dot * Q[i, a]
+    for i in range(k - 1, -1, -1):  # R μ = Qc (G_Wᵀ = Qᵀ R ... as rows: G_W = Rᵀ Q)
+        v = proj[i]
+        for q in range(i + 1, k):
+            v -= R[i, q] * mult[q]
+        mult[i] = v / R[i, i]
+    return True
+
+
+@numba.njit(cache=True)
+def chebyshev_centre(G, h, x):
+    """``max x[-1]  s.t.  G x ≤ h`` from a feasible ``x`` (updated in place), by the primal
+    active-set method for LPs (Nocedal & Wright, *Numerical Optimization*, 2nd ed., §16.5,
+    with a zero Hessian; a vertex optimum is reached through steps along the objective
+    projected on the working rows' null space, and a row with a negative multiplier leaves).
+
+    For the Chebyshev ball of a candidate's set, ``G`` holds the unit rows ``[a_i, 1]``, the
+    box as ``[±e_c, 0]`` and ``[0, 1] ≤ t_max``.  Returns True at an optimum (every multiplier
+    ``≥ -LP_DUAL_TOL``), False after ``LP_ITERATIONS`` steps or a dependent working set: the
+    caller asks DAQP then.  The caller certifies the ball at ``x`` (its rows' slacks) in any case.
+    """
+    M, n = G.shape
+    c = np.zeros(n)
+    c[n - 1] = 1.0
+    W = np.empty(n, dtype=np.int64)
+    in_w = np.zeros(M, dtype=np.bool_)
+    d = np.empty(n)
+    mult = np.empty(n)
+    k = 0
+    for _ in range(LP_ITERATIONS):
+        if not _null_step(G, W, k, c, d, mult):
+            return False
+        dd = 0.0
+        for a in range(n):
+            dd += d[a] * d[a]
+        if k == n or dd <= 1e-24:
+            worst, leave = -LP_DUAL_TOL, -1
+            for i in range(k):
+                if mult[i] < worst:
+                    worst, leave = mult[i], i
+            if leave < 0:
+                return True
+            in_w[W[leave]] = False
+            for i in range(leave, k - 1):
+                W[i] = W[i + 1]
+            k -= 1
+            continue
+        step, block = np.inf, -1
+        for r in range(M):
+            if in_w[r]:
+                continue
+            gd = 0.0
+            gx = 0.0
+            for a in range(n):
+                gd += G[r, a] * d[a]
+                gx += G[r, a] * x[a]
+            if gd > 1e-14:
+                ratio = max(h[r] - gx, 0.0) / gd
+                if ratio < step:
+                    step, block = ratio, r
+        if block < 0:
+            return False  # unbounded: the caller bounds t
+        for a in range(n):
+            x[a] += step * d[a]
+        W[k] = block
+        in_w[block] = True
+        k += 1
+    return False
+
+
 # verdicts of evaluate_batch
 KIND_DEPENDENT, KIND_INFEASIBLE, KIND_THIN, KIND_REGION, KIND_UNCERTAIN = 0, 1, 2, 3, 4
 #: Coefficients of a linear dependency below this (relative) are not part of the circuit.
@@ -692,8 +805,34 @@ def thin_moves(active, nz, flags, A_lp, b_lp, theta, has_point, exhaustive, out)
 
 
 @numba.njit(cache=True)
-def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, exhaustive,
-                   flat, ptr, kinds, flags, thetas, moves, n_adds, n_drops, live_A, live_b):
+def _chebyshev_from(rows, rhs, n_ball, nr, t_max, theta, G, h, x):
+    """The Chebyshev radius of ``rows[:nr] θ ≤ rhs[:nr]`` (the first ``n_ball`` rows bound the
+    ball, the rest, the box, its centre), at most ``t_max``, from ``theta`` inside every row;
+    its centre in ``x[:-1]``.  NaN where :func:`chebyshev_centre` fails."""
+    nt = rows.shape[1]
+    t0 = t_max
+    for j in range(nr):
+        G[j, :nt] = rows[j]
+        G[j, nt] = 1.0 if j < n_ball else 0.0
+        h[j] = rhs[j]
+        slack = rhs[j]
+        for c in range(nt):
+            slack -= rows[j, c] * theta[c]
+        if j < n_ball:
+            t0 = min(t0, slack)
+    G[nr, :] = 0.0
+    G[nr, nt] = 1.0
+    h[nr] = t_max
+    x[:nt] = theta
+    x[nt] = t0
+    if t0 <= 0.0 or not chebyshev_centre(G[:nr + 1], h[:nr + 1], x):
+        return np.nan
+    return x[nt]
+
+
+@numba.njit(cache=True)
+def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, t_max, exhaustive,
+                   flat, ptr, kinds, flags, thetas, radii, moves, n_adds, n_drops, live_A, live_b):
     """Test the candidates ``flat[ptr[c]:ptr[c + 1]]`` (sorted active sets), c = 0, 1, ...
 
     Per candidate: :func:`candidate_rows`, then the compiled least-distance test
@@ -704,10 +843,12 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
     solved: so it is for most infeasible sets.
 
     Outputs, one row per candidate: ``kinds`` (``KIND_*``); ``flags`` (the row flags);
-    ``thetas`` (a point of the shrunk set for ``KIND_REGION``, of the relaxed set for
-    ``KIND_THIN``); the moves of a dependent or thin set, ``moves[c, :n_adds[c]]`` to add and
-    the next ``n_drops[c]`` to drop (:func:`dependent_moves`, :func:`thin_moves`); and for
-    ``KIND_REGION`` the rows of :func:`candidate_rows`, ``live_A[c]`` and ``live_b[c]``.
+    ``thetas`` (for ``KIND_REGION`` the centre of the set's Chebyshev ball, of radius
+    ``radii``, at most ``t_max``, by :func:`chebyshev_centre`, or where that fails a point of
+    the shrunk set and a NaN radius; for ``KIND_THIN`` a point of the relaxed set); the moves
+    of a dependent or thin set, ``moves[c, :n_adds[c]]`` to add and the next ``n_drops[c]`` to
+    drop (:func:`dependent_moves`, :func:`thin_moves`); and for ``KIND_REGION`` the rows of
+    :func:`candidate_rows`, ``live_A[c]`` and ``live_b[c]``.
     ``KIND_UNCERTAIN``: neither test was certified, the caller decides with DAQP.
     """
     m = K.shape[0]
@@ -723,6 +864,9 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
     shifted = np.empty(m + p + 2 * nt)
     y = np.empty(m + p + 2 * nt)
     theta = np.zeros(nt)
+    G = np.zeros((m + p + 2 * nt + 1, nt + 1))  # the Chebyshev LP's rows over (θ, t)
+    h = np.empty(m + p + 2 * nt + 1)
+    x = np.empty(nt + 1)
     bound = 0.0
     for c in range(nt):
         bound += max(lo[c] * lo[c], hi[c] * hi[c])
@@ -770,9 +914,10 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
             continue
         if full == FEASIBLE:
             kinds[cand] = KIND_REGION
-            thetas[cand, :] = theta
             live_A[cand] = A_lp
             live_b[cand] = b_lp
+            radii[cand] = _chebyshev_from(rows, rhs, nr - 2 * nt, nr, t_max, theta, G, h, x)
+            thetas[cand, :] = x[:nt] if radii[cand] == radii[cand] else theta
             continue
         for j in range(nr):
             shifted[j] = rhs[j] + feasibility_tol

@@ -236,15 +236,19 @@ class Workspace:
         n = dependent_moves(np.array(active, dtype=np.int64), pivot, alpha, self.exhaustive, self.moves)
         return Outcome(Kind.DEPENDENT, (), tuple(self.moves[:n].tolist()), None)
 
-    def _region(self, active, idx, hint=None):
+    def _region(self, active, idx, hint=None, radius=np.nan):
         """The full-dimensional critical set of ``active`` (kernel rows in the buffers);
-        ``hint`` is a point of it certified by the compiled test, if any."""
+        ``hint`` is a point of it certified by the compiled test, if any, and the centre of
+        its Chebyshev ball where ``radius`` is not NaN."""
         P = self.problem
         flags = self.flags
         live = np.flatnonzero(self.b_lp < FREE)
         A_live, b = self.A_lp[live], self.b_lp[live]
         A = A_live[:, :-1]
-        theta, t = _daqp.chebyshev_lp(A_live, b, P.lo, P.hi, T_MAX)
+        if radius == radius:
+            theta, t = hint, radius
+        else:
+            theta, t = _daqp.chebyshev_lp(A_live, b, P.lo, P.hi, T_MAX)
         # The radius the centre certifies (unit rows): DAQP's t can exceed it by DAQP's
         # tolerance and cddlib's float LP by its rounding, and the region is stored with this
         # ball.  Where DAQP's leaves it short of the thinness bound, cddlib's certified LP
@@ -388,13 +392,14 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
     kinds = np.empty(n, dtype=np.int8)
     flags = np.empty((n, m), dtype=np.int8)
     thetas = np.zeros((n, nt))
+    radii = np.full(n, np.nan)
     moves = np.zeros((n, m), dtype=np.int64)
     n_adds = np.zeros(n, dtype=np.int64)
     n_drops = np.zeros(n, dtype=np.int64)
     live_A = np.zeros((n, m, nt + 1))
     live_b = np.zeros((n, m))
     evaluate_batch(P.K, P.M, P.D, P.d_scale, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL,
-                   exhaustive, flat, ptr, kinds, flags, thetas, moves, n_adds, n_drops, live_A, live_b)
+                   T_MAX, exhaustive, flat, ptr, kinds, flags, thetas, radii, moves, n_adds, n_drops, live_A, live_b)
     kinds, n_adds, n_ends = kinds.tolist(), n_adds.tolist(), (n_adds + n_drops).tolist()
     out = []
     for c, active in enumerate(candidates):
@@ -407,7 +412,7 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
                                tuple(row[n_adds[c]:]), None))
         elif kind == KIND_REGION:
             ws.A_lp[:m], ws.b_lp[:m], ws.flags[:] = live_A[c], live_b[c], flags[c]
-            out.append(ws._region(active, np.array(active, dtype=np.int64), thetas[c]))
+            out.append(ws._region(active, np.array(active, dtype=np.int64), thetas[c], radii[c]))
         else:
             out.append(ws.test(active)._replace(by_daqp=True))
     found = [c for c, o in enumerate(out) if o.kind is Kind.REGION]

@@ -9,7 +9,7 @@ import pytest
 
 import empc
 from empc import EnumerationStatus, MPQP, Polytope
-from empc._candidate import region_swaps
+from empc._candidate import chebyshev_centre, region_swaps
 from empc._combinatorial import solve_combinatorial
 from fuzz_problems import degenerate_mpqp
 
@@ -137,6 +137,33 @@ def test_a_dependent_add_swaps_only_the_rows_of_the_other_sign():
     assert _swaps(np.eye(3), [0, 1], [2]) == ([2], [])
     # a λ row on the facet's own hyperplane (a degenerate region) leaves whatever its sign
     assert _swaps([[1.0], [-1.0]], [0], [1], facets=[0]) == ([], [(1, 0)])
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 6])
+def test_compiled_chebyshev_ball_is_the_lps(n):
+    # random polytopes about the origin, some with duplicated rows and a box that binds
+    from scipy.optimize import linprog
+
+    rng = np.random.default_rng(n)
+    for trial in range(50):
+        m = int(rng.integers(n + 1, 40))
+        A = rng.normal(size=(m, n))
+        if trial % 3 == 0:
+            A[1] = A[0]  # a duplicated row: a degenerate vertex
+        A /= np.linalg.norm(A, axis=1)[:, None]
+        b = rng.uniform(0.01, 2.0, size=m)
+        hi = np.full(n, 0.5 if trial % 2 else 3.0)
+        G = np.vstack([np.hstack([A, np.ones((m, 1))]), np.hstack([np.eye(n), np.zeros((n, 1))]),
+                       np.hstack([-np.eye(n), np.zeros((n, 1))]), np.eye(n + 1)[-1:]])
+        h = np.concatenate([b, hi, hi, [4.0]])
+        x = np.zeros(n + 1)
+        x[-1] = b.min()
+        assert chebyshev_centre(G, h, x)
+        c = np.zeros(n + 1)
+        c[-1] = -1.0
+        ref = linprog(c, A_ub=G, b_ub=h, bounds=[(None, None)] * (n + 1), method="highs")
+        assert np.all(G @ x <= h + 1e-10)  # rounding of the steps: the caller certifies the ball
+        assert x[-1] == pytest.approx(-ref.fun, abs=1e-9)
 
 
 # ----------------------------------------------------------------------------- degeneracy
