@@ -366,26 +366,25 @@ PRIMAL_TOL = 1e-9
 
 
 @numba.njit(cache=True)
-def _least_squares(E, f, passive, z, C, rhs):
-    """``z[P] = argmin ‖E[:, P] z - f‖`` by the normal equations (P has ≤ n + 1 columns).
+def _least_squares(A, b, f, cols, p, z, C, rhs):
+    """``z[cols[:p]] = argmin ‖E[:, cols] z - f‖`` by the normal equations (``p ≤ n + 1``
+    columns of ``E = [-Aᵀ; -bᵀ]``, never formed, in increasing order).
 
     Returns False when they are singular (dependent columns): the caller gives up.
     """
-    cols = np.flatnonzero(passive)
-    p = cols.shape[0]
-    nr = E.shape[0]
+    n = A.shape[1]
     for i in range(p):
         ci = cols[i]
         v = 0.0
-        for r in range(nr):
-            v += E[r, ci] * f[r]
-        rhs[i] = v
+        for r in range(n):
+            v += -A[ci, r] * f[r]
+        rhs[i] = v + -b[ci] * f[n]
         for j in range(i + 1):
             cj = cols[j]
             v = 0.0
-            for r in range(nr):
-                v += E[r, ci] * E[r, cj]
-            C[i, j] = v
+            for r in range(n):
+                v += A[ci, r] * A[cj, r]
+            C[i, j] = v + b[ci] * b[cj]
     # Cholesky in place, then two triangular solves
     for i in range(p):
         for j in range(i + 1):
@@ -408,8 +407,6 @@ def _least_squares(E, f, passive, z, C, rhs):
         for q in range(i + 1, p):
             s -= C[q, i] * rhs[q]
         rhs[i] = s / C[i, i]
-    for j in range(E.shape[1]):
-        z[j] = 0.0
     for i in range(p):
         z[cols[i]] = rhs[i]
     return True
@@ -435,18 +432,21 @@ def feasible(A, b, theta, theta_bound, y):
     -------
     int
         ``FEASIBLE``, ``INFEASIBLE`` or ``UNCERTAIN``.
+
+    Notes
+    -----
+    The passive set is kept as a sorted list of at most ``n + 1`` columns, and ``y`` is zero
+    off it, so that an iteration costs one pass over the columns (the search for the entering
+    one) and work in the passive set only.
     """
     M, n = A.shape
-    E = np.empty((n + 1, M))
-    for j in range(M):
-        for c in range(n):
-            E[c, j] = -A[j, c]
-        E[n, j] = -b[j]
     f = np.zeros(n + 1)
     f[n] = 1.0
     y[:M] = 0.0
     z = np.zeros(M)
     passive = np.zeros(M, dtype=np.bool_)
+    cols = np.empty(n + 2, dtype=np.int64)  # the passive columns, in increasing order
+    n_passive = 0
     C = np.empty((n + 2, n + 2))
     rhs = np.empty(n + 2)
     r = np.empty(n + 1)
@@ -456,11 +456,13 @@ def feasible(A, b, theta, theta_bound, y):
     tol = 1e-13 * scale
     for _ in range(3 * M + 10):
         for c in range(n + 1):
-            v = f[c]
-            for j in range(M):
-                if y[j] != 0.0:
-                    v -= E[c, j] * y[j]
-            r[c] = v
+            r[c] = f[c]
+        for i in range(n_passive):
+            j = cols[i]
+            if y[j] != 0.0:
+                for c in range(n):
+                    r[c] -= -A[j, c] * y[j]
+                r[n] -= -b[j] * y[j]
         rr = 0.0
         for c in range(n + 1):
             rr += r[c] * r[c]
@@ -471,43 +473,58 @@ def feasible(A, b, theta, theta_bound, y):
         best, t = tol, -1
         for j in range(M):
             if not passive[j]:
-                v = 0.0
-                for c in range(n + 1):
-                    v += E[c, j] * r[c]
+                v = 0.0  # E[:, j] · r, summed in E's order
+                for c in range(n):
+                    v += -A[j, c] * r[c]
+                v += -b[j] * r[n]
                 if v > best:
                     best, t = v, j
         if t < 0:
             break
-        if np.sum(passive) == n + 1:
+        if n_passive == n + 1:
             break  # n + 1 columns already fit f to rounding: let the certificates decide
         passive[t] = True
+        pos = n_passive
+        while pos > 0 and cols[pos - 1] > t:
+            cols[pos] = cols[pos - 1]
+            pos -= 1
+        cols[pos] = t
+        n_passive += 1
         for _inner in range(3 * M + 10):
-            if not _least_squares(E, f, passive, z, C, rhs):
+            if not _least_squares(A, b, f, cols, n_passive, z, C, rhs):
                 return UNCERTAIN
             alpha = 2.0
-            for j in range(M):
-                if passive[j] and z[j] <= 0.0:
+            for i in range(n_passive):
+                j = cols[i]
+                if z[j] <= 0.0:
                     alpha = min(alpha, y[j] / (y[j] - z[j]))
             if alpha >= 2.0:
-                for j in range(M):
-                    y[j] = z[j] if passive[j] else 0.0
+                for i in range(n_passive):
+                    y[cols[i]] = z[cols[i]]
                 break
-            for j in range(M):
-                if passive[j]:
-                    y[j] += alpha * (z[j] - y[j])
-                    if y[j] <= 1e-15:
-                        y[j] = 0.0
-                        passive[j] = False
+            kept = 0
+            for i in range(n_passive):
+                j = cols[i]
+                y[j] += alpha * (z[j] - y[j])
+                if y[j] <= 1e-15:
+                    y[j] = 0.0
+                    passive[j] = False
+                else:
+                    cols[kept] = j
+                    kept += 1
+            n_passive = kept
         else:
             return UNCERTAIN
     else:
         return UNCERTAIN
     # r = E y - f
     for c in range(n + 1):
-        v = -f[c]
-        for j in range(M):
-            v += E[c, j] * y[j]
-        r[c] = v
+        r[c] = -f[c]
+    for i in range(n_passive):
+        j = cols[i]
+        for c in range(n):
+            r[c] += -A[j, c] * y[j]
+        r[n] += -b[j] * y[j]
     # At the optimum r ⊥ E y, so ‖r‖² = -r[n] and ‖θ‖² = -1/r[n] - 1 for the LDP solution
     # θ = -r[:n] / r[n]: a feasible system gives -r[n] = 1 / (1 + ‖θ‖²) ≥ 1 / (1 + bound²).
     # Nearer zero, r is no solution's residual but rounding in a Farkas certificate (with a
