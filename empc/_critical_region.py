@@ -63,7 +63,10 @@ def build_regions(P, mpqp, items):
     """The :class:`Region` of each ``(active, rows)`` in ``items`` (``rows`` a ``RegionRows``).
 
     The laws of all of them come from one compiled call (:func:`empc._candidate.region_laws`),
-    and so do their coinciding rows (:func:`empc._candidate.coinciding`).
+    and so do their coinciding rows (:func:`empc._candidate.coinciding`).  A region whose
+    active set is the set active on all of it (no identically weakly active rows) and whose
+    rows are distinct hyperplanes, nearly every one, is assembled from array operations over
+    the whole batch, its arrays read-only views of the batch's; the others by :func:`_region`.
     """
     n, nz, nx = len(items), mpqp.nz, mpqp.nx
     if not n:
@@ -76,16 +79,39 @@ def build_regions(P, mpqp, items):
     Pv, q, r = np.zeros((n, nx, nx)), np.zeros((n, nx)), np.zeros(n)
     region_laws(P.K, P.M, P.Rx, P.Rc, P.HinvGT, P.LinvT, P.HinvF, P.Hinvc, mpqp.H, mpqp.F, mpqp.Y, mpqp.c, flat, ptr,
                 Z, z0, L, l, Pv, q, r)
-    for arr in (Z, z0, Pv, q):  # each region keeps a read-only view of its slice
-        arr.setflags(write=False)
     row_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum([len(rows.b) for _, rows in items], out=row_ptr[1:])
     A_all, b_all = P.to_x(np.vstack([rows.A for _, rows in items]), np.concatenate([rows.b for _, rows in items]))
-    first = coinciding(A_all, b_all, row_ptr, SAME_ROW_TOL) - np.repeat(row_ptr[:-1], np.diff(row_ptr))
-    return [_region(P, mpqp, active, rows, A_all[row_ptr[i]:row_ptr[i + 1]], b_all[row_ptr[i]:row_ptr[i + 1]],
-                    first[row_ptr[i]:row_ptr[i + 1]], Z[i], z0[i], L[ptr[i]:ptr[i + 1]], l[ptr[i]:ptr[i + 1]],
-                    Pv[i], q[i], float(r[i]))
-            for i, (active, rows) in enumerate(items)]
+    first = coinciding(A_all, b_all, row_ptr, SAME_ROW_TOL)
+    # the batch's rows, sources and multiplier laws at once: a λ row is a row of its region's
+    # active set, a parameter row (index ≥ m) is entry m + j of P.row_sources
+    row_ids = np.concatenate([rows.row_ids for _, rows in items])
+    owner = np.repeat(np.arange(n), np.diff(row_ptr))
+    entry_owner = np.repeat(np.arange(n), np.diff(ptr))
+    member = np.zeros((n, P.m + len(P.theta_b)), dtype=bool)
+    member[entry_owner, flat] = True
+    table = P.row_sources
+    sources = [table[i] for i in (row_ids + P.m * (member[owner, row_ids] | (row_ids >= P.m))).tolist()]
+    order = np.lexsort((P.origin[flat], entry_owner))  # each region's rows by their mpQP row
+    Lo, lo = (L / P.row_norm[flat, None])[order], (l / P.row_norm[flat])[order]
+    origins = P.origin[flat][order].tolist()
+    centres = P.centre + P.s * np.array([rows.centre for _, rows in items])
+    merged = np.add.reduceat(first != np.arange(len(first)), row_ptr[:-1]) if len(first) else np.zeros(n, int)
+    for arr in (Z, z0, Pv, q, Lo, lo, centres, A_all, b_all):  # regions keep read-only views
+        arr.setflags(write=False)
+    out = []
+    for i, (active, rows) in enumerate(items):
+        a, e = row_ptr[i], row_ptr[i + 1]
+        if rows.identical or merged[i]:
+            out.append(_region(P, mpqp, active, rows, A_all[a:e], b_all[a:e], first[a:e] - a, Z[i], z0[i],
+                               L[ptr[i]:ptr[i + 1]], l[ptr[i]:ptr[i + 1]], Pv[i], q[i], float(r[i])))
+            continue
+        j, k = ptr[i], ptr[i + 1]
+        out.append(Region.trusted(
+            polytope=Polytope.trusted(A_all[a:e], b_all[a:e]), active_set=tuple(origins[j:k]), Z=Z[i], z0=z0[i],
+            L=Lo[j:k], l=lo[j:k], P=Pv[i], q=q[i], r=float(r[i]), interior_point=centres[i],
+            radius=float(P.s * rows.radius), facet_sources=tuple(zip(sources[a:e])), degenerate=False, nu=mpqp.nu))
+    return out
 
 
 def _region(P, mpqp, active, rows, A, b, first, Z, z0, L, l, Pv, q, r):

@@ -148,6 +148,17 @@ class Region(KeepsArraysReadOnly):
 
     _FIELDS_WITHOUT_ARRAYS = ("active_set", "facet_sources")  # ints and FacetSources
 
+    @classmethod
+    def trusted(cls, **fields):
+        """The region of fields that need no checks (every array read-only, every field
+        given): for the enumerator, which builds thousands of regions from arrays it computed
+        itself."""
+        if fields.keys() != cls.__dataclass_fields__.keys():
+            raise TypeError(f"Region.trusted needs exactly the fields {tuple(cls.__dataclass_fields__)}")
+        region = object.__new__(cls)
+        region.__dict__.update(fields)
+        return region
+
     @property
     def K(self):
         """Gain of the input law, shape ``(nu, nx)``."""
