@@ -3,12 +3,13 @@
 :func:`evaluate` runs on the driver or on a worker process; it needs only the
 :class:`~empc._mpldp.MPLDP`, the mpQP and a list of candidates, and returns one
 :class:`Outcome` each.  The compiled batch (:func:`empc._candidate.evaluate_batch`) decides
-most candidates with no DAQP call; one it cannot certify costs a DAQP Chebyshev LP (and
-cddlib's certified LP near zero radius).  A full-dimensional set also costs a Chebyshev LP
-for its centre and its minimal representation (:func:`_irredundant`: the compiled walk of
-:mod:`empc._vertices` in up to 4-D, Qhull's dual hull where the walk fails, ``daqp.minrep``
-about that centre in more dimensions), which both
-the output region and the face-restricted moves need.
+most candidates with no DAQP call, and gives each full-dimensional one its Chebyshev ball; one
+it cannot certify costs a DAQP Chebyshev LP (and cddlib's certified LP near zero radius).  A
+full-dimensional set also needs its minimal representation, which both the output region and
+the face-restricted moves need: for most, one compiled call for the batch
+(:func:`_walked_regions`, the walk of :mod:`empc._vertices`); for the rest
+:meth:`Workspace._region` (:func:`_irredundant`: the walk in up to 4-D, Qhull's dual hull
+where the walk fails, ``daqp.minrep`` about the centre in more dimensions).
 """
 
 import enum
@@ -293,19 +294,26 @@ class Workspace:
                 self._rows(active)  # the buffers again hold this candidate's rows
         region = (active, rows)  # built with the chunk's other regions (evaluate)
         key = tuple(sorted(set(active).union(identical))) if identical else active
+        return self._region_outcome(active, idx, keep, self.A_lp, self.b_lp, region, key)
+
+    def _region_outcome(self, active, idx, keep, A_lp, b_lp, region, key):
+        """The :class:`Outcome` of a full-dimensional candidate whose region has the facet rows
+        ``keep`` (the candidate's kernel rows ``A_lp``, ``b_lp``): its moves are the drops of
+        its λ facets, the adds of its μ facets and the swaps of those adds that make the set
+        dependent (:func:`~empc._candidate.region_swaps`), all moves if exhaustive."""
+        P = self.problem
         if self.exhaustive:
             return Outcome(Kind.REGION, self._all_adds(active), active, region, key)
         facets = keep[keep < P.m]
         self.is_active[idx] = True
         in_active = self.is_active[facets]
         self.is_active[idx] = False
-        drops = tuple(int(j) for j in facets[in_active])
+        drops = tuple(facets[in_active].tolist())
         if len(active) > P.nz:
             return Outcome(Kind.REGION, (), drops, region, key)
         adds = facets[~in_active]
         self.is_active[facets] = True  # here: whether a row is a facet of the region
-        n_adds, n_swaps = region_swaps(P.K, P.M, P.nz, idx, adds, self.A_lp, self.b_lp, self.is_active, self.moves,
-                                       self.swaps)
+        n_adds, n_swaps = region_swaps(P.K, P.M, P.nz, idx, adds, A_lp, b_lp, self.is_active, self.moves, self.swaps)
         self.is_active[facets] = False
         return Outcome(Kind.REGION, tuple(self.moves[:n_adds].tolist()), drops, region, key,
                        swaps=tuple(map(tuple, self.swaps[:n_swaps].tolist())))
@@ -376,6 +384,60 @@ class Workspace:
         return tuple(j for j in self.everything if j not in active) if len(active) <= self.problem.nz else ()
 
 
+def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii, region_radius):
+    """The :class:`RegionRows` of the full-dimensional candidates ``chosen`` (indices into
+    ``candidates``, with the outputs of :func:`~empc._candidate.evaluate_batch`) that the walk
+    decides alone, by candidate index: their minimal rows from one compiled call
+    (:func:`empc._vertices.minimal_rows_batch`) about their compiled Chebyshev centres.
+
+    They are what :meth:`Workspace._region` would make of them, without its Python per
+    region: each has a Chebyshev ball (not NaN) whose certified radius clears the thinness
+    bound, no row identically weakly active, at most :data:`WALK_MAX_DIM` parameters
+    (:data:`SLIVER_WALK_MAX_DIM` for a sliver), and a walk that passed its self-checks.  The
+    rest go through :meth:`Workspace._region`.
+    """
+    nt, m, p = P.ntheta, P.m, len(P.theta_b)
+    chosen = chosen[~np.isnan(radii[chosen])]
+    if not 2 <= nt <= SLIVER_WALK_MAX_DIM or not len(chosen):
+        return {}
+    # each candidate's live rows, then the parameter rows (as in Workspace.A_lp)
+    mask = np.concatenate([live_b[chosen] < FREE, np.ones((len(chosen), p), dtype=bool)], axis=1)
+    counts = mask.sum(axis=1)
+    slack = (live_b[chosen] - np.einsum("kij,kj->ki", live_A[chosen, :, :nt], thetas[chosen]))
+    certified = np.minimum(np.min(slack, axis=1, where=mask[:, :m], initial=np.inf),
+                           np.min(P.theta_b[None] - thetas[chosen] @ P.theta_A.T, axis=1, initial=np.inf))
+    radius = np.minimum(radii[chosen], certified)
+    walk = (certified > region_radius) & (counts > nt)
+    if nt > WALK_MAX_DIM:
+        walk &= radius < MINREP_TRUST
+    chosen, mask, counts, radius = chosen[walk], mask[walk], counts[walk], radius[walk]
+    k = len(chosen)
+    if not k:
+        return {}
+    A_rows = np.concatenate([live_A[chosen, :, :nt], np.broadcast_to(P.theta_A, (k, p, nt))], axis=1)[mask]
+    b_rows = np.concatenate([live_b[chosen], np.broadcast_to(P.theta_b, (k, p))], axis=1)[mask]
+    ids = np.nonzero(mask)[1]
+    row_ptr = np.zeros(k + 1, dtype=np.int64)
+    np.cumsum(counts, out=row_ptr[1:])
+    facet = np.zeros(len(b_rows), dtype=bool)
+    status = np.zeros(k, dtype=np.int64)
+    centres = thetas[chosen]
+    _vertices.minimal_rows_batch(A_rows, b_rows, row_ptr, centres, WALK_TOL, WALK_BASES, facet, status)
+    A_rows, b_rows, ids = A_rows[facet], b_rows[facet], ids[facet]
+    kept = np.zeros(k + 1, dtype=np.int64)
+    np.cumsum(np.add.reduceat(facet, row_ptr[:-1]), out=kept[1:])
+    out = {}
+    for i in np.flatnonzero(status == _vertices.OK).tolist():
+        c = int(chosen[i])
+        active = candidates[c]
+        f = flags[c]
+        if np.any(f == ROW_IDENTICAL) and any(j not in active for j in np.flatnonzero(f == ROW_IDENTICAL).tolist()):
+            continue  # a row identically weakly active on the region: Workspace._region
+        rows = slice(kept[i], kept[i + 1])
+        out[c] = RegionRows(A_rows[rows], b_rows[rows], ids[rows], centres[i], float(radius[i]), ())
+    return out
+
+
 def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
     """:class:`Outcome` of each candidate in ``candidates`` (a list of sorted tuples), in order.
 
@@ -400,6 +462,8 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
     live_b = np.zeros((n, m))
     evaluate_batch(P.K, P.M, P.D, P.d_scale, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL,
                    T_MAX, exhaustive, flat, ptr, kinds, flags, thetas, radii, moves, n_adds, n_drops, live_A, live_b)
+    walked = _walked_regions(P, candidates, np.flatnonzero(kinds == KIND_REGION), live_A, live_b, flags, thetas,
+                             radii, region_radius)
     kinds, n_adds, n_ends = kinds.tolist(), n_adds.tolist(), (n_adds + n_drops).tolist()
     out = []
     for c, active in enumerate(candidates):
@@ -410,6 +474,10 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
             row = moves[c, :n_ends[c]].tolist()
             out.append(Outcome(Kind.DEPENDENT if kind == KIND_DEPENDENT else Kind.THIN, tuple(row[:n_adds[c]]),
                                tuple(row[n_adds[c]:]), None))
+        elif c in walked:
+            rows = walked[c]
+            out.append(ws._region_outcome(active, np.array(active, dtype=np.int64), rows.row_ids, live_A[c],
+                                          live_b[c], (active, rows), active))
         elif kind == KIND_REGION:
             ws.A_lp[:m], ws.b_lp[:m], ws.flags[:] = live_A[c], live_b[c], flags[c]
             out.append(ws._region(active, np.array(active, dtype=np.int64), thetas[c], radii[c]))

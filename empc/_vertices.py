@@ -772,3 +772,35 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
                 facet[i] = True
                 break
     return OK
+
+
+@numba.njit(cache=True)
+def minimal_rows_batch(A_rows, b_rows, row_ptr, centres, tol_rel, max_bases, facet, status):
+    """:func:`minimal_rows` of many polytopes, each about its own centre.
+
+    Parameters
+    ----------
+    A_rows : ndarray, shape (M, nx)
+    b_rows : ndarray, shape (M,)
+        The polytopes' rows, one polytope after the other: polytope ``r`` is
+        ``A_rows[row_ptr[r]:row_ptr[r + 1]]``.
+    row_ptr : ndarray of int64, shape (R + 1,)
+    centres : ndarray, shape (R, nx)
+        A point strictly inside each polytope: the rows are shifted to it.
+    tol_rel, max_bases
+        As for :func:`minimal_rows`.
+    facet : ndarray of bool, shape (M,)
+        Written: whether each row is a facet of its polytope.
+    status : ndarray of int64, shape (R,)
+        Written: :func:`minimal_rows`'s status for each polytope.
+    """
+    nx = A_rows.shape[1]
+    for r in range(row_ptr.shape[0] - 1):
+        lo, hi = row_ptr[r], row_ptr[r + 1]
+        slack = np.empty(hi - lo)
+        for i in range(lo, hi):
+            v = b_rows[i]
+            for k in range(nx):
+                v -= A_rows[i, k] * centres[r, k]
+            slack[i - lo] = v
+        status[r] = minimal_rows(A_rows[lo:hi], slack, tol_rel, max_bases, facet[lo:hi])

@@ -268,6 +268,32 @@ def test_minimal_rows_are_the_facets_an_lp_finds(nx):
         np.testing.assert_array_equal(facet, lp_facets(A, b))
 
 
+def test_minimal_rows_batch_is_minimal_rows_of_each_polytope_about_its_centre():
+    """Polytopes one after the other, each shifted to a centre of its own, one of them
+    unbounded: the batch answers each as minimal_rows does, status included."""
+    rng = np.random.default_rng(7)
+    nx, polys = 3, []
+    for i in range(12):
+        m = int(rng.integers(nx + 3, 30))
+        A = np.vstack([rng.standard_normal((m, nx)), np.eye(nx), -np.eye(nx)])
+        A /= np.linalg.norm(A, axis=1)[:, None]
+        c = rng.uniform(-1, 1, nx)
+        b = A @ c + np.concatenate([rng.uniform(0.2, 2.0, m), np.full(2 * nx, 5.0)])
+        if i == 5:  # no box: unbounded
+            A, b = A[:nx], b[:nx]
+        polys.append((A, b, c))
+    row_ptr = np.cumsum([0] + [len(b) for _, b, _ in polys])
+    facet, status = np.zeros(row_ptr[-1], dtype=bool), np.zeros(len(polys), dtype=np.int64)
+    _vertices.minimal_rows_batch(np.vstack([A for A, _, _ in polys]), np.concatenate([b for _, b, _ in polys]),
+                                 row_ptr, np.array([c for _, _, c in polys]), 1e-9, 1024, facet, status)
+    for i, (A, b, c) in enumerate(polys):
+        alone, alone_status = walk_facets(A, b - A @ c)
+        assert status[i] == alone_status
+        if alone_status == _vertices.OK:
+            np.testing.assert_array_equal(facet[row_ptr[i]:row_ptr[i + 1]], alone)
+    assert status[5] != _vertices.OK and np.sum(status == _vertices.OK) == 11
+
+
 def test_minimal_rows_of_a_cube_with_duplicated_scaled_and_weakly_redundant_rows():
     """Duplicates and scaled copies of a facet are facets (the caller merges them, as after
     DAQP's minrep); a row through one vertex only (weakly redundant) and a far row are not."""
