@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _daqp
-from ._candidates import Kind, evaluate
+from ._candidates import INFEASIBLE, Kind, evaluate
 from ._critical_region import reaches
 from ._hrep import quantize, quantized_unique
 from ._mpldp import to_mpldp
@@ -225,6 +225,10 @@ def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exha
                 status = EnumerationStatus.TIME_LIMIT
                 break
             stats["candidates"] += 1
+            if out is INFEASIBLE:  # most candidates: a dead end, nothing more to do
+                stats["lps"] += 1
+                stats["infeasible"] += 1
+                continue
             stats["by_daqp"] += out.by_daqp
             stats["lps"] += out.kind is not Kind.DEPENDENT
             stats[_COUNTER[out.kind]] += 1

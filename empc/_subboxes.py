@@ -249,7 +249,7 @@ def _unpack(packed, nu):
         for f in range(row, row_end[i]):
             facets.append(tuple(sources[src:source_end[f]]))
             src = source_end[f]
-        out.append(Region(polytope=Polytope.trusted(packed.A[row:row_end[i]], packed.b[row:row_end[i]]),
+        out.append(Region.trusted(polytope=Polytope.trusted(packed.A[row:row_end[i]], packed.b[row:row_end[i]]),
                           active_set=tuple(active[act:active_end[i]]), Z=packed.Z[i], z0=packed.z0[i],
                           L=packed.L[act:active_end[i]], l=packed.l[act:active_end[i]], P=packed.P[i],
                           q=packed.q[i], r=float(packed.r[i]), interior_point=packed.centre[i],
