@@ -45,8 +45,13 @@ from .partition import EnumerationStatus, FacetKind, Partition
 from .polytope import Polytope
 from .solvers import LPStatus, solve_lp
 
-#: Candidates evaluated at once by the serial search (bounds the work past a deadline).
+#: Candidates the serial search evaluates at once: at first, and at most (a chunk doubles while
+#: it takes less than CHUNK_SECONDS): fewer calls, each with its fixed costs, while the work
+#: done past a deadline stays about one chunk's time.  On coupled_masses(N=10) chunks of 1,024
+#: took 3.27 s against 3.72 s with chunks of 64 (process time, best of 3, in one process).
 SERIAL_CHUNK = 64
+MAX_CHUNK = 1024
+CHUNK_SECONDS = 0.02
 #: Multipliers below this (relative) leave a row out of the start set.
 START_MULTIPLIER_TOL = 1e-9
 #: The counter of ``stats`` each kind of candidate adds to.
@@ -299,6 +304,14 @@ def _start_set(mpqp, P, x0):
 def _outcomes(P, mpqp, wave, region_radius, exhaustive):
     """Yield the outcome of each candidate of a wave, in order, evaluating chunk by chunk: a
     chunk is evaluated only when its first outcome is asked for, so a search that stops at a
-    deadline has wasted at most one chunk."""
-    for start in range(0, len(wave), SERIAL_CHUNK):
-        yield from evaluate(P, mpqp, wave[start:start + SERIAL_CHUNK], region_radius, exhaustive)
+    deadline has wasted at most one chunk.  The chunks grow from :data:`SERIAL_CHUNK` while
+    they take less than :data:`CHUNK_SECONDS` (wall time, not the search's clock: the size
+    changes no outcome)."""
+    start, size = 0, SERIAL_CHUNK
+    while start < len(wave):
+        t = time.perf_counter()
+        outcomes = evaluate(P, mpqp, wave[start:start + size], region_radius, exhaustive)
+        if time.perf_counter() - t < CHUNK_SECONDS and size < MAX_CHUNK:
+            size *= 2
+        start += len(outcomes)
+        yield from outcomes

@@ -77,3 +77,15 @@ def test_fields_said_to_hold_no_arrays_hold_none(objects):
             assert not _read_only_paths(value)
             assert all(not isinstance(x, np.ndarray) for item in value
                        for x in (item if isinstance(item, tuple) else (item,)))
+
+
+def test_a_trusted_region_is_the_region_of_its_fields(objects):
+    # the enumerator builds regions with Region.trusted (no checks): it still needs every field
+    region = objects["region"]
+    fields = {name: getattr(region, name) for name in type(region).__dataclass_fields__}
+    copy = empc.Region.trusted(**fields)
+    assert all(getattr(copy, name) is value for name, value in fields.items())
+    np.testing.assert_array_equal(copy.K, region.K)
+    del fields["radius"]
+    with pytest.raises(TypeError, match="radius"):
+        empc.Region.trusted(**fields)
