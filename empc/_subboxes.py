@@ -1,7 +1,9 @@
 """The combinatorial search spread over an executor by cutting the parameter set into boxes.
 
-The feasible set's longest side is cut into as many slabs ("boxes") as the executor has
-workers, and each box (the whole problem's mpLDP with the box's rows added to its parameter
+A pilot search on the driver finds the first :data:`PILOT_REGIONS` regions about the start
+point (a problem with no more is solved by it alone); the side across which they are narrowest
+relative to the parameter box (:func:`_cut_axis`) is then cut into as many slabs ("boxes") as
+the executor has workers, and each box (the whole problem's mpLDP with the box's rows added to its parameter
 rows, so that its rows, units and active sets are the whole problem's) is searched apart,
 with no shared state, by :func:`empc._combinatorial.search_regions`.  A critical region of a
 box with active set ``A`` is the region of ``A`` cut by the box, so every region of the whole
@@ -20,7 +22,8 @@ result has exactly the regions of the serial search, ordered by active set.
 
 On coupled_masses N=10 the two halves held 8,788 and 8,178 pieces of the 14,623 regions
 (``benchmarks/RESULTS.md``, session 10): the cut duplicates 16 % of the regions, and the
-halves cost about the same.
+halves cost about the same.  On random_mpc(0, nx=6, N=3) a cut along the longest side crossed
+3,402 of the 4,514 regions, and along the pilot's axis 1,624.
 """
 
 import concurrent.futures
@@ -36,6 +39,7 @@ from ._candidates import Kind, evaluate
 from ._combinatorial import _COUNTER, finish, search_regions
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError
+from .lookup import region_vertices
 from .partition import EnumerationStatus, FacetKind, FacetSource, Region
 from .polytope import Polytope
 
@@ -47,6 +51,9 @@ DEFAULT_BOXES = 2
 #: A region whose radius is below this many times the thinness bound is decided again on the
 #: whole problem (its pieces were searched with half the bound).
 NEAR_THIN = 4.0
+#: Regions of the pilot search, run on the driver before the boxes, that choose the cut's
+#: axis (:func:`_cut_axis`); a problem with no more regions is solved by the pilot alone.
+PILOT_REGIONS = 300
 
 
 def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progress, exhaustive, clock):
@@ -55,12 +62,19 @@ def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progr
     deadline = t0 + time_limit
     P = to_mpldp(mpqp)
     region_radius = 2.0 * region_tol  # in P's units, as the serial search
+    pilot = search_regions(mpqp, P, region_radius, min(PILOT_REGIONS, max_regions), deadline, False, exhaustive,
+                           clock)
+    if pilot.status is not EnumerationStatus.REGION_LIMIT or max_regions <= PILOT_REGIONS:
+        # the whole search, out of time, or as many regions as asked for
+        stats = dict(pilot.stats, boxes=0)
+        return finish(mpqp, P, pilot.regions, pilot.status, stats, t0, clock, region_tol)
+    axis = _cut_axis(P, pilot.regions)
     whole = pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL)
-    cuts = _cuts(P, _workers(executor), *_cut_sources(mpqp))
+    cuts = _cuts(P, _workers(executor), axis, *_cut_sources(mpqp))
     futures = [executor.submit(search_box, whole, rows, region_radius, max_regions, max(0.0, deadline - clock()),
                                exhaustive) for rows in cuts]
     found, settled, pending, statuses = {}, set(), {}, []
-    stats = dict(boxes=len(cuts), resolved=0)
+    stats = dict(boxes=len(cuts), resolved=0, cut_axis=axis, pilot_regions=len(pilot.regions))
     # in the order the boxes finish: the first one's regions are unpacked while the others run
     for done, future in enumerate(concurrent.futures.as_completed(futures)):
         result = future.result()
@@ -266,10 +280,27 @@ def _below_solves(active_set):
     return sum(active_set) % 2 == 0
 
 
-def _cuts(P, n, lower, upper):
+def _cut_axis(P, regions):
+    """The axis to cut along: the one across which ``regions`` (the pilot search's, about the
+    start point) are narrowest relative to ``P``'s box, so that a cut crosses few regions.
+
+    A region a cut crosses is searched in both boxes and solved again (:func:`search_box`).
+    Measured on the serial partitions, a cut through the middle crossed 8 % of the regions of
+    coupled_masses(N=10) along the best axis and 16 % along the longest side, and 36 % against
+    75 % of those of random_mpc(0, nx=6, N=3); the first 300 regions found picked the best axis
+    of the 6-state problem and the second best of the masses (0.16).  Without regions, the
+    box's longest side.
+    """
+    if not regions:
+        return int(np.argmax(P.hi - P.lo))
+    V = region_vertices(regions)
+    widths = np.array([v.max(axis=0) - v.min(axis=0) for v in V]) / P.s
+    return int(np.argmin(widths.mean(axis=0) / (P.hi - P.lo)))
+
+
+def _cuts(P, n, axis, lower, upper):
     """The rows ``(A, b, sources)`` (``P``'s parameter units) that cut ``P``'s box into ``n``
-    slabs along its longest side; ``lower``, ``upper`` name a slab's two cuts."""
-    axis = int(np.argmax(P.hi - P.lo))
+    slabs along ``axis``; ``lower``, ``upper`` name a slab's two cuts."""
     width = (P.hi[axis] - P.lo[axis]) / n
     at = P.lo[axis] + width * (np.arange(1, n) + CUT_OFFSET)
     e = np.zeros(P.ntheta)

@@ -3,6 +3,7 @@ search, honest limits under a fake clock, and parallel runs equal to the serial 
 
 import concurrent.futures
 import itertools
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -268,6 +269,40 @@ def test_progress_line(capsys, example):
 
 
 # ----------------------------------------------------------------------------- parallel
+@pytest.fixture(autouse=True)
+def one_region_pilot(monkeypatch):
+    """The driver's pilot search stops at its first region (``_subboxes.PILOT_REGIONS``): the
+    small problems here then go through the boxes, which they are too small for by default."""
+    from empc import _subboxes
+
+    monkeypatch.setattr(_subboxes, "PILOT_REGIONS", 1)
+
+
+def test_a_problem_the_pilot_solves_needs_no_boxes(example, monkeypatch):
+    from empc import _subboxes
+
+    monkeypatch.setattr(_subboxes, "PILOT_REGIONS", 300)
+    q, serial = example("triple_integrator_N5")  # 121 regions
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        parallel = empc.solve_explicit(q, executor=pool)
+        limited = empc.solve_explicit(q, executor=pool, max_regions=50)
+    assert parallel.stats["boxes"] == 0 and keys(parallel) == keys(serial)
+    same_regions(parallel, serial)
+    assert limited.status is EnumerationStatus.REGION_LIMIT and len(limited.regions) == 50
+    assert set(keys(limited)) <= set(keys(serial))
+
+
+def test_the_cut_crosses_the_pilots_narrowest_side(monkeypatch):
+    from empc import _subboxes
+
+    # regions 0.1 wide along x_0 and 1 along x_1, in a box twice as long along x_1: cut x_0
+    P = SimpleNamespace(s=2.0, lo=np.array([-0.5, -1.0]), hi=np.array([0.5, 1.0]))
+    regions = [SimpleNamespace(polytope=Polytope.from_box([0.1 * i, 0.0], [0.1 * (i + 1), 1.0])) for i in range(5)]
+    monkeypatch.setattr(_subboxes, "region_vertices", lambda rs: [r.polytope.vertices() for r in rs])
+    assert _subboxes._cut_axis(P, regions) == 0
+    assert _subboxes._cut_axis(P, []) == 1  # no regions: the longest side
+
+
 def same_as_serial(parallel, serial, boxes=2):
     assert parallel.status is EnumerationStatus.COMPLETE
     assert parallel.stats["boxes"] == boxes and parallel.stats["resolved"] > 0  # some regions were cut
