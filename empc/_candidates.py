@@ -3,8 +3,9 @@
 :func:`evaluate` runs on the driver or on a worker process; it needs only the
 :class:`~empc._mpldp.MPLDP`, the mpQP and a list of candidates, and returns one
 :class:`Outcome` each.  The compiled batch (:func:`empc._candidate.evaluate_batch`) decides
-most candidates with no DAQP call, and gives each full-dimensional one its Chebyshev ball; one
-it cannot certify costs a DAQP Chebyshev LP (and cddlib's certified LP near zero radius).  A
+nearly every candidate with no DAQP call, and gives each full-dimensional one its Chebyshev
+ball; one it cannot certify costs a DAQP Chebyshev LP (and cddlib's certified LP near zero
+radius).  A
 full-dimensional set also needs its minimal representation, which both the output region and
 the face-restricted moves need: for most, one compiled call for the batch
 (:func:`_walked_regions`, the walk of :mod:`empc._vertices`); for the rest

@@ -159,7 +159,7 @@ def test_compiled_chebyshev_ball_is_the_lps(n):
         h = np.concatenate([b, hi, hi, [4.0]])
         x = np.zeros(n + 1)
         x[-1] = b.min()
-        assert chebyshev_centre(G, h, x)
+        assert chebyshev_centre(G, h, x, np.zeros(len(h)))
         c = np.zeros(n + 1)
         c[-1] = -1.0
         ref = linprog(c, A_ub=G, b_ub=h, bounds=[(None, None)] * (n + 1), method="highs")
@@ -469,6 +469,49 @@ def test_the_compiled_test_decides_almost_every_candidate():
     part = empc.solve_explicit(empc.examples.coupled_masses(N=6).to_mpqp())
     assert len(part.regions) == 1273
     assert part.stats["by_daqp"] <= 0.01 * part.stats["candidates"]
+
+
+def _lp_kind(A, b, lo=-1.0, hi=1.0, region_radius=4e-8, feasibility_tol=1e-7):
+    """``_lp_verdict`` of ``{A θ ≤ b}`` (unit rows) in the box ``[lo, hi]ⁿ``, from its centre."""
+    from empc._candidate import _chebyshev_from, _lp_verdict
+
+    A, b = np.asarray(A, dtype=float), np.asarray(b, dtype=float)
+    n = A.shape[1]
+    rows = np.vstack([A, np.eye(n), -np.eye(n)])
+    rhs = np.concatenate([b, np.full(n, hi), np.full(n, -lo)])
+    nr = len(rhs)
+    G, h, x, y = np.zeros((nr + 1, n + 1)), np.zeros(nr + 1), np.zeros(n + 1), np.zeros(nr + 1)
+    t = _chebyshev_from(rows, rhs, len(b), nr, 4.0, np.zeros(n), G, h, x, y)
+    return _lp_verdict(rows, rhs, len(b), t, x, y, region_radius, feasibility_tol, np.sqrt(n) * hi, np.zeros(nr))
+
+
+def test_the_chebyshev_lp_decides_what_the_least_distance_tests_cannot():
+    from empc._candidate import KIND_INFEASIBLE, KIND_REGION, KIND_THIN
+
+    e = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    assert _lp_kind(e, [0.5, 0.5]) == KIND_REGION  # a strip 1 wide
+    assert _lp_kind(e, [0.0, 0.0]) == KIND_THIN  # the segment x_0 = 0
+    assert _lp_kind(e, [1e-8, 1e-8]) == KIND_THIN  # a strip 2e-8 wide, under the thinness bound
+    assert _lp_kind(e, [-1e-6, 0.0]) == KIND_INFEASIBLE  # x_0 ≤ -1e-6 and x_0 ≥ 0
+    assert _lp_kind(e, [-1e-8, 0.0]) == KIND_THIN  # empty, but not by more than the tolerance
+
+
+def test_candidates_decided_by_daqp_give_the_same_partition(example, monkeypatch):
+    # the reference path (Workspace.test) for every candidate: the compiled test's verdicts
+    # all replaced by "uncertain"
+    from empc import _candidate, _candidates
+
+    q, part = example("triple_integrator_N5")
+    batch = _candidates.evaluate_batch
+
+    def uncertain(*args):
+        batch(*args)
+        args[15][:] = _candidate.KIND_UNCERTAIN  # kinds (after K, M, D, …, flat, ptr)
+
+    monkeypatch.setattr(_candidates, "evaluate_batch", uncertain)
+    by_daqp = empc.solve_explicit(q)
+    assert by_daqp.stats["by_daqp"] == by_daqp.stats["candidates"]
+    assert keys(by_daqp) == keys(part)
 
 
 def test_daqps_multipliers_bound_the_lp_from_below():
