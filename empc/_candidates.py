@@ -427,15 +427,15 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     A_rows, b_rows, ids = A_rows[facet], b_rows[facet], ids[facet]
     kept = np.zeros(k + 1, dtype=np.int64)
     np.cumsum(np.add.reduceat(facet, row_ptr[:-1]), out=kept[1:])
+    some_identical = np.any(flags[chosen] == ROW_IDENTICAL, axis=1).tolist()
+    chosen, radius, kept = chosen.tolist(), radius.tolist(), kept.tolist()
     out = {}
     for i in np.flatnonzero(status == _vertices.OK).tolist():
-        c = int(chosen[i])
-        active = candidates[c]
-        f = flags[c]
-        if np.any(f == ROW_IDENTICAL) and any(j not in active for j in np.flatnonzero(f == ROW_IDENTICAL).tolist()):
+        c = chosen[i]
+        if some_identical[i] and not set(np.flatnonzero(flags[c] == ROW_IDENTICAL).tolist()) <= set(candidates[c]):
             continue  # a row identically weakly active on the region: Workspace._region
         rows = slice(kept[i], kept[i + 1])
-        out[c] = RegionRows(A_rows[rows], b_rows[rows], ids[rows], centres[i], float(radius[i]), ())
+        out[c] = RegionRows(A_rows[rows], b_rows[rows], ids[rows], centres[i], radius[i], ())
     return out
 
 

@@ -100,16 +100,17 @@ def build_regions(P, mpqp, items):
     for arr in (Z, z0, Pv, q, Lo, lo, centres, A_all, b_all):  # regions keep read-only views
         arr.setflags(write=False)
     out = []
+    starts, ends, merged, values = row_ptr.tolist(), ptr.tolist(), merged.tolist(), r.tolist()
     for i, (active, rows) in enumerate(items):
-        a, e = row_ptr[i], row_ptr[i + 1]
+        a, e = starts[i], starts[i + 1]
+        j, k = ends[i], ends[i + 1]
         if rows.identical or merged[i]:
             out.append(_region(P, mpqp, active, rows, A_all[a:e], b_all[a:e], first[a:e] - a, Z[i], z0[i],
-                               L[ptr[i]:ptr[i + 1]], l[ptr[i]:ptr[i + 1]], Pv[i], q[i], float(r[i])))
+                               L[j:k], l[j:k], Pv[i], q[i], values[i]))
             continue
-        j, k = ptr[i], ptr[i + 1]
         out.append(Region.trusted(
             polytope=Polytope.trusted(A_all[a:e], b_all[a:e]), active_set=tuple(origins[j:k]), Z=Z[i], z0=z0[i],
-            L=Lo[j:k], l=lo[j:k], P=Pv[i], q=q[i], r=float(r[i]), interior_point=centres[i],
+            L=Lo[j:k], l=lo[j:k], P=Pv[i], q=q[i], r=values[i], interior_point=centres[i],
             radius=float(P.s * rows.radius), facet_sources=tuple(zip(sources[a:e])), degenerate=False, nu=mpqp.nu))
     return out
 
