@@ -166,8 +166,9 @@ def _qr(M, rows):
         for a in range(nz):
             norm += v[a] * v[a]
         R[i, i] = np.sqrt(norm)
-        for a in range(nz):
-            Q[a, i] = v[a] / R[i, i]
+        if R[i, i] > 0.0:  # a zero column (a row in the span of the others) stays zero
+            for a in range(nz):
+                Q[a, i] = v[a] / R[i, i]
     return Q, R
 
 
@@ -576,42 +577,24 @@ LP_DUAL_TOL = 1e-12
 @numba.njit(cache=True)
 def _null_step(G, W, k, c, d, mult):
     """Project ``c`` onto the null space of the working rows ``G[W[:k]]``: ``d = c - G_Wᵀ μ``
-    with ``μ`` (``mult[:k]``) the least-squares multipliers, by Gram–Schmidt on the rows.
+    with ``μ`` (``mult[:k]``) the least-squares multipliers, by the rows' QR (:func:`_qr`).
     Returns False when the rows are dependent (a pivot below rounding)."""
     n = G.shape[1]
-    Q = np.zeros((k, n))
-    R = np.zeros((k, k))
+    Q, R = _qr(G, W[:k])  # G_Wᵀ = Q R
     for i in range(k):
-        for a in range(n):
-            Q[i, a] = G[W[i], a]
-        for _ in range(2):
-            for q in range(i):
-                dot = 0.0
-                for a in range(n):
-                    dot += Q[q, a] * Q[i, a]
-                R[q, i] += dot
-                for a in range(n):
-                    Q[i, a] -= dot * Q[q, a]
-        norm = 0.0
-        for a in range(n):
-            norm += Q[i, a] * Q[i, a]
-        norm = np.sqrt(norm)
-        if norm <= 1e-12:
+        if R[i, i] <= 1e-12:
             return False
-        R[i, i] = norm
-        for a in range(n):
-            Q[i, a] /= norm
     for a in range(n):
         d[a] = c[a]
     proj = np.zeros(k)
     for i in range(k):
         dot = 0.0
         for a in range(n):
-            dot += Q[i, a] * c[a]
+            dot += Q[a, i] * c[a]
         proj[i] = dot
         for a in range(n):
-            d[a] -= dot * Q[i, a]
-    for i in range(k - 1, -1, -1):  # R μ = Qc (G_Wᵀ = Qᵀ R ... as rows: G_W = Rᵀ Q)
+            d[a] -= dot * Q[a, i]
+    for i in range(k - 1, -1, -1):  # R μ = Qᵀc
         v = proj[i]
         for q in range(i + 1, k):
             v -= R[i, q] * mult[q]
