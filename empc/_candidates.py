@@ -5,9 +5,8 @@
 :class:`Outcome` each.  The compiled batch (:func:`empc._candidate.evaluate_batch`) decides
 nearly every candidate with no DAQP call, and gives each full-dimensional one its Chebyshev
 ball; one it cannot certify costs a DAQP Chebyshev LP (and cddlib's certified LP near zero
-radius).  A
-full-dimensional set also needs its minimal representation, which both the output region and
-the face-restricted moves need: for most, one compiled call for the batch
+radius).  A full-dimensional set also needs its minimal representation, which both the output
+region and the face-restricted moves need: for most, one compiled call for the batch
 (:func:`_walked_regions`, the walk of :mod:`empc._vertices`); for the rest
 :meth:`Workspace._region` (:func:`_irredundant`: the walk in up to 4-D, Qhull's dual hull
 where the walk fails, ``daqp.minrep`` about the centre in more dimensions).
@@ -32,8 +31,8 @@ from ._candidate import (
     ROW_IDENTICAL,
     candidate_rows,
     dependent_moves,
-    region_swaps,
     evaluate_batch,
+    region_swaps,
     thin_moves,
 )
 from ._critical_region import MERGE_TOL, RANK_TOL, build_regions, is_independent, reaches
@@ -247,7 +246,7 @@ class Workspace:
         live = np.flatnonzero(self.b_lp < FREE)
         A_live, b = self.A_lp[live], self.b_lp[live]
         A = A_live[:, :-1]
-        if radius == radius:
+        if not np.isnan(radius):
             theta, t = hint, radius
         else:
             theta, t = _daqp.chebyshev_lp(A_live, b, P.lo, P.hi, T_MAX)

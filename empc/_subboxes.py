@@ -3,11 +3,11 @@
 A pilot search on the driver finds the first :data:`PILOT_REGIONS` regions about the start
 point (a problem with no more is solved by it alone); the side across which they are narrowest
 relative to the parameter box (:func:`_cut_axis`) is then cut into as many slabs ("boxes") as
-the executor has workers, and each box (the whole problem's mpLDP with the box's rows added to its parameter
-rows, so that its rows, units and active sets are the whole problem's) is searched apart,
-with no shared state, by :func:`empc._combinatorial.search_regions`.  A critical region of a
-box with active set ``A`` is the region of ``A`` cut by the box, so every region of the whole
-problem is found in a box it meets, as one piece or as several:
+the executor has workers, and each box (the whole problem's mpLDP with the box's rows added to
+its parameter rows, so that its rows, units and active sets are the whole problem's) is
+searched apart, with no shared state, by :func:`empc._combinatorial.search_regions`.  A
+critical region of a box with active set ``A`` is the region of ``A`` cut by the box, so every
+region of the whole problem is found in a box it meets, as one piece or as several:
 
 * a region found whole (no cut among its facets) is the whole problem's region, kept as found;
 * a region cut by a box's row is solved again on the whole problem, in the task of one of the
