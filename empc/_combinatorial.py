@@ -259,8 +259,11 @@ def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exha
                 if child not in visited:
                     visited.add(child)
                     nxt.append(child)
-            for j, q in out.swaps:
-                child = tuple(sorted(set(active).union((j,)).difference((q,))))
+            for j, q in out.swaps:  # q removed, then j inserted in order
+                k = active.index(q)
+                rest = active[:k] + active[k + 1:]
+                k = bisect.bisect(rest, j)
+                child = rest[:k] + (j,) + rest[k:]
                 if child not in visited:
                     visited.add(child)
                     nxt.append(child)

@@ -62,7 +62,7 @@ def solve_in_boxes(mpqp, *, region_tol, max_regions, time_limit, executor, progr
     deadline = t0 + time_limit
     P = to_mpldp(mpqp)
     region_radius = 2.0 * region_tol  # in P's units, as the serial search
-    pilot = search_regions(mpqp, P, region_radius, min(PILOT_REGIONS, max_regions), deadline, False, exhaustive,
+    pilot = search_regions(mpqp, P, region_radius, min(PILOT_REGIONS, max_regions), deadline, progress, exhaustive,
                            clock)
     if pilot.status is not EnumerationStatus.REGION_LIMIT or max_regions <= PILOT_REGIONS:
         # the whole search, out of time, or as many regions as asked for
