@@ -462,13 +462,15 @@ def test_nearly_dependent_sets_get_their_regions_from_m(random_problem):
         np.testing.assert_allclose(r.K @ r.interior_point + r.k, q.solve_at(r.interior_point).u, atol=1e-8)
 
 
-def test_the_compiled_test_decides_almost_every_candidate():
+def test_the_compiled_test_decides_every_candidate():
     # its least-distance solver had called 7.5 % of coupled_masses(N=6)'s candidates
     # uncertain, nearly all infeasible sets whose NNLS residual it mistook for an LDP solution
-    # (threshold -1e-9 on r[n] instead of the -1 / (1 + bound²) a solution must reach)
+    # (threshold -1e-9 on r[n] instead of the -1 / (1 + bound²) a solution must reach); then
+    # the least-distance tests left 11 of 5,533 uncertain, which the Chebyshev LP's
+    # multipliers now decide (_lp_verdict)
     part = empc.solve_explicit(empc.examples.coupled_masses(N=6).to_mpqp())
     assert len(part.regions) == 1273
-    assert part.stats["by_daqp"] <= 0.01 * part.stats["candidates"]
+    assert part.stats["by_daqp"] == 0
 
 
 def _lp_kind(A, b, lo=-1.0, hi=1.0, region_radius=4e-8, feasibility_tol=1e-7):
