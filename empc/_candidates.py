@@ -8,7 +8,7 @@ ball; one it cannot certify costs a DAQP Chebyshev LP (and cddlib's certified LP
 radius).  A full-dimensional set also needs its minimal representation, which both the output
 region and the face-restricted moves need: for most, one compiled call for the batch
 (:func:`_walked_regions`, the walk of :mod:`empc._vertices`); for the rest
-:meth:`Workspace._region` (:func:`_irredundant`: the walk in up to 4-D, Qhull's dual hull
+:meth:`Workspace._region` (:func:`_irredundant`: the walk in up to 8-D, Qhull's dual hull
 where the walk fails, ``daqp.minrep`` about the centre in more dimensions).
 """
 
@@ -63,12 +63,14 @@ MINREP_SCALE = 1e-3
 #: vertex deeper than this is redundant; in ``θ``, where the problem's box has half-width ≈ 1,
 #: about 1e-9 or less deep, below the thinness bound.
 WALK_TOL = 1e-9
-#: Largest dimension in which the walk decides (above, DAQP is faster: :func:`_irredundant`).
-WALK_MAX_DIM = 4
-#: Slivers go to the walk up to this dimension: Qhull's dual hull and its LPs cost 34 ms a
-#: sliver of random_mpc(0, nx=6, N=3) against the walk's 0.29 ms (35 of its 67 slivers; the
-#: others have a basis too ill-conditioned for the walk).
-SLIVER_WALK_MAX_DIM = 8
+#: Largest dimension in which the walk decides (:func:`_irredundant`): above it, DAQP's
+#: minrep.  Up to 4-D the walk is the faster; in 5 to 8 dimensions it is the exact one: DAQP's
+#: minrep missed a facet (the λ row of mpQP row 32, cutting 1.9e-6 deep) of the region
+#: (0, 10, 15, 32, 33, 38) of random_mpc(0, nx=6, N=3) about its Chebyshev centre, which then
+#: overlapped its neighbour; the walk there costs 2.60 → 2.97 s for the whole problem (process
+#: time, best of 3).  For slivers Qhull's dual hull and its LPs, the walk's fallback, cost 34 ms
+#: a sliver of that problem against the walk's 0.29 ms.
+WALK_MAX_DIM = 8
 #: Bases the walk may visit per region before DAQP decides its minimal rows.
 WALK_BASES = 1024
 #: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
@@ -124,22 +126,22 @@ def _irredundant(A, b, theta, radius):
     """The irredundant rows (bool, shape (p,)) of ``{θ : A θ ≤ b}`` (unit rows), about a point
     ``theta`` whose ball of ``radius`` lies inside every row.
 
-    In 2 to :data:`WALK_MAX_DIM` dimensions (:data:`SLIVER_WALK_MAX_DIM` for a sliver) the
-    compiled walk (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks
-    pass.  Where they fail, and for a sliver (``radius`` < :data:`MINREP_TRUST`) above them,
-    Qhull's dual hull with certified LPs decides; a wider set in more dimensions gets DAQP's
-    minrep, about ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3
-    in one process, one core loaded by another job): on coupled_masses(N=8), 37 µs a region
-    against DAQP's 78, the rows of DAQP wherever DAQP's are minimal (DAQP kept rows an LP proves
-    redundant, by up to 0.035, in 99 of 4,925 regions), 47 regions left to another method (a basis too
-    ill-conditioned); on its 580 slivers the rows of Qhull, 36 left to Qhull.  In 6-D the walk
-    cost 240 µs a region against DAQP's 112 (random_mpc(0, nx=6, N=3), 99 vertices a region).
+    In 2 to :data:`WALK_MAX_DIM` dimensions the compiled walk
+    (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks pass.  Where they
+    fail, and for a sliver (``radius`` < :data:`MINREP_TRUST`) above them, Qhull's dual hull
+    with certified LPs decides; a wider set in more dimensions gets DAQP's minrep, about
+    ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3 in one
+    process, one core loaded by another job): on coupled_masses(N=8), 37 µs a region against
+    DAQP's 78, the rows of DAQP wherever DAQP's are minimal (DAQP kept rows an LP proves
+    redundant, by up to 0.035, in 99 of 4,925 regions), 47 regions left to another method (a
+    basis too ill-conditioned); on its 580 slivers the rows of Qhull, 36 left to Qhull.  In 6-D
+    the walk cost 240 µs a region against DAQP's 112 (random_mpc(0, nx=6, N=3), 99 vertices a
+    region), but DAQP's rows are not always minimal there (:data:`WALK_MAX_DIM`).
     """
-    max_dim = SLIVER_WALK_MAX_DIM if radius < MINREP_TRUST else WALK_MAX_DIM
-    facet = _walked(A, b, theta, max_dim)
+    facet = _walked(A, b, theta)
     if facet is not None:
         return facet
-    return _unwalked(A, b, theta, radius, radius < MINREP_TRUST or 2 <= A.shape[1] <= max_dim)
+    return _unwalked(A, b, theta, radius, radius < MINREP_TRUST or 2 <= A.shape[1] <= WALK_MAX_DIM)
 
 
 def _unwalked(A, b, theta, radius, by_qhull):
@@ -157,11 +159,11 @@ def _unwalked(A, b, theta, radius, by_qhull):
     return ~_daqp.redundant_rows(A, slack / min(float(np.min(slack)), MINREP_SCALE))
 
 
-def _walked(A, b, theta, max_dim=None):
+def _walked(A, b, theta):
     """The compiled walk's irredundant rows (bool, shape (p,)) about ``theta``, strictly inside
-    every row; None where the walk is not tried (above ``max_dim`` dimensions, default
-    :data:`WALK_MAX_DIM`) or fails a self-check."""
-    if not 2 <= A.shape[1] <= (WALK_MAX_DIM if max_dim is None else max_dim) or len(b) <= A.shape[1]:
+    every row; None where the walk is not tried (above :data:`WALK_MAX_DIM` dimensions) or
+    fails a self-check."""
+    if not 2 <= A.shape[1] <= WALK_MAX_DIM or len(b) <= A.shape[1]:
         return None
     facet = np.empty(len(b), dtype=bool)
     status = _vertices.minimal_rows(A, b - A @ theta, WALK_TOL, WALK_BASES, facet)
@@ -270,7 +272,7 @@ class Workspace:
             # far for DAQP's tolerance (on coupled_masses(N=8) it left a 2.8e-8 sliver
             # unbounded).  The walk decides about the certified centre; where it cannot,
             # cddlib's ball and Qhull's dual hull, ten times dearer.
-            facet = _walked(A, b, theta, SLIVER_WALK_MAX_DIM)
+            facet = _walked(A, b, theta)
             if facet is None:  # Qhull wants a well-centred point: cddlib's ball
                 ball = chebyshev_ball(*self._with_box(A, b))
                 if ball[0] is not None and ball[1] > self.region_radius:
@@ -392,13 +394,12 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
 
     They are what :meth:`Workspace._region` would make of them, without its Python per
     region: each has a Chebyshev ball (not NaN) whose certified radius clears the thinness
-    bound, no row identically weakly active, at most :data:`WALK_MAX_DIM` parameters
-    (:data:`SLIVER_WALK_MAX_DIM` for a sliver), and a walk that passed its self-checks.  The
-    rest go through :meth:`Workspace._region`.
+    bound, no row identically weakly active, at most :data:`WALK_MAX_DIM` parameters, and a
+    walk that passed its self-checks.  The rest go through :meth:`Workspace._region`.
     """
     nt, m, p = P.ntheta, P.m, len(P.theta_b)
     chosen = chosen[~np.isnan(radii[chosen])]
-    if not 2 <= nt <= SLIVER_WALK_MAX_DIM or not len(chosen):
+    if not 2 <= nt <= WALK_MAX_DIM or not len(chosen):
         return {}
     # each candidate's live rows, then the parameter rows (as in Workspace.A_lp)
     mask = np.concatenate([live_b[chosen] < FREE, np.ones((len(chosen), p), dtype=bool)], axis=1)
@@ -408,8 +409,6 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
                            np.min(P.theta_b[None] - thetas[chosen] @ P.theta_A.T, axis=1, initial=np.inf))
     radius = np.minimum(radii[chosen], certified)
     walk = (certified > region_radius) & (counts > nt)
-    if nt > WALK_MAX_DIM:
-        walk &= radius < MINREP_TRUST
     chosen, mask, counts, radius = chosen[walk], mask[walk], counts[walk], radius[walk]
     k = len(chosen)
     if not k:

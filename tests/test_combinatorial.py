@@ -498,6 +498,26 @@ def test_the_chebyshev_lp_decides_what_the_least_distance_tests_cannot():
     assert _lp_kind(e, [-1e-8, 0.0]) == KIND_THIN  # empty, but not by more than the tolerance
 
 
+def test_a_six_state_region_keeps_the_facet_daqps_minrep_missed():
+    # the region (0, 10, 15, 32, 33, 38) of random_mpc(0, nx=6, N=3): about its compiled
+    # Chebyshev centre DAQP's minrep dropped its λ row of mpQP row 32, a facet that cuts
+    # 1.9e-6 deep, and the region overlapped its neighbour (0, 10, 15, 33, 38) there
+    from empc._candidates import evaluate
+    from empc._mpldp import to_mpldp
+    from test_explicit import random_mpc
+    from test_vertices import lp_facets
+
+    q = random_mpc(0, nx=6, N=3).to_mpqp()
+    P = to_mpldp(q)
+    row_of = {int(o): j for j, o in enumerate(P.origin)}
+    wide, narrow = (tuple(sorted(row_of[i] for i in s)) for s in [(0, 10, 15, 32, 33, 38), (0, 10, 15, 33, 38)])
+    region, neighbour = (out.region for out in evaluate(P, q, [wide, narrow], 4e-8, False))
+    # every facet an LP finds among the candidate's rows is a row of the region
+    A, b = region.polytope.A, region.polytope.b
+    assert np.min(b - A @ neighbour.interior_point) < -0.5 * neighbour.radius  # the centre lies beyond a row
+    assert lp_facets(A, b, tol=1e-9).all()  # and no row too many
+
+
 def test_candidates_decided_by_daqp_give_the_same_partition(example, monkeypatch):
     # the reference path (Workspace.test) for every candidate: the compiled test's verdicts
     # all replaced by "uncertain"
@@ -547,9 +567,9 @@ def test_a_facet_cutting_less_than_daqps_tolerance_is_kept():
 
 
 def test_minimal_rows_come_from_the_walk_then_qhull_where_it_cannot_certify_and_daqp_above(monkeypatch):
-    """A region's rows: the compiled walk decides in 2-4 dimensions; a basis too ill-conditioned
+    """A region's rows: the compiled walk decides in 2-8 dimensions; a basis too ill-conditioned
     for it (two rows 1e-7 apart in angle) goes to Qhull's dual hull with certified LPs (DAQP's
-    tolerance dropped such a facet: degenerate fuzz seed 900), and a 5-D region to DAQP."""
+    tolerance dropped such a facet: degenerate fuzz seed 900), and a 9-D region to DAQP."""
     from empc import _candidates, _daqp
     daqp_calls, qhull_calls = [], []
     real_daqp, real_qhull = _daqp.redundant_rows, _candidates.minimal_rows
@@ -567,4 +587,7 @@ def test_minimal_rows_come_from_the_walk_then_qhull_where_it_cannot_certify_and_
     np.testing.assert_array_equal(facets, [True] * 5)  # the second row cuts 5e-8 deep at x = 1
     five = np.vstack([np.eye(5), -np.eye(5)])
     np.testing.assert_array_equal(_candidates._irredundant(five, np.ones(10), np.zeros(5), 1.0), [True] * 10)
-    assert daqp_calls == [10]
+    assert daqp_calls == []  # the walk's
+    nine = np.vstack([np.eye(9), -np.eye(9)])
+    np.testing.assert_array_equal(_candidates._irredundant(nine, np.ones(18), np.zeros(9), 1.0), [True] * 18)
+    assert daqp_calls == [18]
