@@ -844,17 +844,23 @@ def _chebyshev_from(rows, rhs, n_ball, nr, t_max, theta, G, h, x, y):
 
 
 @numba.njit(cache=True)
-def _lp_verdict(rows, rhs, n_ball, t, x, y, region_radius, feasibility_tol, bound, shifted):
-    """What the Chebyshev LP of ``rows θ ≤ rhs`` (optimum ``t`` at ``x``, multipliers ``y``;
-    the first ``n_ball`` rows bound the ball, the rest are the box) proves, where the
-    least-distance tests could not: ``KIND_REGION`` when the ball at ``x`` clears
-    ``region_radius`` in every row and the box; else ``KIND_THIN`` when the rows shrunk by
+def _lp_verdict(rows, rhs, t, x, y, region_radius, feasibility_tol, bound, shifted):
+    """What the Chebyshev LP of ``rows θ ≤ rhs`` (every row, the box's too, bounding the ball:
+    optimum ``t`` at ``x``, multipliers ``y``) proves, where the least-distance tests (which
+    shrink and relax the box's rows as well) could not: ``KIND_REGION`` when the ball at ``x``
+    clears ``region_radius`` in every row and the box; else ``KIND_THIN`` when the rows shrunk by
     ``region_radius`` have a Farkas certificate in ``y`` and ``x`` satisfies them relaxed by
-    ``feasibility_tol``; ``KIND_INFEASIBLE`` when the relaxed rows have one; otherwise
-    ``KIND_UNCERTAIN``.  ``shifted`` is scratch of the rows' length."""
+    ``feasibility_tol``; ``KIND_INFEASIBLE`` when the relaxed rows have one; ``KIND_THIN``
+    also when only the shrunk rows have one (a set judged thin that is empty by a hair costs
+    time only, as in ``Workspace.test``); otherwise ``KIND_UNCERTAIN``.  Returns the kind and
+    whether ``x`` is a point of the thin set.  ``shifted`` is scratch of the rows' length.
+
+    On random_mpc(0, nx=6, N=3) the LP's primal point was off by up to 2e-5 on 92 nearly
+    degenerate sets (steps along a projection onto nearly dependent working rows), while its
+    multipliers still certified that no region was there."""
     nr, nt = rows.shape
     if not t == t:
-        return KIND_UNCERTAIN
+        return KIND_UNCERTAIN, False
     worst = np.inf  # the smallest slack at x, of all rows
     for j in range(nr):
         v = rhs[j]
@@ -862,22 +868,25 @@ def _lp_verdict(rows, rhs, n_ball, t, x, y, region_radius, feasibility_tol, boun
             v -= rows[j, c] * x[c]
         worst = min(worst, v)
     if t > region_radius and worst > region_radius:
-        return KIND_REGION
+        return KIND_REGION, False
     # y's certificate, scaled so that its right-hand side is -1 on the rows shifted
-    for shift, kind in ((-region_radius, KIND_THIN), (feasibility_tol, KIND_INFEASIBLE)):
+    for shift in (-region_radius, feasibility_tol):
         by = 0.0
         for j in range(nr):
             by += (rhs[j] + shift) * y[j]
-        if not by < 0.0:
-            return KIND_UNCERTAIN
-        for j in range(nr):
-            shifted[j] = y[j] / -by
-        if not farkas(rows, rhs, shifted[:nr], shift, bound):
-            return KIND_UNCERTAIN
-        if kind == KIND_THIN:  # no region: a thin set if x holds the relaxed rows
-            if worst >= -feasibility_tol + PRIMAL_TOL:
-                return KIND_THIN
-    return KIND_INFEASIBLE
+        certified = by < 0.0
+        if certified:
+            for j in range(nr):
+                shifted[j] = y[j] / -by
+            certified = farkas(rows, rhs, shifted[:nr], shift, bound)
+        if shift < 0.0:
+            if not certified:
+                return KIND_UNCERTAIN, False
+            if worst >= -feasibility_tol + PRIMAL_TOL:  # no region: a thin set x is a point of
+                return KIND_THIN, True
+        elif not certified:
+            return KIND_THIN, False
+    return KIND_INFEASIBLE, False
 
 
 @numba.njit(cache=True)
@@ -985,9 +994,9 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
             # the least-distance tests could not certify: the Chebyshev LP and its multipliers may
             for c in range(nt):
                 theta[c] = 0.5 * (lo[c] + hi[c])
-            t = _chebyshev_from(rows, rhs, nr - 2 * nt, nr, t_max, theta, G, h, x, y_lp)
-            kinds[cand] = _lp_verdict(rows[:nr], rhs[:nr], nr - 2 * nt, t, x, y_lp, region_radius, feasibility_tol,
-                                      bound, shifted)
+            t = _chebyshev_from(rows, rhs, nr, nr, t_max, theta, G, h, x, y_lp)
+            kinds[cand], has_point = _lp_verdict(rows[:nr], rhs[:nr], t, x, y_lp, region_radius, feasibility_tol,
+                                                 bound, shifted)
             if kinds[cand] == KIND_REGION:
                 live_A[cand] = A_lp
                 live_b[cand] = b_lp
@@ -995,8 +1004,8 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
                 thetas[cand, :] = x[:nt]
             elif kinds[cand] == KIND_THIN:
                 thetas[cand, :] = x[:nt]
-                n_adds[cand], n_drops[cand] = thin_moves(active, nz, rowflags, A_lp, b_lp, x[:nt], True, exhaustive,
-                                                         moves[cand])
+                n_adds[cand], n_drops[cand] = thin_moves(active, nz, rowflags, A_lp, b_lp, x[:nt], has_point,
+                                                         exhaustive, moves[cand])
 
 
 @numba.njit(cache=True)

@@ -483,8 +483,8 @@ def _lp_kind(A, b, lo=-1.0, hi=1.0, region_radius=4e-8, feasibility_tol=1e-7):
     rhs = np.concatenate([b, np.full(n, hi), np.full(n, -lo)])
     nr = len(rhs)
     G, h, x, y = np.zeros((nr + 1, n + 1)), np.zeros(nr + 1), np.zeros(n + 1), np.zeros(nr + 1)
-    t = _chebyshev_from(rows, rhs, len(b), nr, 4.0, np.zeros(n), G, h, x, y)
-    return _lp_verdict(rows, rhs, len(b), t, x, y, region_radius, feasibility_tol, np.sqrt(n) * hi, np.zeros(nr))
+    t = _chebyshev_from(rows, rhs, nr, nr, 4.0, np.zeros(n), G, h, x, y)
+    return _lp_verdict(rows, rhs, t, x, y, region_radius, feasibility_tol, np.sqrt(n) * hi, np.zeros(nr))[0]
 
 
 def test_the_chebyshev_lp_decides_what_the_least_distance_tests_cannot():
