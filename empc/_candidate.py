@@ -820,8 +820,7 @@ def _chebyshev_from(rows, rhs, n_ball, nr, t_max, theta, G, h, x, y):
     """The Chebyshev radius of ``rows[:nr] θ ≤ rhs[:nr]`` (the first ``n_ball`` rows bound the
     ball, the rest, the box, its centre), at most ``t_max``, from ``theta`` in the box (outside
     the set, the radius is minus its distance); its centre in ``x[:-1]`` and the LP's
-    multipliers in ``y``.  NaN where :func:`chebyshev_centre` fails, or, with
-    ``positive_start``, where ``theta`` is not strictly inside the set."""
+    multipliers in ``y``.  NaN where :func:`chebyshev_centre` fails."""
     nt = rows.shape[1]
     t0 = t_max
     for j in range(nr):
@@ -855,9 +854,10 @@ def _lp_verdict(rows, rhs, t, x, y, region_radius, feasibility_tol, bound, shift
     time only, as in ``Workspace.test``); otherwise ``KIND_UNCERTAIN``.  Returns the kind and
     whether ``x`` is a point of the thin set.  ``shifted`` is scratch of the rows' length.
 
-    On random_mpc(0, nx=6, N=3) the LP's primal point was off by up to 2e-5 on 92 nearly
-    degenerate sets (steps along a projection onto nearly dependent working rows), while its
-    multipliers still certified that no region was there."""
+    On random_mpc(0, nx=6, N=3), 92 nearly degenerate sets went to DAQP before the last
+    case; in the four looked at, the LP's primal point violated a row by 3e-6 to 2e-5 (steps
+    along a projection onto nearly dependent working rows), while its multipliers still
+    certified that no region was there."""
     nr, nt = rows.shape
     if not t == t:
         return KIND_UNCERTAIN, False
