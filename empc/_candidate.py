@@ -1,9 +1,8 @@
-"""The compiled test of candidate active sets of the mpLDP (numba): the kernel, a certified
-least-distance feasibility test, and the batch loop over candidates.
+"""The compiled test of candidate active sets of the mpLDP (numba): the kernel, the moves from
+each kind of candidate, and the batch loop over candidates.
 
-All compiled code lives in this one module on purpose: numba's on-disk cache
-(``cache=True``) is invalidated by changes to a function's own file only, so a kernel that
-called into another module could keep running stale machine code of its callee.
+Part of one call chain of cached kernels (:mod:`empc._jit`): the linear algebra is
+:mod:`empc._linalg`'s, the certified feasibility tests are :mod:`empc._feasibility`'s.
 
 For an active set ``A`` of the mpLDP (:mod:`empc._mpldp`) the multipliers and slacks are affine
 in ``θ``:
@@ -14,20 +13,16 @@ in ``θ``:
     \\mu_I(θ) = d_I(θ) - K_{IA} K_{AA}^{-1} d_A(θ),
 
 and ``A`` is optimal exactly on ``{θ : λ_A(θ) ≥ 0, μ_I(θ) ≥ 0}``.  :func:`candidate_rows`
-factors ``K_AA`` (Cholesky without pivoting: a pivot below ``LICQ_TOL`` means row ``p`` lies in
+factors ``K_AA`` (Cholesky without pivoting: a pivot below ``_linalg.LICQ_TOL`` means row ``p`` lies in
 the span of the earlier ones, and the dependency's coefficients come from the same factor),
 then writes the ``m`` rows ``a θ + t ≤ b`` (unit ``a``) of the Chebyshev LP of the set: the λ
 row of each active constraint, the μ row of each inactive one.
 
-The least-distance test: ``min ½‖θ‖²  s.t.  A θ ≤ b`` is solved through its dual, the
-non-negative least-squares problem ``min ‖E y - f‖, y ≥ 0`` with ``E = [-Aᵀ; -bᵀ]`` and
-``f = e_{n+1}`` (Lawson & Hanson 1974, Ch. 23).  Its answer is never taken on trust:
-"feasible" only when the recovered ``θ`` satisfies every row in floating point (to
-``PRIMAL_TOL``), "infeasible" only when ``y`` is a Farkas certificate (``y ≥ 0``,
-``Aᵀy ≈ 0``, ``bᵀy < 0`` by a margin that ``‖Aᵀy‖`` times the largest ``‖θ‖`` cannot close);
-otherwise "uncertain".  Where neither test is certain, the candidate's Chebyshev LP
-(:func:`chebyshev_centre`, a primal active-set method) decides with its multipliers as the
-Farkas certificate (:func:`_lp_verdict`); only where that fails too does the caller ask DAQP.
+Each set is tested by certified least-distance problems (:func:`empc._feasibility.feasible`),
+shrunk by the thinness bound and relaxed by the feasibility tolerance.  Where neither test is
+certain, the candidate's Chebyshev LP (:func:`empc._feasibility.chebyshev_centre`, a primal
+active-set method) decides with its multipliers as the Farkas certificate (:func:`_lp_verdict`);
+only where that fails too does the caller ask DAQP.
 On coupled_masses(N=10) the least-distance tests left 414 of 49,202 candidates uncertain
 (near-degenerate sets with a Chebyshev radius within 1e-5 of zero), and the LP decided all
 of them: the search then took 36,455 candidates, since a thin set with a point of it adds
@@ -36,25 +31,14 @@ only the rows that touch it there (:func:`thin_moves`).
 Notes
 -----
 Arnström & Axehill, CDC 2024 (arXiv 2404.05511), §IV; ParametricDAQP.jl ``isoptimal``.
-C. L. Lawson, R. J. Hanson, *Solving Least Squares Problems*, Prentice-Hall 1974, Ch. 23
-(algorithms NNLS and LDP).
 """
 
-import numba
 import numpy as np
 
-#: A Cholesky pivot ``‖m_p - proj‖²`` below this (a distance of 1e-4 between unit rows and the
-#: span of the earlier ones) means the rows violate LICQ.
-LICQ_TOL = 1e-8
-#: Smallest eigenvalue of ``K_AA`` (bounded below through ``‖C⁻¹‖_F``) for the multipliers of
-#: ``A`` to be computed from ``K_AA``'s Cholesky factor: below it, from ``M`` by QR.
-LICQ_EIG = 1e-9
-#: Smallest eigenvalue of ``K_AA`` (bounded below through ``‖R⁻¹‖_F``) for the multipliers to
-#: be computed from ``M`` by QR (the sets between this and ``LICQ_EIG``, whose critical regions
-#: are thin slivers): below it, the set counts as violating LICQ.
-#: Forming ``K_AA = M_A M_Aᵀ`` first squares the condition number, so that its Cholesky
-#: factor carries a relative error of ``ε / λ_min``; from ``M_A`` it is ``ε / √λ_min``.
-LICQ_EIG_QR = 1e-13
+from ._feasibility import FEASIBLE, INFEASIBLE, PRIMAL_TOL, chebyshev_centre, farkas, feasible
+from ._jit import kernel
+from ._linalg import _cholesky_solve, _licq, _qr_solve
+
 #: A row of the set whose coefficients are this small relative to the terms that formed it is
 #: constant: ``0 ≤ b``.  With ``|b|`` as small too, the constraint is identically weakly active.
 ZERO_TOL = 1e-10
@@ -67,169 +51,7 @@ OK, DEPENDENT, CONSTANT_INFEASIBLE = 0, 1, 2
 ROW_LIVE, ROW_CONSTANT, ROW_IDENTICAL = 0, 1, 2
 
 
-@numba.njit(cache=True)
-def _dependency(C, i, alpha):
-    """``alpha[:i]`` with ``m_i ≈ Σ_q alpha[q] m_q``: ``C[i, :i] = C_{<i}⁻¹ K_{<i, i}``, so one
-    back solve with ``C_{<i}ᵀ`` gives the coefficients."""
-    for q in range(i - 1, -1, -1):
-        v = C[i, q]
-        for r in range(q + 1, i):
-            v -= C[r, q] * alpha[r]
-        alpha[q] = v / C[q, q]
-
-
-@numba.njit(cache=True)
-def _cholesky(K, rows, C, pivot_tol, max_rank):
-    """Lower Cholesky factor ``C`` (k, k) of ``K[rows][:, rows]`` without pivoting.
-
-    Stops at the first row ``i`` whose pivot ``‖m_i - proj‖²`` is at most ``pivot_tol`` or
-    that is row ``max_rank`` or later, and returns ``i`` (rows ``< i`` of ``C`` are filled);
-    returns -1 once the factor is complete.
-    """
-    k = rows.shape[0]
-    for i in range(k):
-        for j in range(i + 1):
-            s = K[rows[i], rows[j]]
-            for q in range(j):
-                s -= C[i, q] * C[j, q]
-            if i == j:
-                if s <= pivot_tol or i >= max_rank:
-                    return i
-                C[i, i] = np.sqrt(s)
-            else:
-                C[i, j] = s / C[j, j]
-    return -1
-
-
-@numba.njit(cache=True)
-def _cholesky_solve(C, X):
-    """``X ← (C Cᵀ)⁻¹ X`` in place: two triangular solves, ``X`` of shape (k, ncol)."""
-    k, ncol = X.shape
-    for c in range(ncol):
-        for i in range(k):
-            v = X[i, c]
-            for q in range(i):
-                v -= C[i, q] * X[q, c]
-            X[i, c] = v / C[i, i]
-        for i in range(k - 1, -1, -1):
-            v = X[i, c]
-            for q in range(i + 1, k):
-                v -= C[q, i] * X[q, c]
-            X[i, c] = v / C[i, i]
-
-
-@numba.njit(cache=True)
-def _inverse_norm2(C):
-    """``‖C⁻¹‖_F²`` of a lower triangular ``C`` (k, k), a bound ``≥ 1 / σ_min(C)²``."""
-    k = C.shape[0]
-    inv2 = 0.0
-    Ci = np.zeros((k, k))
-    for i in range(k):
-        Ci[i, i] = 1.0 / C[i, i]
-        for j in range(i):
-            v = 0.0
-            for q in range(j, i):
-                v -= C[i, q] * Ci[q, j]
-            Ci[i, j] = v / C[i, i]
-        for j in range(i + 1):
-            inv2 += Ci[i, j] * Ci[i, j]
-    return inv2
-
-
-@numba.njit(cache=True)
-def _needs_qr(C):
-    """Whether the set whose ``K_AA`` has the Cholesky factor ``C`` is formed from ``M``."""
-    return C.shape[0] > 0 and _inverse_norm2(C) * LICQ_EIG > 1.0
-
-
-@numba.njit(cache=True)
-def _qr(M, rows):
-    """Thin QR ``M[rows]ᵀ = Q R`` by Gram–Schmidt with one reorthogonalization (Giraud et
-    al., "Rounding error analysis of the classical Gram–Schmidt orthogonalization process",
-    Numer. Math. 2005: twice is enough): ``Q`` (nz, k) orthonormal, ``R`` (k, k) upper."""
-    nz, k = M.shape[1], rows.shape[0]
-    Q = np.zeros((nz, k))
-    R = np.zeros((k, k))
-    v = np.empty(nz)
-    for i in range(k):
-        for a in range(nz):
-            v[a] = M[rows[i], a]
-        for _ in range(2):
-            for q in range(i):
-                dot = 0.0
-                for a in range(nz):
-                    dot += Q[a, q] * v[a]
-                R[q, i] += dot
-                for a in range(nz):
-                    v[a] -= dot * Q[a, q]
-        norm = 0.0
-        for a in range(nz):
-            norm += v[a] * v[a]
-        R[i, i] = np.sqrt(norm)
-        if R[i, i] > 0.0:  # a zero column (a row in the span of the others) stays zero
-            for a in range(nz):
-                Q[a, i] = v[a] / R[i, i]
-    return Q, R
-
-
-@numba.njit(cache=True)
-def _qr_solve(Q, R, X):
-    """``X ← (RᵀR)⁻¹ X`` in place and ``W = Q R⁻ᵀ X`` (nz, ncol) for the ``X`` given, which
-    is ``M_Aᵀ (M_A M_Aᵀ)⁻¹ X``: the product with ``M_A`` without forming ``M_A M_Aᵀ``."""
-    k, ncol = X.shape
-    W = np.zeros((Q.shape[0], ncol))
-    for c in range(ncol):
-        for i in range(k):  # Rᵀ y = x
-            v = X[i, c]
-            for q in range(i):
-                v -= R[q, i] * X[q, c]
-            X[i, c] = v / R[i, i]
-        for a in range(Q.shape[0]):
-            v = 0.0
-            for i in range(k):
-                v += Q[a, i] * X[i, c]
-            W[a, c] = v
-        for i in range(k - 1, -1, -1):  # R x = y
-            v = X[i, c]
-            for q in range(i + 1, k):
-                v -= R[i, q] * X[q, c]
-            X[i, c] = v / R[i, i]
-    return W
-
-
-@numba.njit(cache=True)
-def _licq(K, M, nz, active, C, alpha):
-    """The LICQ screen of ``active``: the Cholesky factor ``C`` (k, k) of ``K_AA``, and where
-    the rows depend linearly, the dependency ``m_p = Σ_{q<p} alpha[q] m_{active[q]}``.
-
-    Returns ``(pivot, from_m, Q, R, inv2)``: ``pivot`` the position ``p`` of the dependent row,
-    -1 where LICQ holds; ``from_m`` whether the set's rows are formed from ``M`` by the QR
-    ``Q``, ``R`` (a nearly dependent set), with ``inv2 = ‖R⁻¹‖_F²`` (1 otherwise).
-    """
-    k = active.shape[0]
-    Q, R = np.zeros((0, 0)), np.zeros((0, 0))
-    # more than nz rows in ℝ^nz are dependent whatever rounding says: the first nz
-    # (independent, or the factor would have stopped) span row nz
-    stop = _cholesky(K, active, C, LICQ_TOL, nz)
-    if stop >= 0:
-        _dependency(C, stop, alpha)
-        return stop, False, Q, R, 1.0
-    # LICQ holds, but is K_AA well enough conditioned for its multipliers to mean anything?
-    # ‖C⁻¹‖_F² ≥ ‖K_AA⁻¹‖₂ = 1 / λ_min.  A nearly dependent set has its rows formed from M by
-    # QR; one nearly dependent even so is treated as dependent, its last row taken as the
-    # combination of the others
-    from_m = _needs_qr(C)
-    inv2 = 1.0
-    if from_m:
-        Q, R = _qr(M, active)
-        inv2 = _inverse_norm2(np.ascontiguousarray(R.T))
-        if inv2 * LICQ_EIG_QR > 1.0:
-            _dependency(C, k - 1, alpha)
-            return k - 1, True, Q, R, inv2
-    return -1, from_m, Q, R, inv2
-
-
-@numba.njit(cache=True)
+@kernel
 def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alpha):
     """Rows of the critical set of ``active``, or the linear dependency that breaks LICQ.
 
@@ -366,308 +188,6 @@ def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, a
     return status, -1
 
 
-FEASIBLE, INFEASIBLE, UNCERTAIN = 1, 0, -1
-#: Largest violation of a row (unit normals) still accepted as satisfied by the recovered θ
-#: (a ball test shrunk by the thinness radius 2e-8 then certifies at least 95 % of it).
-PRIMAL_TOL = 1e-9
-
-
-@numba.njit(cache=True)
-def _least_squares(A, b, f, cols, p, z, C, rhs):
-    """``z[cols[:p]] = argmin ‖E[:, cols] z - f‖`` by the normal equations (``p ≤ n + 1``
-    columns of ``E = [-Aᵀ; -bᵀ]``, never formed, in increasing order).
-
-    Returns False when they are singular (dependent columns): the caller gives up.
-    """
-    n = A.shape[1]
-    for i in range(p):
-        ci = cols[i]
-        v = 0.0
-        for r in range(n):
-            v += -A[ci, r] * f[r]
-        rhs[i] = v + -b[ci] * f[n]
-        for j in range(i + 1):
-            cj = cols[j]
-            v = 0.0
-            for r in range(n):
-                v += A[ci, r] * A[cj, r]
-            C[i, j] = v + b[ci] * b[cj]
-    # Cholesky in place, then two triangular solves
-    for i in range(p):
-        for j in range(i + 1):
-            s = C[i, j]
-            for q in range(j):
-                s -= C[i, q] * C[j, q]
-            if i == j:
-                if s <= 1e-14 * max(1.0, C[i, i]):
-                    return False
-                C[i, i] = np.sqrt(s)
-            else:
-                C[i, j] = s / C[j, j]
-    for i in range(p):
-        s = rhs[i]
-        for q in range(i):
-            s -= C[i, q] * rhs[q]
-        rhs[i] = s / C[i, i]
-    for i in range(p - 1, -1, -1):
-        s = rhs[i]
-        for q in range(i + 1, p):
-            s -= C[q, i] * rhs[q]
-        rhs[i] = s / C[i, i]
-    for i in range(p):
-        z[cols[i]] = rhs[i]
-    return True
-
-
-@numba.njit(cache=True)
-def feasible(A, b, theta, theta_bound, y):
-    """Whether ``{θ : A θ ≤ b}`` is non-empty, decided with a certificate.
-
-    Parameters
-    ----------
-    A : ndarray, shape (M, n)
-        Unit rows (include the box).
-    b : ndarray, shape (M,)
-    theta : ndarray, shape (n,)
-        Output: the least-norm point when ``FEASIBLE``.
-    theta_bound : float
-        A bound on ``‖θ‖`` over the box that ``A`` includes (for the Farkas margin).
-    y : ndarray, shape (≥ M,)
-        Output: the dual point; when ``INFEASIBLE`` a Farkas certificate (:func:`farkas`).
-
-    Returns
-    -------
-    int
-        ``FEASIBLE``, ``INFEASIBLE`` or ``UNCERTAIN``.
-
-    Notes
-    -----
-    The passive set is kept as a sorted list of at most ``n + 1`` columns, and ``y`` is zero
-    off it, so that an iteration costs one pass over the columns (the search for the entering
-    one) and work in the passive set only.
-    """
-    M, n = A.shape
-    f = np.zeros(n + 1)
-    f[n] = 1.0
-    y[:M] = 0.0
-    z = np.zeros(M)
-    passive = np.zeros(M, dtype=np.bool_)
-    cols = np.empty(n + 2, dtype=np.int64)  # the passive columns, in increasing order
-    n_passive = 0
-    C = np.empty((n + 2, n + 2))
-    rhs = np.empty(n + 2)
-    r = np.empty(n + 1)
-    scale = 1.0
-    for j in range(M):
-        scale = max(scale, abs(b[j]))
-    tol = 1e-13 * scale
-    for _ in range(3 * M + 10):
-        for c in range(n + 1):
-            r[c] = f[c]
-        for i in range(n_passive):
-            j = cols[i]
-            if y[j] != 0.0:
-                for c in range(n):
-                    r[c] -= -A[j, c] * y[j]
-                r[n] -= -b[j] * y[j]
-        rr = 0.0
-        for c in range(n + 1):
-            rr += r[c] * r[c]
-        # f lies in the cone of E: a Farkas certificate (checked below).  A feasible system
-        # leaves ‖r‖ ≥ 1 / (1 + ‖θ‖²) (below), so a residual this small is no LDP solution
-        if rr <= 1e-16:
-            break
-        best, t = tol, -1
-        for j in range(M):
-            if not passive[j]:
-                v = 0.0  # E[:, j] · r, summed in E's order
-                for c in range(n):
-                    v += -A[j, c] * r[c]
-                v += -b[j] * r[n]
-                if v > best:
-                    best, t = v, j
-        if t < 0:
-            break
-        if n_passive == n + 1:
-            break  # n + 1 columns already fit f to rounding: let the certificates decide
-        passive[t] = True
-        pos = n_passive
-        while pos > 0 and cols[pos - 1] > t:
-            cols[pos] = cols[pos - 1]
-            pos -= 1
-        cols[pos] = t
-        n_passive += 1
-        for _inner in range(3 * M + 10):
-            if not _least_squares(A, b, f, cols, n_passive, z, C, rhs):
-                return UNCERTAIN
-            alpha = 2.0
-            for i in range(n_passive):
-                j = cols[i]
-                if z[j] <= 0.0:
-                    alpha = min(alpha, y[j] / (y[j] - z[j]))
-            if alpha >= 2.0:
-                for i in range(n_passive):
-                    y[cols[i]] = z[cols[i]]
-                break
-            kept = 0
-            for i in range(n_passive):
-                j = cols[i]
-                y[j] += alpha * (z[j] - y[j])
-                if y[j] <= 1e-15:
-                    y[j] = 0.0
-                    passive[j] = False
-                else:
-                    cols[kept] = j
-                    kept += 1
-            n_passive = kept
-        else:
-            return UNCERTAIN
-    else:
-        return UNCERTAIN
-    # r = E y - f
-    for c in range(n + 1):
-        r[c] = -f[c]
-    for i in range(n_passive):
-        j = cols[i]
-        for c in range(n):
-            r[c] += -A[j, c] * y[j]
-        r[n] += -b[j] * y[j]
-    # At the optimum r ⊥ E y, so ‖r‖² = -r[n] and ‖θ‖² = -1/r[n] - 1 for the LDP solution
-    # θ = -r[:n] / r[n]: a feasible system gives -r[n] = 1 / (1 + ‖θ‖²) ≥ 1 / (1 + bound²).
-    # Nearer zero, r is no solution's residual but rounding in a Farkas certificate (with a
-    # threshold of -1e-9, 9 in 10 of the infeasible sets DAQP had to decide on
-    # coupled_masses(N=8) came here and failed the row check)
-    if r[n] < -0.5 / (1.0 + theta_bound * theta_bound):  # θ checked row by row
-        for c in range(n):
-            theta[c] = -r[c] / r[n]
-        for j in range(M):
-            v = -b[j]
-            for c in range(n):
-                v += A[j, c] * theta[c]
-            if v > PRIMAL_TOL:
-                return UNCERTAIN
-        return FEASIBLE
-    return INFEASIBLE if farkas(A, b, y, 0.0, theta_bound) else UNCERTAIN
-
-
-@numba.njit(cache=True)
-def farkas(A, b, y, shift, theta_bound):
-    """Whether ``y ≥ 0`` certifies that no ``θ`` with ``‖θ‖ ≤ theta_bound`` satisfies
-    ``A θ ≤ b + shift``: ``(b + shift)ᵀy ≤ -1/2`` and ``‖Aᵀy‖ · theta_bound`` below half of it
-    (then ``yᵀA θ ≤ yᵀ(b + shift)`` has no solution).  ``A`` (M, n), ``b`` and ``y`` (≥ M,)."""
-    M, n = A.shape
-    by = 0.0
-    for j in range(M):
-        by += (b[j] + shift) * y[j]
-    res = 0.0
-    for c in range(n):
-        v = 0.0
-        for j in range(M):
-            v += A[j, c] * y[j]
-        res += v * v
-    return by < -0.5 and np.sqrt(res) * theta_bound < -0.5 * by
-
-
-#: Iterations of :func:`chebyshev_centre` before it gives up (DAQP decides then).
-LP_ITERATIONS = 200
-#: A multiplier of :func:`chebyshev_centre` above ``-LP_DUAL_TOL`` counts as non-negative.
-LP_DUAL_TOL = 1e-12
-
-
-@numba.njit(cache=True)
-def _null_step(G, W, k, c, d, mult):
-    """Project ``c`` onto the null space of the working rows ``G[W[:k]]``: ``d = c - G_Wᵀ μ``
-    with ``μ`` (``mult[:k]``) the least-squares multipliers, by the rows' QR (:func:`_qr`).
-    Returns False when the rows are dependent (a pivot below rounding)."""
-    n = G.shape[1]
-    Q, R = _qr(G, W[:k])  # G_Wᵀ = Q R
-    for i in range(k):
-        if R[i, i] <= 1e-12:
-            return False
-    for a in range(n):
-        d[a] = c[a]
-    proj = np.zeros(k)
-    for i in range(k):
-        dot = 0.0
-        for a in range(n):
-            dot += Q[a, i] * c[a]
-        proj[i] = dot
-        for a in range(n):
-            d[a] -= dot * Q[a, i]
-    for i in range(k - 1, -1, -1):  # R μ = Qᵀc
-        v = proj[i]
-        for q in range(i + 1, k):
-            v -= R[i, q] * mult[q]
-        mult[i] = v / R[i, i]
-    return True
-
-
-@numba.njit(cache=True)
-def chebyshev_centre(G, h, x, y):
-    """``max x[-1]  s.t.  G x ≤ h`` from a feasible ``x`` (updated in place), by the primal
-    active-set method for LPs (Nocedal & Wright, *Numerical Optimization*, 2nd ed., §16.5,
-    with a zero Hessian; a vertex optimum is reached through steps along the objective
-    projected on the working rows' null space, and a row with a negative multiplier leaves).
-
-    For the Chebyshev ball of a candidate's set, ``G`` holds the unit rows ``[a_i, 1]``, the
-    box as ``[±e_c, 0]`` and ``[0, 1] ≤ t_max``.  Returns True at an optimum (every multiplier
-    ``≥ -LP_DUAL_TOL``), with the multipliers in ``y`` (M,) (those below zero by rounding set to
-    zero: ``Gᵀy ≈ e_n``, a certificate for :func:`farkas`), False after ``LP_ITERATIONS``
-    steps or a dependent working set: the caller asks DAQP then.  The caller certifies the ball
-    at ``x`` (its rows' slacks) in any case.
-    """
-    M, n = G.shape
-    c = np.zeros(n)
-    c[n - 1] = 1.0
-    W = np.empty(n, dtype=np.int64)
-    in_w = np.zeros(M, dtype=np.bool_)
-    d = np.empty(n)
-    mult = np.empty(n)
-    k = 0
-    for _ in range(LP_ITERATIONS):
-        if not _null_step(G, W, k, c, d, mult):
-            return False
-        dd = 0.0
-        for a in range(n):
-            dd += d[a] * d[a]
-        if k == n or dd <= 1e-24:
-            worst, leave = -LP_DUAL_TOL, -1
-            for i in range(k):
-                if mult[i] < worst:
-                    worst, leave = mult[i], i
-            if leave < 0:
-                y[:M] = 0.0
-                for i in range(k):
-                    y[W[i]] = max(mult[i], 0.0)
-                return True
-            in_w[W[leave]] = False
-            for i in range(leave, k - 1):
-                W[i] = W[i + 1]
-            k -= 1
-            continue
-        step, block = np.inf, -1
-        for r in range(M):
-            if in_w[r]:
-                continue
-            gd = 0.0
-            gx = 0.0
-            for a in range(n):
-                gd += G[r, a] * d[a]
-                gx += G[r, a] * x[a]
-            if gd > 1e-14:
-                ratio = max(h[r] - gx, 0.0) / gd
-                if ratio < step:
-                    step, block = ratio, r
-        if block < 0:
-            return False  # unbounded: the caller bounds t
-        for a in range(n):
-            x[a] += step * d[a]
-        W[k] = block
-        in_w[block] = True
-        k += 1
-    return False
-
-
 # verdicts of evaluate_batch
 KIND_DEPENDENT, KIND_INFEASIBLE, KIND_THIN, KIND_REGION, KIND_UNCERTAIN = 0, 1, 2, 3, 4
 #: Coefficients of a linear dependency below this (relative) are not part of the circuit.
@@ -681,7 +201,7 @@ SAME_ROW_TOL = 1e-9
 THIN_TOUCH = 1e-6
 
 
-@numba.njit(cache=True)
+@kernel
 def dependent_moves(active, pivot, alpha, exhaustive, out):
     """The drops from an LICQ-violating set, written to ``out``; returns their number.
 
@@ -705,7 +225,7 @@ def dependent_moves(active, pivot, alpha, exhaustive, out):
     return n + 1
 
 
-@numba.njit(cache=True)
+@kernel
 def _same_row(A_lp, b_lp, i, j, nt):
     """Whether the unit rows ``i`` and ``j`` of ``A_lp θ ≤ b_lp`` are one hyperplane (to ``SAME_ROW_TOL``)."""
     dot = 0.0
@@ -714,7 +234,7 @@ def _same_row(A_lp, b_lp, i, j, nt):
     return dot > 1.0 - SAME_ROW_TOL and abs(b_lp[i] - b_lp[j]) < SAME_ROW_TOL * max(1.0, abs(b_lp[i]))
 
 
-@numba.njit(cache=True)
+@kernel
 def region_swaps(K, M, nz, active, adds, A_lp, b_lp, is_facet, out_adds, out_swaps):
     """Split the adds of a full-dimensional region into adds and swaps.
 
@@ -775,7 +295,7 @@ def region_swaps(K, M, nz, active, adds, A_lp, b_lp, is_facet, out_adds, out_swa
     return n_adds, n_swaps
 
 
-@numba.njit(cache=True)
+@kernel
 def thin_moves(active, nz, flags, A_lp, b_lp, theta, has_point, exhaustive, out):
     """The moves from a lower-dimensional critical set: every drop, and some adds.
 
@@ -815,7 +335,7 @@ def thin_moves(active, nz, flags, A_lp, b_lp, theta, has_point, exhaustive, out)
     return n_adds, k
 
 
-@numba.njit(cache=True)
+@kernel
 def _chebyshev_from(rows, rhs, n_ball, nr, t_max, theta, G, h, x, y):
     """The Chebyshev radius of ``rows[:nr] θ ≤ rhs[:nr]`` (the first ``n_ball`` rows bound the
     ball, the rest, the box, its centre), at most ``t_max``, from ``theta`` in the box (outside
@@ -842,7 +362,7 @@ def _chebyshev_from(rows, rhs, n_ball, nr, t_max, theta, G, h, x, y):
     return x[nt]
 
 
-@numba.njit(cache=True)
+@kernel
 def _lp_verdict(rows, rhs, t, x, y, region_radius, feasibility_tol, bound, shifted):
     """What the Chebyshev LP of ``rows θ ≤ rhs`` (every row, the box's too, bounding the ball:
     optimum ``t`` at ``x``, multipliers ``y``) proves, where the least-distance tests (which
@@ -889,7 +409,7 @@ def _lp_verdict(rows, rhs, t, x, y, region_radius, feasibility_tol, bound, shift
     return KIND_INFEASIBLE, False
 
 
-@numba.njit(cache=True)
+@kernel
 def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius, feasibility_tol, t_max, exhaustive,
                    flat, ptr, kinds, flags, thetas, radii, moves, n_adds, n_drops, live_A, live_b):
     """Test the candidates ``flat[ptr[c]:ptr[c + 1]]`` (sorted active sets), c = 0, 1, ...
@@ -1006,104 +526,3 @@ def evaluate_batch(K, M, D, d_scale, nz, theta_A, theta_b, lo, hi, region_radius
                 thetas[cand, :] = x[:nt]
                 n_adds[cand], n_drops[cand] = thin_moves(active, nz, rowflags, A_lp, b_lp, x[:nt], has_point,
                                                          exhaustive, moves[cand])
-
-
-@numba.njit(cache=True)
-def region_laws(K, M, Rx, Rc, HinvGT, LinvT, HinvF, Hinvc, H, F, Y, c, flat, ptr, Z, z0, L, l, Pv, q, r):
-    """The laws of the output regions with active sets ``flat[ptr[i]:ptr[i + 1]]`` (independent).
-
-    For a basis ``B`` the scaled multipliers are ``λ̃_B(x) = L̃ x + l̃`` with
-    ``K_BB [L̃ l̃] = -[Rx_B Rc_B]``, the optimizer ``z(x) = Z x + z0`` with
-    ``Z = -H⁻¹F - H⁻¹G̃_Bᵀ L̃`` and ``z0 = -H⁻¹c - H⁻¹G̃_Bᵀ l̃``, and the value function
-    ``½xᵀPx + qᵀx + r`` of ``½zᵀHz + (Fx + c)ᵀz + ½xᵀYx``.
-
-    Outputs: ``Z`` (n, nz, nx), ``z0`` (n, nz), ``L`` and ``l`` (rows ``ptr[i]:ptr[i + 1]``:
-    one per entry of ``flat``), ``Pv`` (n, nx, nx), ``q`` (n, nx), ``r`` (n,).
-
-    A nearly dependent basis (``LICQ_EIG``) has its laws formed from ``M`` (m, nz) by QR, as
-    :func:`candidate_rows` forms its rows: ``H⁻¹G̃_Bᵀ L̃ = LinvT M_Bᵀ L̃``, with ``LinvT``
-    (nz, nz) of :class:`empc._mpldp.MPLDP`.
-    """
-    nz, nx = HinvF.shape
-    for i in range(ptr.shape[0] - 1):
-        B = flat[ptr[i]:ptr[i + 1]]
-        k = B.shape[0]
-        # Cholesky of K_BB and two triangular solves for the k × (nx + 1) right-hand side
-        C = np.zeros((k, k))
-        _cholesky(K, B, C, 0.0, k)
-        X = np.empty((k, nx + 1))
-        for a in range(k):
-            X[a, :nx] = Rx[B[a]]
-            X[a, nx] = Rc[B[a]]
-        from_m = _needs_qr(C)
-        if from_m:
-            Q, R = _qr(M, B)
-            W = _qr_solve(Q, R, X)  # M_Bᵀ K_BB⁻¹ [Rx Rc]
-        else:
-            _cholesky_solve(C, X)
-        for a in range(k):
-            for col in range(nx):
-                L[ptr[i] + a, col] = -X[a, col]
-            l[ptr[i] + a] = -X[a, nx]
-        for row in range(nz):
-            for col in range(nx + 1):
-                v = -HinvF[row, col] if col < nx else -Hinvc[row]
-                if from_m:
-                    for t in range(nz):
-                        v += LinvT[row, t] * W[t, col]
-                else:
-                    for a in range(k):
-                        v += HinvGT[row, B[a]] * X[a, col]
-                if col < nx:
-                    Z[i, row, col] = v
-                else:
-                    z0[i, row] = v
-        # value function: P = ZᵀHZ + FᵀZ + ZᵀF + Y, q = ZᵀH z0 + Fᵀz0 + Zᵀc, r = ½z0ᵀHz0 + cᵀz0
-        HZ = np.zeros((nz, nx + 1))  # H [Z z0]
-        for row in range(nz):
-            for col in range(nx + 1):
-                v = 0.0
-                for t in range(nz):
-                    v += H[row, t] * (Z[i, t, col] if col < nx else z0[i, t])
-                HZ[row, col] = v
-        for a in range(nx):
-            for b_ in range(nx + 1):
-                v = Y[a, b_] if b_ < nx else 0.0
-                for t in range(nz):
-                    zb = Z[i, t, b_] if b_ < nx else z0[i, t]
-                    v += Z[i, t, a] * HZ[t, b_] + F[t, a] * zb
-                    if b_ < nx:
-                        v += Z[i, t, a] * F[t, b_]
-                    else:
-                        v += Z[i, t, a] * c[t]
-                if b_ < nx:
-                    Pv[i, a, b_] = v
-                else:
-                    q[i, a] = v
-        for a in range(nx):
-            for b_ in range(a):
-                Pv[i, a, b_] = Pv[i, b_, a] = 0.5 * (Pv[i, a, b_] + Pv[i, b_, a])
-        v = 0.0
-        for t in range(nz):
-            v += z0[i, t] * (0.5 * HZ[t, nx] + c[t])
-        r[i] = v
-
-
-@numba.njit(cache=True)
-def coinciding(A, b, ptr, tol):
-    """For each unit row ``a_i x ≤ b_i`` the first row of its block ``ptr[k]:ptr[k + 1]``
-    that is the same hyperplane, shape (p,) (global indices; one call for many regions)."""
-    p, n = A.shape
-    first = np.arange(p)
-    for k in range(ptr.shape[0] - 1):
-        for i in range(ptr[k], ptr[k + 1]):
-            for j in range(ptr[k], i):
-                if first[j] != j:
-                    continue
-                dot = 0.0
-                for col in range(n):
-                    dot += A[i, col] * A[j, col]
-                if dot > 1.0 - tol and abs(b[i] - b[j]) < tol * max(1.0, abs(b[i])):
-                    first[i] = j
-                    break
-    return first

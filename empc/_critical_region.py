@@ -17,7 +17,8 @@ convex hull of their vertices, which Qhull cannot always build in 8 dimensions).
 import numpy as np
 
 from . import _daqp
-from ._candidate import coinciding, region_laws
+from ._jit import kernel
+from ._linalg import _cholesky, _cholesky_solve, _needs_qr, _qr, _qr_solve
 from .partition import Region
 from .polytope import Polytope
 from .solvers import solve_lp
@@ -62,8 +63,8 @@ def _merge_coinciding(A, b, first, sources):
 def build_regions(P, mpqp, items):
     """The :class:`Region` of each ``(active, rows)`` in ``items`` (``rows`` a ``RegionRows``).
 
-    The laws of all of them come from one compiled call (:func:`empc._candidate.region_laws`),
-    and so do their coinciding rows (:func:`empc._candidate.coinciding`).  A region whose
+    The laws of all of them come from one compiled call (:func:`region_laws`),
+    and so do their coinciding rows (:func:`coinciding`).  A region whose
     active set is the set active on all of it (no identically weakly active rows) and whose
     rows are distinct hyperplanes, nearly every one, is assembled from array operations over
     the whole batch, its arrays read-only views of the batch's; the others by :func:`_region`.
@@ -157,3 +158,104 @@ def reaches(A, b, PA, Pb):
             top = res.fun if res.optimal else -np.inf
         out[i] = -top - beta
     return out
+
+
+@kernel
+def region_laws(K, M, Rx, Rc, HinvGT, LinvT, HinvF, Hinvc, H, F, Y, c, flat, ptr, Z, z0, L, l, Pv, q, r):
+    """The laws of the output regions with active sets ``flat[ptr[i]:ptr[i + 1]]`` (independent).
+
+    For a basis ``B`` the scaled multipliers are ``λ̃_B(x) = L̃ x + l̃`` with
+    ``K_BB [L̃ l̃] = -[Rx_B Rc_B]``, the optimizer ``z(x) = Z x + z0`` with
+    ``Z = -H⁻¹F - H⁻¹G̃_Bᵀ L̃`` and ``z0 = -H⁻¹c - H⁻¹G̃_Bᵀ l̃``, and the value function
+    ``½xᵀPx + qᵀx + r`` of ``½zᵀHz + (Fx + c)ᵀz + ½xᵀYx``.
+
+    Outputs: ``Z`` (n, nz, nx), ``z0`` (n, nz), ``L`` and ``l`` (rows ``ptr[i]:ptr[i + 1]``:
+    one per entry of ``flat``), ``Pv`` (n, nx, nx), ``q`` (n, nx), ``r`` (n,).
+
+    A nearly dependent basis (``LICQ_EIG``) has its laws formed from ``M`` (m, nz) by QR, as
+    :func:`candidate_rows` forms its rows: ``H⁻¹G̃_Bᵀ L̃ = LinvT M_Bᵀ L̃``, with ``LinvT``
+    (nz, nz) of :class:`empc._mpldp.MPLDP`.
+    """
+    nz, nx = HinvF.shape
+    for i in range(ptr.shape[0] - 1):
+        B = flat[ptr[i]:ptr[i + 1]]
+        k = B.shape[0]
+        # Cholesky of K_BB and two triangular solves for the k × (nx + 1) right-hand side
+        C = np.zeros((k, k))
+        _cholesky(K, B, C, 0.0, k)
+        X = np.empty((k, nx + 1))
+        for a in range(k):
+            X[a, :nx] = Rx[B[a]]
+            X[a, nx] = Rc[B[a]]
+        from_m = _needs_qr(C)
+        if from_m:
+            Q, R = _qr(M, B)
+            W = _qr_solve(Q, R, X)  # M_Bᵀ K_BB⁻¹ [Rx Rc]
+        else:
+            _cholesky_solve(C, X)
+        for a in range(k):
+            for col in range(nx):
+                L[ptr[i] + a, col] = -X[a, col]
+            l[ptr[i] + a] = -X[a, nx]
+        for row in range(nz):
+            for col in range(nx + 1):
+                v = -HinvF[row, col] if col < nx else -Hinvc[row]
+                if from_m:
+                    for t in range(nz):
+                        v += LinvT[row, t] * W[t, col]
+                else:
+                    for a in range(k):
+                        v += HinvGT[row, B[a]] * X[a, col]
+                if col < nx:
+                    Z[i, row, col] = v
+                else:
+                    z0[i, row] = v
+        # value function: P = ZᵀHZ + FᵀZ + ZᵀF + Y, q = ZᵀH z0 + Fᵀz0 + Zᵀc, r = ½z0ᵀHz0 + cᵀz0
+        HZ = np.zeros((nz, nx + 1))  # H [Z z0]
+        for row in range(nz):
+            for col in range(nx + 1):
+                v = 0.0
+                for t in range(nz):
+                    v += H[row, t] * (Z[i, t, col] if col < nx else z0[i, t])
+                HZ[row, col] = v
+        for a in range(nx):
+            for b_ in range(nx + 1):
+                v = Y[a, b_] if b_ < nx else 0.0
+                for t in range(nz):
+                    zb = Z[i, t, b_] if b_ < nx else z0[i, t]
+                    v += Z[i, t, a] * HZ[t, b_] + F[t, a] * zb
+                    if b_ < nx:
+                        v += Z[i, t, a] * F[t, b_]
+                    else:
+                        v += Z[i, t, a] * c[t]
+                if b_ < nx:
+                    Pv[i, a, b_] = v
+                else:
+                    q[i, a] = v
+        for a in range(nx):
+            for b_ in range(a):
+                Pv[i, a, b_] = Pv[i, b_, a] = 0.5 * (Pv[i, a, b_] + Pv[i, b_, a])
+        v = 0.0
+        for t in range(nz):
+            v += z0[i, t] * (0.5 * HZ[t, nx] + c[t])
+        r[i] = v
+
+
+@kernel
+def coinciding(A, b, ptr, tol):
+    """For each unit row ``a_i x ≤ b_i`` the first row of its block ``ptr[k]:ptr[k + 1]``
+    that is the same hyperplane, shape (p,) (global indices; one call for many regions)."""
+    p, n = A.shape
+    first = np.arange(p)
+    for k in range(ptr.shape[0] - 1):
+        for i in range(ptr[k], ptr[k + 1]):
+            for j in range(ptr[k], i):
+                if first[j] != j:
+                    continue
+                dot = 0.0
+                for col in range(n):
+                    dot += A[i, col] * A[j, col]
+                if dot > 1.0 - tol and abs(b[i] - b[j]) < tol * max(1.0, abs(b[i])):
+                    first[i] = j
+                    break
+    return first

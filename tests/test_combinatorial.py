@@ -10,7 +10,8 @@ import pytest
 
 import empc
 from empc import EnumerationStatus, MPQP, Polytope
-from empc._candidate import chebyshev_centre, region_swaps
+from empc._candidate import region_swaps
+from empc._feasibility import chebyshev_centre
 from empc._combinatorial import solve_combinatorial
 from fuzz_problems import degenerate_mpqp
 
@@ -449,7 +450,7 @@ def test_nearly_dependent_sets_get_their_regions_from_m(random_problem):
     # random_mpc(143): the active sets of two slivers are nearly dependent (λ_min(K_AA) =
     # 1.5e-10 < LICQ_EIG); with K_AA's Cholesky factor their rows carried errors of the
     # slivers' width, so they were treated as dependent and the slivers held no region
-    from empc._candidate import LICQ_EIG
+    from empc._linalg import LICQ_EIG
     from empc._mpldp import to_mpldp
 
     q, part = random_problem(143)
@@ -591,3 +592,24 @@ def test_minimal_rows_come_from_the_walk_then_qhull_where_it_cannot_certify_and_
     nine = np.vstack([np.eye(9), -np.eye(9)])
     np.testing.assert_array_equal(_candidates._irredundant(nine, np.ones(18), np.zeros(9), 1.0), [True] * 18)
     assert daqp_calls == [18]
+
+
+def test_a_change_to_one_kernel_module_clears_the_cache_of_its_whole_chain(tmp_path):
+    # numba checks a cached kernel against its own file only: a caller would keep its callee's
+    # old machine code (empc._jit)
+    from empc._jit import refresh_chain_cache
+
+    src, cache = tmp_path / "src", tmp_path / "cache"
+    src.mkdir()
+    cache.mkdir()
+    for name in ("a", "b"):
+        (src / f"{name}.py").write_text(f"# {name}\n")
+    files = [cache / "a.f-3.py311.nbi", cache / "b.g-7.py311.nbc", cache / "c.h-1.py311.nbi"]
+    assert refresh_chain_cache(src, ("a", "b"), [cache])  # no stamp yet: cleared
+    for path in files:
+        path.write_text("")
+    assert not refresh_chain_cache(src, ("a", "b"), [cache])  # unchanged: kept
+    assert all(path.exists() for path in files)
+    (src / "a.py").write_text("# a, edited\n")
+    assert refresh_chain_cache(src, ("a", "b"), [cache])
+    assert [path.exists() for path in files] == [False, False, True]  # c is not in the chain

@@ -143,7 +143,7 @@ def test_facet_sources_name_real_constraints(di_partition):
 # random_mpc(143): two slivers of the feasible set 3.7e-6 deep (4e-7 of the domain's size)
 # held no region (the geometric walk finds them), which the Fourier–Motzkin area check
 # (rel. 1e-6) let pass.  Their active sets are nearly dependent (λ_min(K_AA) = 1.5e-10):
-# their rows are now formed from M by QR (empc._candidate.LICQ_EIG_QR), and the test below
+# their rows are now formed from M by QR (empc._linalg.LICQ_EIG_QR), and the test below
 # proves the domain exact.
 
 
