@@ -37,7 +37,7 @@ import numpy as np
 
 from ._feasibility import FEASIBLE, INFEASIBLE, PRIMAL_TOL, chebyshev_centre, farkas, feasible
 from ._jit import kernel
-from ._linalg import _cholesky_solve, _licq, _qr_solve
+from ._linalg import _cholesky_solve, _licq, _qr_solve, same_hyperplane
 
 #: A row of the set whose coefficients are this small relative to the terms that formed it is
 #: constant: ``0 ≤ b``.  With ``|b|`` as small too, the constraint is identically weakly active.
@@ -195,8 +195,6 @@ CIRCUIT_TOL = 1e-9
 #: A circuit coefficient of the entering row's sign below this (relative) still counts as
 #: opposite (:func:`region_swaps`): rounding cannot prune a swap.
 SWAP_SIGN_TOL = 1e-7
-#: Two unit rows agreeing to this much are the same hyperplane (:func:`region_swaps`).
-SAME_ROW_TOL = 1e-9
 #: A row touches a thin critical set when its slack at a point of the set is below this (in θ).
 THIN_TOUCH = 1e-6
 
@@ -223,15 +221,6 @@ def dependent_moves(active, pivot, alpha, exhaustive, out):
             n += 1
     out[n] = active[pivot]
     return n + 1
-
-
-@kernel
-def _same_row(A_lp, b_lp, i, j, nt):
-    """Whether the unit rows ``i`` and ``j`` of ``A_lp θ ≤ b_lp`` are one hyperplane (to ``SAME_ROW_TOL``)."""
-    dot = 0.0
-    for c in range(nt):
-        dot += A_lp[i, c] * A_lp[j, c]
-    return dot > 1.0 - SAME_ROW_TOL and abs(b_lp[i] - b_lp[j]) < SAME_ROW_TOL * max(1.0, abs(b_lp[i]))
 
 
 @kernel
@@ -288,7 +277,7 @@ def region_swaps(K, M, nz, active, adds, A_lp, b_lp, is_facet, out_adds, out_swa
             # a coefficient of the sign of β_j only by rounding still leaves: SWAP_SIGN_TOL
             if q == pj or abs(bq) <= CIRCUIT_TOL * top:
                 continue
-            if bq * np.sign(bj) < SWAP_SIGN_TOL * top or (is_facet[T[q]] and _same_row(A_lp, b_lp, j, T[q], nt)):
+            if bq * np.sign(bj) < SWAP_SIGN_TOL * top or (is_facet[T[q]] and same_hyperplane(A_lp, b_lp, j, T[q], nt)):
                 out_swaps[n_swaps, 0] = j
                 out_swaps[n_swaps, 1] = T[q]
                 n_swaps += 1

@@ -18,13 +18,11 @@ import numpy as np
 
 from . import _daqp
 from ._jit import kernel
-from ._linalg import _cholesky, _cholesky_solve, _needs_qr, _qr, _qr_solve
+from ._linalg import _cholesky, _cholesky_solve, _needs_qr, _qr, _qr_solve, same_hyperplane
 from .partition import Region
 from .polytope import Polytope
 from .solvers import solve_lp
 
-#: Two unit rows ``a x ≤ b`` are the same hyperplane when they agree to this much.
-SAME_ROW_TOL = 1e-9
 #: A part's row holds on another part when the LP's reach past it is below this (relative).
 MERGE_TOL = 1e-8
 #: Rank tolerance (relative singular value) of the identically active rows.
@@ -83,7 +81,7 @@ def build_regions(P, mpqp, items):
     row_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum([len(rows.b) for _, rows in items], out=row_ptr[1:])
     A_all, b_all = P.to_x(np.vstack([rows.A for _, rows in items]), np.concatenate([rows.b for _, rows in items]))
-    first = coinciding(A_all, b_all, row_ptr, SAME_ROW_TOL)
+    first = coinciding(A_all, b_all, row_ptr)
     # the batch's rows, sources and multiplier laws at once: a λ row is a row of its region's
     # active set, a parameter row (index ≥ m) is entry m + j of P.row_sources
     row_ids = np.concatenate([rows.row_ids for _, rows in items])
@@ -242,9 +240,10 @@ def region_laws(K, M, Rx, Rc, HinvGT, LinvT, HinvF, Hinvc, H, F, Y, c, flat, ptr
 
 
 @kernel
-def coinciding(A, b, ptr, tol):
+def coinciding(A, b, ptr):
     """For each unit row ``a_i x ≤ b_i`` the first row of its block ``ptr[k]:ptr[k + 1]``
-    that is the same hyperplane, shape (p,) (global indices; one call for many regions)."""
+    that is the same hyperplane (:func:`empc._linalg.same_hyperplane`), shape (p,) (global
+    indices; one call for many regions)."""
     p, n = A.shape
     first = np.arange(p)
     for k in range(ptr.shape[0] - 1):
@@ -252,10 +251,7 @@ def coinciding(A, b, ptr, tol):
             for j in range(ptr[k], i):
                 if first[j] != j:
                     continue
-                dot = 0.0
-                for col in range(n):
-                    dot += A[i, col] * A[j, col]
-                if dot > 1.0 - tol and abs(b[i] - b[j]) < tol * max(1.0, abs(b[i])):
+                if same_hyperplane(A, b, i, j, n):
                     first[i] = j
                     break
     return first

@@ -1,6 +1,6 @@
 """Small dense linear algebra for the compiled kernels (numba): the Cholesky factor of a Gram
-matrix ``K_AA`` with the LICQ screen and its linear dependency, and the QR of its rows by
-Gram–Schmidt for nearly dependent sets.
+matrix ``K_AA`` with the LICQ screen and its linear dependency, the QR of its rows by
+Gram–Schmidt for nearly dependent sets, and the test of two unit rows for one hyperplane.
 
 Part of one call chain of cached kernels (:mod:`empc._jit`): :mod:`empc._feasibility`,
 :mod:`empc._candidate` and :mod:`empc._critical_region` call these functions.
@@ -183,3 +183,17 @@ def _licq(K, M, nz, active, C, alpha):
             _dependency(C, k - 1, alpha)
             return k - 1, True, Q, R, inv2
     return -1, from_m, Q, R, inv2
+
+
+#: Two unit rows agreeing to this much are the same hyperplane.
+SAME_ROW_TOL = 1e-9
+
+
+@kernel
+def same_hyperplane(A, b, i, j, n):
+    """Whether the unit rows ``A[i, :n] x ≤ b[i]`` and ``A[j, :n] x ≤ b[j]`` are one hyperplane,
+    to :data:`SAME_ROW_TOL`."""
+    dot = 0.0
+    for c in range(n):
+        dot += A[i, c] * A[j, c]
+    return dot > 1.0 - SAME_ROW_TOL and abs(b[i] - b[j]) < SAME_ROW_TOL * max(1.0, abs(b[i]))
