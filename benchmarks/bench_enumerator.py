@@ -11,8 +11,8 @@ empc is timed four ways on each problem:
 * ``combinatorial``: ``solve_explicit(q)`` (the default method), best of ``--repeats`` runs in
   this process after a warm-up call;
 * ``geometric``: ``solve_explicit(q, method="geometric")``, the facet walk, best of the runs;
-* ``2 processes``: ``solve_explicit(q, executor=pool)`` (two sub-boxes searched apart,
-  :mod:`empc._subboxes`) with a ``concurrent.futures.ProcessPoolExecutor(2)`` created once,
+* ``2 processes``: ``solve_explicit(q, executor=pool)`` (the candidates tested on the pool's
+  workers in chunks, :mod:`empc._parallel`) with a ``concurrent.futures.ProcessPoolExecutor(2)`` created once,
   outside the timing, and warmed up by one untimed call on the paper's problem; best of the
   runs.
 

@@ -35,7 +35,7 @@ from ._candidate import (
     region_swaps,
     thin_moves,
 )
-from ._critical_region import MERGE_TOL, RANK_TOL, build_regions, is_independent, reaches
+from ._critical_region import MERGE_TOL, RANK_TOL, is_independent, reaches, region_batch
 from ._hrep import chebyshev_ball, minimal_rows
 from .exceptions import SolverError
 
@@ -438,11 +438,25 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
 
 
 def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
-    """:class:`Outcome` of each candidate in ``candidates`` (a list of sorted tuples), in order.
+    """:class:`Outcome` of each candidate in ``candidates`` (a list of sorted tuples), in order,
+    with its :class:`~empc.Region` where it is full-dimensional (:func:`evaluate_packed`)."""
+    outcomes, batch = evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive)
+    return with_regions(outcomes, batch.regions(problem.row_sources, mpqp.nu))
+
+
+def with_regions(outcomes, regions):
+    """``outcomes`` with the regions of their full-dimensional ones (in order) filled in."""
+    regions = iter(regions)
+    return [o._replace(region=next(regions)) if o.kind is Kind.REGION else o for o in outcomes]
+
+
+def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):
+    """The :class:`Outcome` of each candidate in ``candidates`` (a list of sorted tuples), in
+    order, the full-dimensional ones without their region, and those regions, in order, as a
+    :class:`~empc._critical_region.RegionBatch`: what a worker sends back.
 
     The compiled batch (:func:`empc._candidate.evaluate_batch`) decides every candidate whose
     least-distance tests it can certify; the rest go through DAQP (:meth:`Workspace.test`).
-    A module-level function of picklable arguments, so that an executor can run it.
     """
     ws = Workspace(problem, mpqp, region_radius, exhaustive)
     P = problem
@@ -483,6 +497,7 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
         else:
             out.append(ws.test(active)._replace(by_daqp=True))
     found = [c for c, o in enumerate(out) if o.kind is Kind.REGION]
-    for c, region in zip(found, build_regions(P, mpqp, [out[c].region for c in found])):
-        out[c] = out[c]._replace(region=region)
-    return out
+    batch = region_batch(P, mpqp, [out[c].region for c in found])
+    for c in found:
+        out[c] = out[c]._replace(region=None)
+    return out, batch

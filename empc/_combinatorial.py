@@ -38,7 +38,7 @@ import numpy as np
 from . import _daqp
 from ._candidates import INFEASIBLE, Kind, evaluate
 from ._critical_region import reaches
-from ._hrep import quantize, quantized_unique
+from ._hrep import minimal_rows, near_rows, quantize, quantized_unique
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError, SolverError, UnboundedError
 from .partition import EnumerationStatus, FacetKind, Partition
@@ -72,6 +72,10 @@ BOUNDARY_TOL = 1e-5
 SUPPORT_TOL = 1e-9
 #: Quantum of the hyperplane keys that pair a facet with its mirror in a neighbour.
 PLANE_QUANTUM = 1e-9
+#: Two rows of the feasible set this close (unit normals, offsets relative to the box) are
+#: tested for redundancy: on random_mpc(0, nx=6, N=3) 13 of its 1,086 rows lay within 3.5e-8
+#: of another row, and the redundancy LPs removed them.
+TWIN_TOL = 1e-6
 
 
 def _interior_point(mpqp, P):
@@ -121,6 +125,16 @@ def _feasible_set(mpqp, regions, scale):
     a domain or parameter row by definition; a primal or dual facet if an LP over the
     feasible set reaches no further than the facet (a check: a facet without a mirror facet
     in a neighbour lies on the boundary unless rounding split the hyperplane keys).
+
+    A region's facet on a hyperplane that supports the feasible set is a facet of it too (the
+    region's facet, of dimension ``n - 1``, lies in it), so only the other rows kept go
+    through the redundancy LPs of :func:`empc._hrep.minimal_rows`: a row within
+    :data:`TWIN_TOL` of another one, and a row kept without support.  On random_mpc(0, nx=6,
+    N=3), whose feasible set has 1,073 facets, the minimal representation took 0.56 s with
+    every row tested (Qhull fails there, and each row costs an LP): the whole feasible set
+    took 0.85 s so and takes 0.30 s (process time, best of 3, in one process).  On
+    coupled_masses(N=10) the LPs removed 4 of 1,198 rows that Qhull had kept, each within
+    2e-10 of another row.
     """
     A = np.vstack([r.polytope.A for r in regions])
     b = np.concatenate([r.polytope.b for r in regions])
@@ -138,21 +152,28 @@ def _feasible_set(mpqp, regions, scale):
     if dom is not None:
         A_lp = np.vstack([A_lp, np.hstack([np.zeros((dom.n_constraints, nz)), dom.A])])
         b_lp = np.concatenate([b_lp, dom.b])
-    boundary = given.copy()
+    supports = given.copy()  # the rows kept because they support the set
+    boundary = given.copy()  # the rows kept
     radius = _daqp.extent_bounds(A_lp, b_lp)
     for f in np.flatnonzero(~given & ~mirrored):
         c = np.concatenate([np.zeros(nz), -A[f]])
         answer = _daqp.lp_min_bound(c, A_lp, b_lp, radius)
         if answer is not None and -answer[1] <= b[f] + SUPPORT_TOL * scale:
-            boundary[f] = True  # DAQP's multipliers certify that the facet supports the set
-            continue
-        if answer is None or abs(-answer[0] - b[f]) <= BOUNDARY_TOL * scale:
+            supports[f] = True  # DAQP's multipliers certify that the facet supports the set
+        elif answer is None or abs(-answer[0] - b[f]) <= BOUNDARY_TOL * scale:
             res = solve_lp(c, A_lp, b_lp)  # near the facet, or no answer from DAQP: certified
-            boundary[f] = (not res.optimal or -res.fun <= b[f] + SUPPORT_TOL * scale
-                           or not _region_beyond(regions, A[f], b[f] + SUPPORT_TOL * scale))
+            beyond = b[f] + SUPPORT_TOL * scale
+            supports[f] = res.optimal and -res.fun <= beyond
+            boundary[f] = supports[f] or not res.optimal or not _region_beyond(regions, A[f], beyond)
         else:
-            boundary[f] = -answer[0] <= b[f]
-    return Polytope(A[boundary], b[boundary]).minimal()
+            supports[f] = -answer[0] <= b[f]
+        boundary[f] |= supports[f]
+    A, b, supports = A[boundary], b[boundary], supports[boundary]
+    norms = np.linalg.norm(A, axis=1)
+    A, b = A / norms[:, None], b / norms
+    twins = near_rows(np.column_stack([A, b / max(1.0, scale)]), TWIN_TOL)
+    keep = minimal_rows(A, b, facets=supports & ~twins)
+    return Polytope(A[keep], b[keep])
 
 
 #: Facet kinds that lie on the feasible set's boundary by definition.
@@ -182,18 +203,13 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
     """Explicit solution by the combinatorial search; options as for :func:`empc.solve_explicit`.
 
     ``clock`` (seconds, monotonic) is read before every candidate; the tests pass a fake one.
-    On an executor the parameter set is cut into boxes searched apart
-    (:func:`empc._subboxes.solve_in_boxes`).
+    On an executor the candidates are tested there, in chunks (:mod:`empc._parallel`).
     """
-    if executor is not None:
-        from ._subboxes import solve_in_boxes  # it calls back into this module
-
-        return solve_in_boxes(mpqp, region_tol=region_tol, max_regions=max_regions, time_limit=time_limit,
-                              executor=executor, progress=progress, exhaustive=exhaustive, clock=clock)
     t0 = clock()
     P = to_mpldp(mpqp)
     # full-dimensional: a Chebyshev radius above region_tol × the bounding box's longest side
-    search = search_regions(mpqp, P, 2.0 * region_tol, max_regions, t0 + time_limit, progress, exhaustive, clock)
+    search = search_regions(mpqp, P, 2.0 * region_tol, max_regions, t0 + time_limit, progress, exhaustive, clock,
+                            executor)
     return finish(mpqp, P, search.regions, search.status, search.stats, t0, clock, region_tol)
 
 
@@ -207,70 +223,81 @@ class Search(NamedTuple):
     stats: dict
 
 
-def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exhaustive, clock):
-    """The connected-graph search of ``mpqp``'s mpLDP ``P``, in one process: regions whose
-    Chebyshev radius (in ``P``'s units) exceeds ``region_radius``, until ``deadline`` (a
-    ``clock`` reading) or ``max_regions``."""
+def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exhaustive, clock, executor=None):
+    """The connected-graph search of ``mpqp``'s mpLDP ``P``: regions whose Chebyshev radius (in
+    ``P``'s units) exceeds ``region_radius``, until ``deadline`` (a ``clock`` reading) or
+    ``max_regions``.
+
+    The candidates form one queue in the order the search meets them (breadth first: each
+    wave of neighbours after the one it came from), and their outcomes are taken in that
+    order, whether they are tested here (:func:`_serial_outcomes`) or on ``executor``
+    (:func:`empc._parallel.executor_outcomes`): the same regions in the same order either way.
+    """
     x0 = _interior_point(mpqp, P)
     start = _start_set(mpqp, P, x0)
 
     visited = {start}
-    wave = [start]
+    queue = [start]
     regions, candidates, seen_regions = [], [], set()
     stats = dict(candidates=0, by_daqp=0, lps=0, dependent=0, infeasible=0, thin=0, full_dimensional=0, duplicates=0,
                  waves=0)
     status = EnumerationStatus.COMPLETE
     meter = _Progress(progress, clock)
-    while wave and status is EnumerationStatus.COMPLETE:
-        stats["waves"] += 1
-        nxt = []
-        outcomes = _outcomes(P, mpqp, wave, region_radius, exhaustive)
-        for active, out in zip(wave, outcomes):
-            if clock() > deadline:  # before taking this candidate into the result
-                status = EnumerationStatus.TIME_LIMIT
+    if executor is None:
+        outcomes = _serial_outcomes(P, mpqp, queue, region_radius, exhaustive)
+    else:
+        from ._parallel import executor_outcomes
+
+        outcomes = executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats)
+    wave_end = 0  # the queue's length when the wave being taken began
+    for active, out in zip(queue, outcomes):  # the queue grows while it is read
+        if clock() > deadline:  # before taking this candidate into the result
+            status = EnumerationStatus.TIME_LIMIT
+            break
+        if stats["candidates"] == wave_end:
+            stats["waves"] += 1
+            wave_end = len(queue)
+        stats["candidates"] += 1
+        if out is INFEASIBLE:  # most candidates: a dead end, nothing more to do
+            stats["lps"] += 1
+            stats["infeasible"] += 1
+            continue
+        stats["by_daqp"] += out.by_daqp
+        stats["lps"] += out.kind is not Kind.DEPENDENT
+        stats[_COUNTER[out.kind]] += 1
+        if out.kind is Kind.REGION:
+            if out.key in seen_regions:
+                stats["duplicates"] += 1
+            elif len(regions) >= max_regions:
+                status = EnumerationStatus.REGION_LIMIT
                 break
-            stats["candidates"] += 1
-            if out is INFEASIBLE:  # most candidates: a dead end, nothing more to do
-                stats["lps"] += 1
-                stats["infeasible"] += 1
-                continue
-            stats["by_daqp"] += out.by_daqp
-            stats["lps"] += out.kind is not Kind.DEPENDENT
-            stats[_COUNTER[out.kind]] += 1
-            if out.kind is Kind.REGION:
-                if out.key in seen_regions:
-                    stats["duplicates"] += 1
-                elif len(regions) >= max_regions:
-                    status = EnumerationStatus.REGION_LIMIT
-                    break
-                else:
-                    seen_regions.add(out.key)
-                    regions.append(out.region)
-                    candidates.append(active)
-            for j in out.adds:  # sorted tuples: j inserted in order, or removed
-                k = bisect.bisect(active, j)
-                child = active[:k] + (j,) + active[k:]
-                if child not in visited:
-                    visited.add(child)
-                    nxt.append(child)
-            for j in out.drops:
-                k = active.index(j)
-                child = active[:k] + active[k + 1:]
-                if child not in visited:
-                    visited.add(child)
-                    nxt.append(child)
-            for j, q in out.swaps:  # q removed, then j inserted in order
-                k = active.index(q)
-                rest = active[:k] + active[k + 1:]
-                k = bisect.bisect(rest, j)
-                child = rest[:k] + (j,) + rest[k:]
-                if child not in visited:
-                    visited.add(child)
-                    nxt.append(child)
-            meter.show(len(regions), stats["candidates"], len(nxt))
-        outcomes.close()
-        wave = nxt
-    meter.show(len(regions), stats["candidates"], len(wave), final=True)
+            else:
+                seen_regions.add(out.key)
+                regions.append(out.region)
+                candidates.append(active)
+        for j in out.adds:  # sorted tuples: j inserted in order, or removed
+            k = bisect.bisect(active, j)
+            child = active[:k] + (j,) + active[k:]
+            if child not in visited:
+                visited.add(child)
+                queue.append(child)
+        for j in out.drops:
+            k = active.index(j)
+            child = active[:k] + active[k + 1:]
+            if child not in visited:
+                visited.add(child)
+                queue.append(child)
+        for j, q in out.swaps:  # q removed, then j inserted in order
+            k = active.index(q)
+            rest = active[:k] + active[k + 1:]
+            k = bisect.bisect(rest, j)
+            child = rest[:k] + (j,) + rest[k:]
+            if child not in visited:
+                visited.add(child)
+                queue.append(child)
+        meter.show(len(regions), stats["candidates"], len(queue) - stats["candidates"])
+    outcomes.close()
+    meter.show(len(regions), stats["candidates"], len(queue) - stats["candidates"], final=True)
     return Search(regions, candidates, status, stats)
 
 
@@ -304,16 +331,16 @@ def _start_set(mpqp, P, x0):
     return tuple(int(i) for i in np.flatnonzero(lam > START_MULTIPLIER_TOL * max(1.0, np.max(lam))))
 
 
-def _outcomes(P, mpqp, wave, region_radius, exhaustive):
-    """Yield the outcome of each candidate of a wave, in order, evaluating chunk by chunk: a
-    chunk is evaluated only when its first outcome is asked for, so a search that stops at a
-    deadline has wasted at most one chunk.  The chunks grow from :data:`SERIAL_CHUNK` while
-    they take less than :data:`CHUNK_SECONDS` (wall time, not the search's clock: the size
-    changes no outcome)."""
+def _serial_outcomes(P, mpqp, queue, region_radius, exhaustive):
+    """Yield the outcome of each candidate of ``queue`` (a list that grows while it is read),
+    in order, evaluating chunk by chunk: a chunk is evaluated only when its first outcome is
+    asked for, so a search that stops at a deadline has wasted at most one chunk.  The chunks
+    grow from :data:`SERIAL_CHUNK` while they take less than :data:`CHUNK_SECONDS` (wall time,
+    not the search's clock: the size changes no outcome)."""
     start, size = 0, SERIAL_CHUNK
-    while start < len(wave):
+    while start < len(queue):
         t = time.perf_counter()
-        outcomes = evaluate(P, mpqp, wave[start:start + size], region_radius, exhaustive)
+        outcomes = evaluate(P, mpqp, queue[start:start + size], region_radius, exhaustive)
         if time.perf_counter() - t < CHUNK_SECONDS and size < MAX_CHUNK:
             size *= 2
         start += len(outcomes)

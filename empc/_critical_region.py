@@ -14,6 +14,8 @@ by LPs avoids that projection, whose float arithmetic in cddlib loses thin regio
 convex hull of their vertices, which Qhull cannot always build in 8 dimensions).
 """
 
+from typing import NamedTuple
+
 import numpy as np
 
 from . import _daqp
@@ -58,18 +60,79 @@ def _merge_coinciding(A, b, first, sources):
     return A[kept], b[kept], tuple(tuple(sorted(set(g))) if len(g) > 1 else tuple(g) for g in groups.values())
 
 
-def build_regions(P, mpqp, items):
-    """The :class:`Region` of each ``(active, rows)`` in ``items`` (``rows`` a ``RegionRows``).
+class RegionBatch(NamedTuple):
+    """The regions of a batch of candidates as stacked arrays (:func:`region_batch`), which a
+    worker process sends back in a fraction of the time that pickling :class:`Region`
+    objects takes, and turns into them by :meth:`regions`.
 
-    The laws of all of them come from one compiled call (:func:`region_laws`),
-    and so do their coinciding rows (:func:`coinciding`).  A region whose
-    active set is the set active on all of it (no identically weakly active rows) and whose
-    rows are distinct hyperplanes, nearly every one, is assembled from array operations over
-    the whole batch, its arrays read-only views of the batch's; the others by :func:`_region`.
+    Region ``i`` has the rows ``row_ptr[i]:row_ptr[i + 1]`` of ``A``, ``b`` and ``sources``
+    (indices into the mpLDP's ``row_sources``), and the active constraints
+    ``entry_ptr[i]:entry_ptr[i + 1]`` of ``active_sets`` (mpQP rows, sorted), ``L`` and ``l``;
+    ``Z``, ``z0``, ``Pv``, ``q``, ``r``, ``centres`` and ``radii`` have one entry a region.
+    ``special`` maps the index of a region built apart (rows identically weakly active on
+    it, or rows on one hyperplane merged) to its :class:`Region`; its entries in the arrays
+    are unused.
+    """
+
+    row_ptr: np.ndarray  # (n + 1,)
+    A: np.ndarray  # (rows, nx)
+    b: np.ndarray  # (rows,)
+    sources: np.ndarray  # (rows,)
+    entry_ptr: np.ndarray  # (n + 1,)
+    active_sets: np.ndarray  # (entries,)
+    L: np.ndarray  # (entries, nx)
+    l: np.ndarray  # (entries,)
+    Z: np.ndarray  # (n, nz, nx)
+    z0: np.ndarray  # (n, nz)
+    Pv: np.ndarray  # (n, nx, nx)
+    q: np.ndarray  # (n, nx)
+    r: np.ndarray  # (n,)
+    centres: np.ndarray  # (n, nx)
+    radii: np.ndarray  # (n,)
+    special: dict
+
+    def regions(self, row_sources, nu):
+        """The :class:`Region` objects, in order; their arrays are read-only views of the
+        batch's (``row_sources``: the mpLDP's table of row sources, ``nu``: inputs)."""
+        for arr in self[:-1]:
+            arr.setflags(write=False)
+        for region in self.special.values():  # read-only again where pickling copied them
+            _read_only(region)
+        sources = [row_sources[i] for i in self.sources.tolist()]
+        starts, ends = self.row_ptr.tolist(), self.entry_ptr.tolist()
+        active_sets, values, radii = self.active_sets.tolist(), self.r.tolist(), self.radii.tolist()
+        out = []
+        for i in range(len(values)):
+            if i in self.special:
+                out.append(self.special[i])
+                continue
+            a, e = starts[i], starts[i + 1]
+            j, k = ends[i], ends[i + 1]
+            out.append(Region.trusted(
+                polytope=Polytope.trusted(self.A[a:e], self.b[a:e]), active_set=tuple(active_sets[j:k]), Z=self.Z[i],
+                z0=self.z0[i], L=self.L[j:k], l=self.l[j:k], P=self.Pv[i], q=self.q[i], r=values[i],
+                interior_point=self.centres[i], radius=radii[i], facet_sources=tuple(zip(sources[a:e])),
+                degenerate=False, nu=nu))
+        return out
+
+
+def _read_only(region):
+    for arr in (region.polytope.A, region.polytope.b, region.Z, region.z0, region.L, region.l, region.P, region.q,
+                region.interior_point):
+        arr.setflags(write=False)
+
+
+def region_batch(P, mpqp, items):
+    """The :class:`RegionBatch` of the ``(active, rows)`` in ``items`` (``rows`` a
+    ``RegionRows``).
+
+    The laws of all of them come from one compiled call (:func:`region_laws`), and so do
+    their coinciding rows (:func:`coinciding`).  A region whose active set is the set active
+    on all of it (no identically weakly active rows) and whose rows are distinct hyperplanes,
+    nearly every one, is stored as slices of the batch's arrays; the others are built apart
+    by :func:`_region`.
     """
     n, nz, nx = len(items), mpqp.nz, mpqp.nx
-    if not n:
-        return []
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum([len(active) for active, _ in items], out=ptr[1:])
     flat = np.array([j for active, _ in items for j in active], dtype=np.int64)
@@ -80,38 +143,33 @@ def build_regions(P, mpqp, items):
                 Z, z0, L, l, Pv, q, r)
     row_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum([len(rows.b) for _, rows in items], out=row_ptr[1:])
-    A_all, b_all = P.to_x(np.vstack([rows.A for _, rows in items]), np.concatenate([rows.b for _, rows in items]))
+    if n:
+        A_all, b_all = P.to_x(np.vstack([rows.A for _, rows in items]), np.concatenate([rows.b for _, rows in items]))
+        row_ids = np.concatenate([rows.row_ids for _, rows in items])
+    else:
+        A_all, b_all, row_ids = np.zeros((0, nx)), np.zeros(0), np.zeros(0, dtype=np.int64)
     first = coinciding(A_all, b_all, row_ptr)
     # the batch's rows, sources and multiplier laws at once: a λ row is a row of its region's
     # active set, a parameter row (index ≥ m) is entry m + j of P.row_sources
-    row_ids = np.concatenate([rows.row_ids for _, rows in items])
     owner = np.repeat(np.arange(n), np.diff(row_ptr))
     entry_owner = np.repeat(np.arange(n), np.diff(ptr))
     member = np.zeros((n, P.m + len(P.theta_b)), dtype=bool)
     member[entry_owner, flat] = True
-    table = P.row_sources
-    sources = [table[i] for i in (row_ids + P.m * (member[owner, row_ids] | (row_ids >= P.m))).tolist()]
+    sources = row_ids + P.m * (member[owner, row_ids] | (row_ids >= P.m))
     order = np.lexsort((P.origin[flat], entry_owner))  # each region's rows by their mpQP row
     Lo, lo = (L / P.row_norm[flat, None])[order], (l / P.row_norm[flat])[order]
-    origins = P.origin[flat][order].tolist()
-    centres = P.centre + P.s * np.array([rows.centre for _, rows in items])
+    centres = P.centre + P.s * np.array([rows.centre for _, rows in items]).reshape(n, nx)
+    radii = P.s * np.array([rows.radius for _, rows in items], dtype=float)
     merged = np.add.reduceat(first != np.arange(len(first)), row_ptr[:-1]) if len(first) else np.zeros(n, int)
-    for arr in (Z, z0, Pv, q, Lo, lo, centres, A_all, b_all):  # regions keep read-only views
-        arr.setflags(write=False)
-    out = []
-    starts, ends, merged, values = row_ptr.tolist(), ptr.tolist(), merged.tolist(), r.tolist()
-    for i, (active, rows) in enumerate(items):
-        a, e = starts[i], starts[i + 1]
-        j, k = ends[i], ends[i + 1]
-        if rows.identical or merged[i]:
-            out.append(_region(P, mpqp, active, rows, A_all[a:e], b_all[a:e], first[a:e] - a, Z[i], z0[i],
-                               L[j:k], l[j:k], Pv[i], q[i], values[i]))
-            continue
-        out.append(Region.trusted(
-            polytope=Polytope.trusted(A_all[a:e], b_all[a:e]), active_set=tuple(origins[j:k]), Z=Z[i], z0=z0[i],
-            L=Lo[j:k], l=lo[j:k], P=Pv[i], q=q[i], r=values[i], interior_point=centres[i],
-            radius=float(P.s * rows.radius), facet_sources=tuple(zip(sources[a:e])), degenerate=False, nu=mpqp.nu))
-    return out
+    special = {}
+    for i in np.flatnonzero(merged).tolist() + [i for i, (_, rows) in enumerate(items) if rows.identical]:
+        active, rows = items[i]
+        a, e = row_ptr[i], row_ptr[i + 1]
+        j, k = ptr[i], ptr[i + 1]
+        special[i] = _region(P, mpqp, active, rows, A_all[a:e], b_all[a:e], first[a:e] - a, Z[i], z0[i], L[j:k],
+                             l[j:k], Pv[i], q[i], float(r[i]))
+    return RegionBatch(row_ptr, A_all, b_all, sources, ptr, P.origin[flat][order], Lo, lo, Z, z0, Pv, q, r, centres,
+                       radii, special)
 
 
 def _region(P, mpqp, active, rows, A, b, first, Z, z0, L, l, Pv, q, r):

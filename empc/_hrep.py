@@ -244,7 +244,31 @@ def facet_ball(A, b, a, beta, origin=None, tol=0.0):
     return x0 + N @ y, r
 
 
-def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
+def near_rows(R, tol):
+    """Whether each row of ``R`` (k, n) lies within ``tol`` (Euclidean) of another row, bool (k,).
+
+    The rows are sorted by their projection on a fixed unit direction, which moves two rows
+    apart by no more than their distance: only rows that close in that order are compared,
+    offset by offset, until no pair at an offset is close enough.
+    """
+    k, n = R.shape
+    w = np.cos(np.arange(1.0, n + 1.0))
+    order = np.argsort(R @ (w / np.linalg.norm(w)), kind="stable")
+    R = R[order]
+    p = R @ (w / np.linalg.norm(w))
+    near = np.zeros(k, dtype=bool)
+    for d in range(1, k):
+        pairs = np.flatnonzero(p[d:] - p[:-d] <= tol)
+        if not len(pairs):
+            break
+        close = pairs[np.linalg.norm(R[pairs + d] - R[pairs], axis=1) <= tol]
+        near[close] = near[close + d] = True
+    out = np.zeros(k, dtype=bool)
+    out[order] = near
+    return out
+
+
+def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=None):
     """Indices of the irredundant rows of ``{A x ≤ b}``.
 
     Parameters
@@ -260,6 +284,9 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
         The Chebyshev ball, when the caller already has it.
     with_vertices : bool
         Also return the vertices and which kept row each lies on (the set must be bounded).
+    facets : ndarray of bool, shape (m,), optional
+        Rows the caller knows to be facets: stage 2 is skipped, and stage 3 tests only the
+        other rows.
 
     Returns
     -------
@@ -308,14 +335,17 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False):
     # redundant, which stage 2 or 3 removes), keep the smallest b
     first, _ = quantized_unique(An, 1e-11, prefer=bn)
     An, bn, idx = An[first], bn[first], idx[first]
+    known = None if facets is None else np.asarray(facets, dtype=bool)[idx]
 
     center, radius = chebyshev_ball(An, bn) if ball is None else ball
     if center is None:
         raise InfeasibleError("the polytope is empty")
     # (2) rows decided without an LP: ``alive`` may still be a facet, ``facet`` surely is
     exact = tol <= DEFAULT_TOL
-    hull = _dual_hull(An, bn, center) if exact and n >= 2 and tol < radius < np.inf else None
-    if hull is not None:
+    hull = _dual_hull(An, bn, center) if known is None and exact and n >= 2 and tol < radius < np.inf else None
+    if known is not None:
+        alive, facet, undecided = np.ones(len(idx), dtype=bool), known, ~known
+    elif hull is not None:
         facet, undecided, V, incidence = hull
         alive = facet | undecided
     else:

@@ -56,16 +56,14 @@ def solve_explicit(mpqp, *, method="combinatorial", region_tol=1e-8, max_regions
         Stop with ``status = TIME_LIMIT`` after this many seconds (checked before every
         candidate active set).  Every region returned is exact either way.
     executor : concurrent.futures.Executor, optional
-        Search the feasible set cut into one slab per worker of this executor, each on a
-        worker, e.g. a ``ProcessPoolExecutor`` or a Dask ``distributed.Client(...).get_executor()``
-        (:mod:`empc._subboxes`); the regions cut by a slab's rows are solved again on the whole
-        problem.  The result has the same regions, with the same active sets, as the serial
-        run, ordered by active set (the serial run's order is its search's).  The time limit
-        holds for the whole: a region cut by a slab and not solved again before it is left out.
-        ``"combinatorial"`` only.
+        Test the search's candidate active sets on this executor's workers, in chunks, e.g. a
+        ``ProcessPoolExecutor`` or a Dask ``distributed.Client(...).get_executor()``
+        (:mod:`empc._parallel`); the search itself, its limits and the feasible set stay in
+        this process.  The result is the serial run's, region for region and in the same
+        order, limits included.  ``"combinatorial"`` only.
     progress : bool
-        Print a live line (regions, candidates, frontier, rate, elapsed) to stderr; on an
-        executor, a line per slab searched.  ``"combinatorial"`` only.
+        Print a live line (regions, candidates, frontier, rate, elapsed) to stderr.
+        ``"combinatorial"`` only.
     exhaustive : bool
         Switch off every pruning rule of the search (face-restricted moves and circuit
         swaps): every subset and superset of every feasible active set is tested.  Slow; for

@@ -3,7 +3,6 @@ search, honest limits under a fake clock, and parallel runs equal to the serial 
 
 import concurrent.futures
 import itertools
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -185,6 +184,20 @@ def test_weakly_active_row_on_a_whole_region_gives_one_region():
     assert part.verify(n=300).ok
 
 
+@pytest.mark.parametrize("name", ["triple_integrator_N5", "coupled_masses_N5", "random_nx3_seed1"])
+def test_the_feasible_set_is_in_minimal_representation(name, example, small):
+    # rows on hyperplanes that support it are facets by construction; only near twins and
+    # rows kept without support go through the redundancy LPs
+    domain = (small if name.startswith("random") else example)(name)[1].domain
+    assert domain.minimal().n_constraints == domain.n_constraints
+
+
+@pytest.mark.parametrize("seed", range(0, 40, 3))
+def test_the_feasible_set_of_a_degenerate_problem_is_minimal(seed):
+    domain = empc.solve_explicit(degenerate_mpqp(seed)).domain
+    assert domain.minimal().n_constraints == domain.n_constraints
+
+
 def test_feasible_set_far_from_the_box_centre_is_found():
     # 6 parameters, the feasible set a thin slab away from the domain's centre: the start set
     # comes from a deep interior point of the lifted set, not from the box centre
@@ -270,56 +283,37 @@ def test_progress_line(capsys, example):
 
 
 # ----------------------------------------------------------------------------- parallel
-@pytest.fixture(autouse=True)
-def one_region_pilot(monkeypatch):
-    """The driver's pilot search stops at its first region (``_subboxes.PILOT_REGIONS``): the
-    small problems here then go through the boxes, which they are too small for by default."""
-    from empc import _subboxes
-
-    monkeypatch.setattr(_subboxes, "PILOT_REGIONS", 1)
-
-
-def test_a_problem_the_pilot_solves_needs_no_boxes(example, monkeypatch):
-    from empc import _subboxes
-
-    monkeypatch.setattr(_subboxes, "PILOT_REGIONS", 300)
-    q, serial = example("triple_integrator_N5")  # 121 regions
-    with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        parallel = empc.solve_explicit(q, executor=pool)
-        limited = empc.solve_explicit(q, executor=pool, max_regions=50)
-    assert parallel.stats["boxes"] == 0 and keys(parallel) == keys(serial)
+def same_as_serial(parallel, serial):
+    """The serial partition, region for region and in the same order."""
+    assert parallel.status is serial.status
+    assert [r.active_set for r in parallel.regions] == [r.active_set for r in serial.regions]
     same_regions(parallel, serial)
-    assert limited.status is EnumerationStatus.REGION_LIMIT and len(limited.regions) == 50
-    assert set(keys(limited)) <= set(keys(serial))
+    if serial.feasible_set is not None:
+        np.testing.assert_allclose(parallel.feasible_set.A, serial.feasible_set.A, atol=1e-12)
+        np.testing.assert_allclose(parallel.feasible_set.b, serial.feasible_set.b, atol=1e-12)
+    counters = ("candidates", "infeasible", "thin", "dependent", "full_dimensional", "duplicates", "waves")
+    assert {k: parallel.stats[k] for k in counters} == {k: serial.stats[k] for k in counters}
 
 
-def test_the_cut_crosses_the_pilots_narrowest_side(monkeypatch):
-    from empc import _subboxes
+@pytest.fixture
+def small_tasks(monkeypatch):
+    """Tasks of 5 candidates: many chunks in flight even on the small problems here."""
+    from empc import _parallel
 
-    # regions 0.1 wide along x_0 and 1 along x_1, in a box twice as long along x_1: cut x_0
-    P = SimpleNamespace(s=2.0, lo=np.array([-0.5, -1.0]), hi=np.array([0.5, 1.0]))
-    regions = [SimpleNamespace(polytope=Polytope.from_box([0.1 * i, 0.0], [0.1 * (i + 1), 1.0])) for i in range(5)]
-    monkeypatch.setattr(_subboxes, "region_vertices", lambda rs: [r.polytope.vertices() for r in rs])
-    assert _subboxes._cut_axis(P, regions) == 0
-    assert _subboxes._cut_axis(P, []) == 1  # no regions: the longest side
+    monkeypatch.setattr(_parallel, "TASK_CHUNK", 5)
 
 
-def same_as_serial(parallel, serial, boxes=2):
-    assert parallel.status is EnumerationStatus.COMPLETE
-    assert parallel.stats["boxes"] == boxes and parallel.stats["resolved"] > 0  # some regions were cut
-    assert [r.active_set for r in parallel.regions] == sorted(r.active_set for r in serial.regions)
-    same_regions(parallel, serial)
-    assert parallel.feasible_set.n_constraints == serial.feasible_set.n_constraints
-
-
-def test_process_pool_gives_the_serial_partition(example):
+def test_process_pool_gives_the_serial_partition(example, small_tasks):
     q, serial = example("coupled_masses_N3")
     with concurrent.futures.ProcessPoolExecutor(2) as pool:
         parallel = empc.solve_explicit(q, executor=pool)
     same_as_serial(parallel, serial)
+    assert parallel.stats["tasks"] >= parallel.stats["candidates"] / 5 > 1
+    for r in parallel.regions:  # read-only, as the serial search's
+        assert not (r.polytope.A.flags.writeable or r.Z.flags.writeable or r.L.flags.writeable)
 
 
-def test_dask_cluster_gives_the_serial_partition(example):
+def test_dask_cluster_gives_the_serial_partition(example, small_tasks):
     distributed = pytest.importorskip("distributed")
     q, serial = example("triple_integrator_N5")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -330,83 +324,99 @@ def test_dask_cluster_gives_the_serial_partition(example):
 
 
 @pytest.mark.parametrize("name, workers", [("triple_integrator_N5", 3), ("random_nx3_seed1", 4),
-                                           ("double_integrator_N3", 2)])
-def test_every_number_of_boxes_gives_the_serial_partition(name, workers, small):
-    # threads: the boxes are searched apart all the same, and the test stays cheap
+                                           ("double_integrator_N3", 1)])
+def test_every_number_of_workers_gives_the_serial_partition(name, workers, small, small_tasks):
+    # threads: the tasks are the same, and the test stays cheap
     q, serial = small(name)
     with concurrent.futures.ThreadPoolExecutor(workers) as pool:
         parallel = empc.solve_explicit(q, executor=pool)
         exhaustive = empc.solve_explicit(q, executor=pool, exhaustive=True)
-    same_as_serial(parallel, serial, boxes=workers)
-    assert keys(exhaustive) == keys(serial)
+    same_as_serial(parallel, serial)
+    same_as_serial(exhaustive, empc.solve_explicit(q, exhaustive=True))
 
 
-def test_boxes_keep_the_serial_runs_thinness_bound(example):
-    # the boxes are searched with half the bound (a cut may halve a region's ball): regions
-    # near the bound are decided again on the whole problem, so a bound that cuts through
-    # the regions' radii keeps exactly the serial run's regions
-    q, full = example("triple_integrator_N5")
-    radii = np.sort([r.radius / full.stats["scale"] for r in full.regions])
-    region_tol = 1.5 * float(np.median(radii))
-    serial = empc.solve_explicit(q, region_tol=region_tol)
-    assert 0 < len(serial.regions) < len(full.regions)
-    assert np.any((radii > region_tol / 2) & (radii <= region_tol))  # would pass in a box
+@pytest.mark.parametrize("seed", [4, 6, 16, 40, 41, 0, 1, 2])
+def test_the_executor_gives_the_serial_partition_of_degenerate_problems(seed, small_tasks):
+    # duplicated, summed, scaled and zero rows: regions built apart (rows merged, rows
+    # identically weakly active) come back from the workers as objects
+    q = degenerate_mpqp(seed)
+    serial = empc.solve_explicit(q)
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        parallel = empc.solve_explicit(q, executor=pool, region_tol=region_tol)
-    assert keys(parallel) == keys(serial)
+        parallel = empc.solve_explicit(q, executor=pool)
+    same_as_serial(parallel, serial)
 
 
-def test_packed_regions_come_back_as_they_were(example):
+def test_region_batches_travel_whole():
+    # what a worker sends back: pickled and loaded, the same regions, read-only
+    import pickle
+    import time
     from dataclasses import fields
 
-    from empc import _subboxes
+    from empc._candidates import evaluate_packed, with_regions
+    from empc._combinatorial import search_regions
+    from empc._mpldp import to_mpldp
 
-    q, part = example("coupled_masses_N3")
-    regions = list(part.regions[:40]) + [r for r in part.regions if r.degenerate][:5]
-    back = _subboxes._unpack(_subboxes._pack(regions, q.nx, q.nz), q.nu)
-    assert len(back) == len(regions)
-    for a, b in zip(regions, back):
+    q = degenerate_mpqp(4)
+    P = to_mpldp(q)
+    search = search_regions(q, P, 2e-8, 10_000, np.inf, False, False, time.perf_counter)
+    outcomes, batch = evaluate_packed(P, q, search.candidates, 2e-8, False)
+    assert 0 < len(batch.special) < len(search.candidates)  # some regions are built apart
+    here = with_regions(outcomes, batch.regions(P.row_sources, q.nu))
+    there = with_regions(*(lambda o, b: (o, b.regions(P.row_sources, q.nu)))(*pickle.loads(pickle.dumps(
+        (outcomes, batch), protocol=4))))
+    assert [o.kind for o in here] == [o.kind for o in there]
+    for a, b in ((a.region, b.region) for a, b in zip(here, there) if a.region is not None):
         for f in fields(type(a)):
             x, y = getattr(a, f.name), getattr(b, f.name)
             if f.name == "polytope":
                 np.testing.assert_array_equal(x.A, y.A)
                 np.testing.assert_array_equal(x.b, y.b)
+                assert not (y.A.flags.writeable or y.b.flags.writeable)
             elif isinstance(x, np.ndarray):
                 np.testing.assert_array_equal(x, y)
                 assert not y.flags.writeable
             else:
                 assert x == y, f.name
-    assert _subboxes._unpack(_subboxes._pack([], q.nx, q.nz), q.nu) == []
 
 
-@pytest.mark.parametrize("seed", [4, 6, 16, 40, 41, 0, 1, 2])
-def test_boxes_give_the_serial_partition_of_degenerate_problems(seed):
-    # duplicated, summed, scaled and zero rows: cutting the mpQP and presolving it again had
-    # merged rows differently on seeds 4, 6, 16, 40 and 41 (a box's region had a row the whole
-    # problem had merged away); the boxes are now the whole problem's mpLDP with rows added
-    q = degenerate_mpqp(seed)
-    serial = empc.solve_explicit(q)
+def test_limits_on_an_executor_are_the_serial_runs(small, small_tasks, capsys):
+    # the limits are checked on the driver, before each candidate, as in the serial search:
+    # the regions kept are the serial run's, at every region limit and every deadline
+    q, serial = small("random_nx3_seed1")
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        parallel = empc.solve_explicit(q, executor=pool)
-    assert parallel.status is serial.status
-    assert [r.active_set for r in parallel.regions] == keys(serial)
-    same_regions(parallel, serial)
-
-
-def test_limits_hold_across_boxes(example, capsys):
-    q, serial = example("triple_integrator_N5")
-    exact = {r.active_set: r for r in serial.regions}
-    with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        for limit in (1, 7, len(serial.regions) - 1):
+        for limit in (1, 7, len(serial.regions) - 1, len(serial.regions)):
             part = empc.solve_explicit(q, executor=pool, max_regions=limit)
-            assert len(part.regions) == limit and part.status is EnumerationStatus.REGION_LIMIT
-            assert set(keys(part)) <= set(exact)
-        part = empc.solve_explicit(q, executor=pool, time_limit=1e-4)
-        assert part.status is EnumerationStatus.TIME_LIMIT and part.feasible_set is None
-        for r in part.regions:  # every region kept is the serial one: no piece of a box
-            np.testing.assert_allclose(r.polytope.A, exact[r.active_set].polytope.A, atol=1e-12)
+            same_as_serial(part, empc.solve_explicit(q, max_regions=limit))
+        readings = FakeClock()
+        solve_combinatorial(q, region_tol=1e-8, max_regions=100_000, time_limit=np.inf, executor=pool,
+                            progress=False, exhaustive=False, clock=readings)
+        for limit in range(1, int(readings.now) + 2, 7):
+            part = solve_combinatorial(q, region_tol=1e-8, max_regions=100_000, time_limit=float(limit),
+                                       executor=pool, progress=False, exhaustive=False, clock=FakeClock())
+            same_as_serial(part, run_with_clock(q, float(limit)))
         empc.solve_explicit(q, executor=pool, progress=True)
-    assert "box 1 of 2" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"regions {len(serial.regions)}" in err and err.endswith("\n")
+
+
+def test_a_search_stopped_early_cancels_its_tasks(small, small_tasks):
+    # one worker, tasks queued behind it: after a region limit the pool runs the next search
+    q, serial = small("random_nx3_seed1")
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        part = empc.solve_explicit(q, executor=pool, max_regions=1)
+        assert len(part.regions) == 1 and part.status is EnumerationStatus.REGION_LIMIT
+        same_as_serial(empc.solve_explicit(q, executor=pool), serial)
+
+
+def test_an_error_on_a_worker_reaches_the_caller(small, monkeypatch):
+    from empc import _parallel
+
+    def broken(*args):
+        raise RuntimeError("worker failed")
+
+    monkeypatch.setattr(_parallel, "evaluate_task", broken)
+    with concurrent.futures.ThreadPoolExecutor(2) as pool, pytest.raises(RuntimeError, match="worker failed"):
+        empc.solve_explicit(small("random_nx3_seed1")[0], executor=pool)
 
 
 def test_thin_region_keeps_daqps_rows_when_highs_gives_up(monkeypatch):

@@ -140,6 +140,35 @@ def test_minimal_rows_agrees_with_lp_only_path_on_random_polytopes():
         assert keep.tolist() == np.flatnonzero(facets).tolist()
 
 
+def test_minimal_rows_tests_only_the_rows_not_known_to_be_facets():
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        n = 2 + trial % 3
+        A = rng.standard_normal((25, n))
+        b = rng.uniform(0.5, 2.0, 25)
+        keep = minimal_rows(A, b)
+        known = np.zeros(25, dtype=bool)
+        known[keep[::2]] = True  # half the facets given: the LPs find the rest, and only them
+        assert minimal_rows(A, b, facets=known).tolist() == keep.tolist()
+        wrong = known.copy()
+        wrong[np.setdiff1d(np.arange(25), keep)[:1]] = True  # a redundant row called a facet stays
+        assert len(minimal_rows(A, b, facets=wrong)) == len(keep) + int(wrong.sum() > known.sum())
+
+
+def test_near_rows_finds_the_pairs_a_brute_force_finds():
+    from empc._hrep import near_rows
+
+    rng = np.random.default_rng(2)
+    for _ in range(40):
+        k, n = int(rng.integers(1, 60)), int(rng.integers(1, 8))
+        R = rng.standard_normal((k, n))
+        twins = rng.integers(0, k, int(rng.integers(0, k + 1)))
+        offsets = rng.uniform(-1, 1, (len(twins), n)) * 10.0 ** rng.uniform(-9, -5, (len(twins), 1))
+        R = np.vstack([R, R[twins] + offsets])
+        distance = np.linalg.norm(R[:, None] - R[None], axis=2) + np.diag(np.full(len(R), np.inf))
+        assert near_rows(R, 1e-6).tolist() == (distance.min(axis=1) <= 1e-6).tolist()
+
+
 @pytest.mark.parametrize("decider", ["daqp", "cddlib"])
 def test_minimal_rows_without_qhull_decides_by_proven_daqp_lps_or_cddlib(monkeypatch, decider):
     """Where Qhull fails (as on the 1,086 rows of a 6-D feasible set), each row the rays leave

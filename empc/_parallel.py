@@ -1,0 +1,94 @@
+"""The combinatorial search's candidates tested on an executor, in chunks, in the search's order.
+
+The search (:func:`empc._combinatorial.search_regions`) keeps one queue of candidates, in the
+order it meets them, and takes their outcomes in that order; only the testing moves to the
+executor.  :func:`executor_outcomes` sends the queue out in chunks of :data:`TASK_CHUNK` as it
+grows, keeps up to :data:`TASKS_PER_WORKER` chunks a worker in flight, and yields the outcomes
+chunk by chunk as they come back, in queue order.  So the partition is the serial one, region
+for region and in the same order, whatever the executor, its number of workers or the timing
+of its tasks; the search's limits are checked on the driver before each candidate, as in the
+serial search, and the chunks still in flight when it stops are cancelled.
+
+A task (:func:`evaluate_task`) gets the problem as pickled bytes and a token, and unpickles
+it once a worker process (the last problem seen is kept); it sends back the outcomes and the
+regions as stacked arrays (:class:`~empc._critical_region.RegionBatch`), which the driver
+turns into :class:`~empc.Region` objects while the workers go on.  The driver's own work is
+then the search's bookkeeping, those objects and the feasible set at the end.
+
+A first design cut the parameter set into one box per worker and searched the boxes apart:
+on coupled_masses(N=10) the cut crossed 16 % of the regions, which both boxes then found
+and one solved again, and two processes took 0.9 times the serial speed; on the 6-state
+random_mpc(0, nx=6, N=3), whose regions are long in every direction, 0.5 times
+(``benchmarks/RESULTS.md``, sessions 10–13).
+"""
+
+import collections
+import pickle
+import uuid
+
+from ._candidates import evaluate_packed, with_regions
+
+#: Candidates a task tests.  Larger chunks cost less to send; smaller ones keep the workers
+#: busy at the start of a search, where the queue is short.
+TASK_CHUNK = 256
+#: Chunks in flight per worker: one being tested, one waiting behind it.
+TASKS_PER_WORKER = 2
+#: Workers where the executor does not tell its number.
+DEFAULT_WORKERS = 2
+
+_PROBLEM = {}  # token -> (P, mpqp): the problem of the worker's last task
+
+
+def evaluate_task(token, problem, candidates, region_radius, exhaustive):
+    """:func:`empc._candidates.evaluate_packed` on a worker: ``problem`` is the pickled
+    ``(P, mpqp)`` of the search whose ``token`` it carries."""
+    if token not in _PROBLEM:
+        _PROBLEM.clear()
+        _PROBLEM[token] = pickle.loads(problem)
+    P, mpqp = _PROBLEM[token]
+    return evaluate_packed(P, mpqp, candidates, region_radius, exhaustive)
+
+
+def executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats):
+    """Yield the outcome of each candidate of ``queue`` (a list that grows while it is read),
+    in order, testing them on ``executor``; counts the tasks in ``stats["tasks"]``."""
+    token = uuid.uuid4().hex
+    problem = pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL)
+    depth = TASKS_PER_WORKER * workers(executor)
+    in_flight = collections.deque()
+    sent = 0
+    stats["tasks"] = 0
+
+    def send():
+        # full chunks while there is room; a short one only where nothing else is in flight
+        nonlocal sent
+        while len(in_flight) < depth and (len(queue) - sent >= TASK_CHUNK or (not in_flight and sent < len(queue))):
+            chunk = queue[sent:sent + TASK_CHUNK]
+            in_flight.append(executor.submit(evaluate_task, token, problem, chunk, region_radius, exhaustive))
+            sent += len(chunk)
+            stats["tasks"] += 1
+
+    try:
+        send()
+        while in_flight:
+            outcomes, batch = in_flight.popleft().result()
+            for outcome in with_regions(outcomes, batch.regions(P.row_sources, mpqp.nu)):
+                yield outcome
+                send()  # the search has added this candidate's children to the queue
+            send()
+    finally:  # the search stopped (a limit), or an error: nothing more is needed
+        for future in in_flight:
+            future.cancel()
+
+
+def workers(executor):
+    """The executor's number of workers where it tells it (a ``concurrent.futures`` pool, a
+    Dask ``ClientExecutor``), else :data:`DEFAULT_WORKERS`."""
+    n = getattr(executor, "_max_workers", None)
+    if n is None:
+        client = getattr(executor, "_client", None)
+        try:
+            n = sum(client.nthreads().values()) if client is not None else None
+        except Exception:  # a client that cannot say: the default
+            n = None
+    return max(1, int(n)) if n else DEFAULT_WORKERS
