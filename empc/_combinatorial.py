@@ -28,6 +28,8 @@ multiparametric quadratic programming", Automatica 47(9), 2011.
 """
 
 import bisect
+import contextlib
+import gc
 import itertools
 import sys
 import time
@@ -38,7 +40,7 @@ import numpy as np
 from . import _daqp
 from ._candidates import INFEASIBLE, Kind, evaluate
 from ._critical_region import reaches
-from ._hrep import minimal_rows, near_rows, quantize, quantized_unique
+from ._hrep import minimal_rows, near_rows, quantize, quantized_unique, row_hashes
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError, SolverError, UnboundedError
 from .partition import EnumerationStatus, FacetKind, Partition
@@ -118,7 +120,7 @@ class _Progress:
             sys.stderr.flush()
 
 
-def _feasible_set(mpqp, regions, scale):
+def _feasible_set(mpqp, regions, scale, executor=None):
     """The feasible parameter set from the regions' facets (their union is convex).
 
     A facet hyperplane with regions on both sides cuts the union.  The others support it:
@@ -138,11 +140,8 @@ def _feasible_set(mpqp, regions, scale):
     """
     A = np.vstack([r.polytope.A for r in regions])
     b = np.concatenate([r.polytope.b for r in regions])
-    rows = np.column_stack([A, b / scale])
-    first, _ = quantized_unique(rows, PLANE_QUANTUM)
+    first, mirrored = _distinct_planes(quantize(np.column_stack([A, b / scale]), PLANE_QUANTUM))
     A, b = A[first], b[first]
-    keys = quantize(rows[first], PLANE_QUANTUM)
-    mirrored = _rows_in(0.0 - keys, keys)  # 0.0 - k: no -0.0 key
     sources = list(itertools.chain.from_iterable(r.facet_sources for r in regions))
     given = np.zeros(len(first), dtype=bool)  # looked at only where no region lies beyond
     for f in np.flatnonzero(~mirrored):
@@ -155,9 +154,17 @@ def _feasible_set(mpqp, regions, scale):
     supports = given.copy()  # the rows kept because they support the set
     boundary = given.copy()  # the rows kept
     radius = _daqp.extent_bounds(A_lp, b_lp)
-    for f in np.flatnonzero(~given & ~mirrored):
+    todo = np.flatnonzero(~given & ~mirrored)
+    if executor is None:
+        answers = support_bounds(A[todo], nz, A_lp, b_lp, radius)
+    else:  # the LPs in one chunk a worker, the verdicts here
+        from ._parallel import workers
+
+        chunks = np.array_split(todo, min(len(todo), workers(executor)) or 1)
+        futures = [executor.submit(support_bounds, A[chunk], nz, A_lp, b_lp, radius) for chunk in chunks]
+        answers = list(itertools.chain.from_iterable(future.result() for future in futures))
+    for f, answer in zip(todo, answers):
         c = np.concatenate([np.zeros(nz), -A[f]])
-        answer = _daqp.lp_min_bound(c, A_lp, b_lp, radius)
         if answer is not None and -answer[1] <= b[f] + SUPPORT_TOL * scale:
             supports[f] = True  # DAQP's multipliers certify that the facet supports the set
         elif answer is None or abs(-answer[0] - b[f]) <= BOUNDARY_TOL * scale:
@@ -176,8 +183,38 @@ def _feasible_set(mpqp, regions, scale):
     return Polytope(A[keep], b[keep])
 
 
+def support_bounds(A, nz, A_lp, b_lp, radius):
+    """DAQP's ``max aᵢᵀx`` over the feasible set ``{(z, x) : A_lp (z, x) ≤ b_lp}`` for each row
+    ``aᵢ`` of ``A`` (k, nx), as :func:`empc._daqp.lp_min_bound` gives it for ``-aᵢ``: a list of
+    ``(value, bound)`` or None.  A module-level function, so that an executor can run it."""
+    zeros = np.zeros(nz)
+    return [_daqp.lp_min_bound(np.concatenate([zeros, -a]), A_lp, b_lp, radius) for a in A]
+
+
 #: Facet kinds that lie on the feasible set's boundary by definition.
 _GIVEN = (FacetKind.DOMAIN, FacetKind.PARAMETER)
+
+
+def _distinct_planes(keys):
+    """The first row of each distinct row of ``keys`` (integer-valued floats, :func:`quantize`),
+    in row order, shape (k,), and whether its negation is a row too (a mirror facet), (k,).
+
+    By 64-bit hashes (:func:`empc._hrep.row_hashes`), every match checked on the keys
+    themselves; where a check fails (two keys with one hash), by sorting the keys.  On the
+    122,086 facet rows of coupled_masses(N=10), 21 ms against 78 ms by sorting.
+    """
+    hashes = row_hashes(keys)
+    if hashes is not None:
+        distinct, first, inverse = np.unique(hashes, return_index=True, return_inverse=True)
+        mirror = np.minimum(np.searchsorted(distinct, np.uint64(0) - distinct), len(distinct) - 1)
+        mirrored = distinct[mirror] == np.uint64(0) - distinct
+        if np.array_equal(keys, keys[first[inverse]]) and np.array_equal(
+                keys[first[mirror[mirrored]]], 0.0 - keys[first[mirrored]]):  # 0.0 - k: no -0.0 key
+            order = np.argsort(first)
+            return first[order], mirrored[order]
+    first, _ = quantized_unique(keys, 0.5)  # integer keys: a quantum of 0.5 keeps them apart
+    first = np.sort(first)
+    return first, _rows_in(0.0 - keys[first], keys[first])
 
 
 def _rows_in(X, Y):
@@ -207,10 +244,31 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
     """
     t0 = clock()
     P = to_mpldp(mpqp)
-    # full-dimensional: a Chebyshev radius above region_tol × the bounding box's longest side
-    search = search_regions(mpqp, P, 2.0 * region_tol, max_regions, t0 + time_limit, progress, exhaustive, clock,
-                            executor)
-    return finish(mpqp, P, search.regions, search.status, search.stats, t0, clock, region_tol)
+    with _collector_paused():
+        # full-dimensional: a Chebyshev radius above region_tol × the bounding box's longest side
+        search = search_regions(mpqp, P, 2.0 * region_tol, max_regions, t0 + time_limit, progress, exhaustive,
+                                clock, executor)
+        return finish(mpqp, P, search.regions, search.status, search.stats, t0, clock, region_tol, executor)
+
+
+@contextlib.contextmanager
+def _collector_paused():
+    """Python's cyclic garbage collector paused (if it runs) while the search runs.
+
+    The search makes hundreds of thousands of small objects that live until it ends (active
+    sets, outcomes, regions), and each full collection walks all of them again: on
+    coupled_masses(N=10) the collections took 15 % of the time (2.26 → 1.93 s with the
+    collector off, best of 3 in one process), on the two-input masses 17 %.  The search makes
+    no reference cycles of its own; those of other code wait until it ends.  The collector
+    is global to the interpreter, so it is paused for other threads too, for that long.
+    """
+    running = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if running:
+            gc.enable()
 
 
 class Search(NamedTuple):
@@ -301,14 +359,14 @@ def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exha
     return Search(regions, candidates, status, stats)
 
 
-def finish(mpqp, P, regions, status, stats, t0, clock, region_tol):
+def finish(mpqp, P, regions, status, stats, t0, clock, region_tol, executor=None):
     """The :class:`Partition` of a search's ``regions``, with the feasible set recorded when
-    the search is complete."""
+    the search is complete (its LPs on ``executor``, if given)."""
     if not regions and status is EnumerationStatus.COMPLETE:
         raise InfeasibleError("no full-dimensional critical region was found: the feasible set may be thinner "
                               f"than region_tol = {region_tol:g} of its bounding box")
     scale = 2.0 * P.s
-    feasible = _feasible_set(mpqp, regions, scale) if status is EnumerationStatus.COMPLETE else None
+    feasible = _feasible_set(mpqp, regions, scale, executor) if status is EnumerationStatus.COMPLETE else None
     stats["seconds"] = clock() - t0
     stats["scale"] = scale
     return Partition(tuple(regions), mpqp, status, stats, feasible)

@@ -21,7 +21,7 @@ from .exceptions import InfeasibleError, SolverError
 from .solvers import LPStatus, solve_lp
 
 __all__ = ["DEFAULT_TOL", "balanced", "chebyshev_ball", "eliminate", "facet_ball", "fourier_motzkin", "hull_rows",
-           "minimal_rows", "quantize", "quantized_unique", "unit_rows", "vertices"]
+           "minimal_rows", "quantize", "quantized_unique", "row_hashes", "unit_rows", "vertices"]
 
 #: Default tolerance, in units of distance (rows are normalized before it is applied).
 DEFAULT_TOL = 1e-9
@@ -108,6 +108,24 @@ def quantize(rows, quantum):
         ``-0`` is the same key as ``+0`` (also in :meth:`numpy.ndarray.tobytes`).
     """
     return np.round(np.asarray(rows, dtype=float) / quantum) + 0.0  # + 0.0 turns -0.0 into 0.0
+
+
+#: Odd 64-bit multipliers of :func:`row_hashes`, one a column (fixed: hashes are reproducible).
+_HASH_MULTIPLIERS = np.random.default_rng(0x5EED).integers(0, 2**63, size=64, dtype=np.uint64) * np.uint64(2) + 1
+
+
+def row_hashes(keys):
+    """A 64-bit hash of each row of ``keys`` (m, d), integer-valued floats (:func:`quantize`).
+
+    The hash is linear in the keys modulo 2⁶⁴: the hash of ``-k`` is ``-h(k)``.  Equal rows
+    have equal hashes; a caller that needs equality checks the rows of equal hashes.  Returns
+    None where an entry's size reaches 2⁶² or there are more than 64 columns.
+    """
+    m, d = keys.shape
+    if d > len(_HASH_MULTIPLIERS) or (keys.size and np.abs(keys).max() >= 2.0**62):
+        return None
+    with np.errstate(over="ignore"):
+        return (keys.astype(np.int64).view(np.uint64) * _HASH_MULTIPLIERS[:d]).sum(axis=1, dtype=np.uint64)
 
 
 def quantized_unique(rows, quantum, prefer=None):

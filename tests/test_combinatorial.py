@@ -184,6 +184,25 @@ def test_weakly_active_row_on_a_whole_region_gives_one_region():
     assert part.verify(n=300).ok
 
 
+@pytest.mark.parametrize("hashes", ["real", "colliding", "too large"])
+def test_distinct_planes_and_their_mirrors(hashes, monkeypatch):
+    from empc import _combinatorial
+
+    if hashes == "colliding":  # every key one hash: the exact check must notice
+        monkeypatch.setattr(_combinatorial, "row_hashes", lambda keys: np.zeros(len(keys), dtype=np.uint64))
+    rng = np.random.default_rng(7)
+    keys = rng.integers(-3, 4, (300, 3)).astype(float)
+    if hashes == "too large":
+        keys[0, 0] = 2.0**63
+    keys = np.vstack([keys, -keys[:40]]) + 0.0
+    first, mirrored = _combinatorial._distinct_planes(keys)
+    rows = [tuple(k) for k in keys]
+    expected = sorted({row: i for i, row in reversed(list(enumerate(rows)))}.values())
+    assert first.tolist() == expected
+    present = set(rows)
+    assert mirrored.tolist() == [tuple(0.0 - keys[i]) in present for i in first]
+
+
 @pytest.mark.parametrize("name", ["triple_integrator_N5", "coupled_masses_N5", "random_nx3_seed1"])
 def test_the_feasible_set_is_in_minimal_representation(name, example, small):
     # rows on hyperplanes that support it are facets by construction; only near twins and
@@ -280,6 +299,38 @@ def test_progress_line(capsys, example):
     assert "regions 121" in err and "candidates" in err and "frontier" in err and err.endswith("\n")
     empc.solve_explicit(example("double_integrator_N3")[0])
     assert capsys.readouterr().err == ""
+
+
+def test_the_collector_is_paused_during_the_search_only(example, monkeypatch):
+    import gc
+
+    from empc import _combinatorial
+
+    q = example("double_integrator_N3")[0]
+    search, seen = _combinatorial.search_regions, []
+
+    def recording(*args, **kwargs):
+        seen.append(gc.isenabled())
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(_combinatorial, "search_regions", recording)
+    assert gc.isenabled()
+    empc.solve_explicit(q)
+    assert seen == [False] and gc.isenabled()
+    gc.disable()
+    try:
+        empc.solve_explicit(q)
+        assert not gc.isenabled()  # a caller's choice stands
+    finally:
+        gc.enable()
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("search failed")
+
+    monkeypatch.setattr(_combinatorial, "search_regions", failing)
+    with pytest.raises(RuntimeError, match="search failed"):
+        empc.solve_explicit(q)
+    assert gc.isenabled()
 
 
 # ----------------------------------------------------------------------------- parallel

@@ -288,8 +288,9 @@ def test_the_cell_index_gives_the_full_scans_answers(problem, cells):
         np.testing.assert_array_equal(index.locate(scan, X, tol), scan.locate(X, tol))
     # each cell lists every region its states may lie in, in increasing order
     inside = np.stack([(X @ r.polytope.A.T - r.polytope.b).max(axis=1) <= index.margin for r in part.regions], 1)
-    cell = np.flatnonzero(np.all((X >= lb) & (X < ub), axis=1))
-    flat = np.ravel_multi_index(tuple(((X[cell] - lb) * index.inv_step).astype(int).T), tuple(index.shape))
+    t = (X - index.lo) * index.inv_step  # as the index finds a state's cell: outside where t rounds to the end
+    cell = np.flatnonzero(np.all((t >= 0) & (t < index.shape), axis=1))
+    flat = np.ravel_multi_index(tuple(t[cell].astype(int).T), tuple(index.shape))
     for n, c in zip(cell, flat):
         listed = index.regions[index.ptr[c]:index.ptr[c + 1]]
         assert set(np.flatnonzero(inside[n])) <= set(listed) and np.all(np.diff(listed) > 0)
