@@ -122,9 +122,10 @@ class Outcome(NamedTuple):
 INFEASIBLE = Outcome(Kind.INFEASIBLE, (), (), None)
 
 
-def _irredundant(A, b, theta, radius):
+def _irredundant(A, b, theta, radius, walk=True):
     """The irredundant rows (bool, shape (p,)) of ``{θ : A θ ≤ b}`` (unit rows), about a point
-    ``theta`` whose ball of ``radius`` lies inside every row.
+    ``theta`` whose ball of ``radius`` lies inside every row (``walk=False``: the walk about
+    ``theta`` has failed already).
 
     In 2 to :data:`WALK_MAX_DIM` dimensions the compiled walk
     (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks pass.  Where they
@@ -138,7 +139,7 @@ def _irredundant(A, b, theta, radius):
     the walk cost 240 µs a region against DAQP's 112 (random_mpc(0, nx=6, N=3), 99 vertices a
     region), but DAQP's rows are not always minimal there (:data:`WALK_MAX_DIM`).
     """
-    facet = _walked(A, b, theta)
+    facet = _walked(A, b, theta) if walk else None
     if facet is not None:
         return facet
     return _unwalked(A, b, theta, radius, radius < MINREP_TRUST or 2 <= A.shape[1] <= WALK_MAX_DIM)
@@ -239,10 +240,11 @@ class Workspace:
         n = dependent_moves(np.array(active, dtype=np.int64), pivot, alpha, self.exhaustive, self.moves)
         return Outcome(Kind.DEPENDENT, (), tuple(self.moves[:n].tolist()), None)
 
-    def _region(self, active, idx, hint=None, radius=np.nan):
+    def _region(self, active, idx, hint=None, radius=np.nan, walked=False):
         """The full-dimensional critical set of ``active`` (kernel rows in the buffers);
         ``hint`` is a point of it certified by the compiled test, if any, and the centre of
-        its Chebyshev ball where ``radius`` is not NaN."""
+        its Chebyshev ball where ``radius`` is not NaN (``walked``: the walk about it has
+        failed already, :func:`_walked_regions`)."""
         P = self.problem
         flags = self.flags
         live = np.flatnonzero(self.b_lp < FREE)
@@ -272,11 +274,12 @@ class Workspace:
             # far for DAQP's tolerance (on coupled_masses(N=8) it left a 2.8e-8 sliver
             # unbounded).  The walk decides about the certified centre; where it cannot,
             # cddlib's ball and Qhull's dual hull, ten times dearer.
-            facet = _walked(A, b, theta)
-            if facet is None:  # Qhull wants a well-centred point: cddlib's ball
+            facet = None if walked else _walked(A, b, theta)
+            if facet is None and not t >= 0.5 * radius:  # Qhull wants a well-centred point: cddlib's ball
                 ball = chebyshev_ball(*self._with_box(A, b))
                 if ball[0] is not None and ball[1] > self.region_radius:
                     theta, t = ball
+            if facet is None:  # about the compiled Chebyshev centre, or cddlib's
                 facet = _unwalked(A, b, theta, t, True)
             keep = live[facet]
             Ak, bk = self.A_lp[keep], self.b_lp[keep]
@@ -285,7 +288,7 @@ class Workspace:
                 return self._thin(active, flags)
             t = min(float(t), certified)
         else:
-            keep = live[_irredundant(A, b, theta, t)]
+            keep = live[_irredundant(A, b, theta, t, walk=not walked)]
             Ak, bk = self.A_lp[keep], self.b_lp[keep]
         identical = tuple(j for j in np.flatnonzero(flags == ROW_IDENTICAL).tolist() if j not in active)
         rows = RegionRows(Ak[:, :-1], bk, keep, theta, t, identical)
@@ -395,12 +398,13 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     They are what :meth:`Workspace._region` would make of them, without its Python per
     region: each has a Chebyshev ball (not NaN) whose certified radius clears the thinness
     bound, no row identically weakly active, at most :data:`WALK_MAX_DIM` parameters, and a
-    walk that passed its self-checks.  The rest go through :meth:`Workspace._region`.
+    walk that passed its self-checks.  The rest go through :meth:`Workspace._region`, with
+    the set of those whose walk failed (returned second), which it does not walk again.
     """
     nt, m, p = P.ntheta, P.m, len(P.theta_b)
     chosen = chosen[~np.isnan(radii[chosen])]
     if not 2 <= nt <= WALK_MAX_DIM or not len(chosen):
-        return {}
+        return {}, set()
     # each candidate's live rows, then the parameter rows (as in Workspace.A_lp)
     mask = np.concatenate([live_b[chosen] < FREE, np.ones((len(chosen), p), dtype=bool)], axis=1)
     counts = mask.sum(axis=1)
@@ -412,7 +416,7 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     chosen, mask, counts, radius = chosen[walk], mask[walk], counts[walk], radius[walk]
     k = len(chosen)
     if not k:
-        return {}
+        return {}, set()
     A_rows = np.concatenate([live_A[chosen, :, :nt], np.broadcast_to(P.theta_A, (k, p, nt))], axis=1)[mask]
     b_rows = np.concatenate([live_b[chosen], np.broadcast_to(P.theta_b, (k, p))], axis=1)[mask]
     ids = np.nonzero(mask)[1]
@@ -428,13 +432,14 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     some_identical = np.any(flags[chosen] == ROW_IDENTICAL, axis=1).tolist()
     chosen, radius, kept = chosen.tolist(), radius.tolist(), kept.tolist()
     out = {}
+    failed = {chosen[i] for i in np.flatnonzero(status != _vertices.OK).tolist()}
     for i in np.flatnonzero(status == _vertices.OK).tolist():
         c = chosen[i]
         if some_identical[i] and not set(np.flatnonzero(flags[c] == ROW_IDENTICAL).tolist()) <= set(candidates[c]):
             continue  # a row identically weakly active on the region: Workspace._region
         rows = slice(kept[i], kept[i + 1])
         out[c] = RegionRows(A_rows[rows], b_rows[rows], ids[rows], centres[i], radius[i], ())
-    return out
+    return out, failed
 
 
 def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
@@ -475,8 +480,8 @@ def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):
     live_b = np.zeros((n, m))
     evaluate_batch(P.K, P.M, P.D, P.d_scale, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, region_radius, FEASIBILITY_TOL,
                    T_MAX, exhaustive, flat, ptr, kinds, flags, thetas, radii, moves, n_adds, n_drops, live_A, live_b)
-    walked = _walked_regions(P, candidates, np.flatnonzero(kinds == KIND_REGION), live_A, live_b, flags, thetas,
-                             radii, region_radius)
+    walked, failed = _walked_regions(P, candidates, np.flatnonzero(kinds == KIND_REGION), live_A, live_b, flags,
+                                     thetas, radii, region_radius)
     kinds, n_adds, n_ends = kinds.tolist(), n_adds.tolist(), (n_adds + n_drops).tolist()
     out = []
     for c, active in enumerate(candidates):
@@ -493,7 +498,7 @@ def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):
                                           live_b[c], (active, rows), active))
         elif kind == KIND_REGION:
             ws.A_lp[:m], ws.b_lp[:m], ws.flags[:] = live_A[c], live_b[c], flags[c]
-            out.append(ws._region(active, np.array(active, dtype=np.int64), thetas[c], radii[c]))
+            out.append(ws._region(active, np.array(active, dtype=np.int64), thetas[c], radii[c], c in failed))
         else:
             out.append(ws.test(active)._replace(by_daqp=True))
     found = [c for c, o in enumerate(out) if o.kind is Kind.REGION]
