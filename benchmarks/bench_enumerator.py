@@ -10,16 +10,19 @@ empc is timed four ways on each problem:
   disk when it starts: do not edit the code while the benchmark runs);
 * ``combinatorial``: ``solve_explicit(q)`` (the default method), best of ``--repeats`` runs in
   this process after a warm-up call;
-* ``geometric``: ``solve_explicit(q, method="geometric")``, the facet walk, best of the runs;
 * ``2 processes``: ``solve_explicit(q, executor=pool)`` (the candidates tested on the pool's
-  workers in chunks, :mod:`empc._parallel`) with a ``concurrent.futures.ProcessPoolExecutor(2)`` created once,
-  outside the timing, and warmed up by one untimed call on the paper's problem; best of the
-  runs.
+  workers in chunks, :mod:`empc._parallel`) with a ``concurrent.futures.ProcessPoolExecutor(2)``
+  created once, outside the timing, and warmed up by one untimed call on the paper's problem;
+  its runs alternate with the combinatorial ones, so that their ratio sees one state of the
+  machine; best of the runs;
+* ``geometric``: ``solve_explicit(q, method="geometric")``, the facet walk, best of the runs,
+  after the others (on coupled_masses N=10, in one process, the combinatorial runs after one
+  geometric run took 2.13–2.22 s, against 1.85–1.93 s before it).
 
-A variant stops repeating once its runs have taken ``--empc-budget`` seconds in all (at least one
-run is always made).  From the combinatorial run's ``Partition.stats`` the table gives the
-candidates tested and the cost per candidate (best seconds / ``stats["candidates"]``) and per
-region (best seconds / regions).
+A variant stops repeating once its runs have taken ``--empc-budget`` seconds in all (the
+alternating pair: twice that for both; at least one run is always made).  From the
+combinatorial run's ``Partition.stats`` the table gives the candidates tested and the cost per
+candidate (best seconds / ``stats["candidates"]``) and per region (best seconds / regions).
 
 For each problem PPOPT's algorithms (geometric, graph, combinatorial; serial and parallel) are
 each run with each pair of its LP and QP backends installed here (LP: GLPK through cvxopt,
@@ -162,6 +165,27 @@ def time_empc(q, repeats, budget, **kwargs):
     return best, part
 
 
+def time_alternating(q, repeats, budget, variants):
+    """:func:`time_empc` for each keyword set of ``variants``, their runs taken in turn (one of
+    each per round, until ``repeats`` rounds or ``budget`` seconds): one result a variant."""
+    best = [np.inf] * len(variants)
+    parts = [None] * len(variants)
+    spent = 0.0
+    for _ in range(repeats):
+        for i, kwargs in enumerate(variants):
+            if isinstance(parts[i], str):
+                continue
+            result = time_empc(q, 1, np.inf, **kwargs)
+            if isinstance(result, str):
+                parts[i] = result
+                continue
+            best[i], parts[i] = min(best[i], result[0]), result[1]
+            spent += result[0]
+        if spent >= budget:
+            break
+    return [p if isinstance(p, str) else (t, p) for t, p in zip(best, parts)]
+
+
 def _cpu_model():
     try:
         with open("/proc/cpuinfo") as f:
@@ -230,9 +254,10 @@ def main():
         for name in names:
             q = PROBLEMS[name]().to_mpqp()
             cold = time_cold(name)
-            comb = time_empc(q, args.repeats, args.empc_budget)
+            # serial and 2-process runs alternate, so that their ratio sees one state of the
+            # machine; the geometric walk after both (its large partition slowed later runs)
+            comb, par = time_alternating(q, args.repeats, 2 * args.empc_budget, [{}, dict(executor=pool)])
             geom = time_empc(q, args.repeats, args.empc_budget, method="geometric")
-            par = time_empc(q, args.repeats, args.empc_budget, executor=pool)
             if isinstance(comb, tuple):
                 cand = comb[1].stats.get("candidates", 0)
                 per = (f"{cand} | {1e6 * comb[0] / cand:.1f} | {1e3 * comb[0] / max(len(comb[1]), 1):.3f}"

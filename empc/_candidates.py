@@ -1,8 +1,8 @@
 """Testing candidate active sets: what the search learns from one candidate (worker side).
 
-:func:`evaluate` runs on the driver or on a worker process; it needs only the
+:func:`evaluate_packed` runs on the driver or on a worker process; it needs only the
 :class:`~empc._mpldp.MPLDP`, the mpQP and a list of candidates, and returns one
-:class:`Outcome` each.  The compiled batch (:func:`empc._candidate.evaluate_batch`) decides
+:class:`Outcome` each and their regions as arrays (:func:`evaluate` joins the two).  The compiled batch (:func:`empc._candidate.evaluate_batch`) decides
 nearly every candidate with no DAQP call, and gives each full-dimensional one its Chebyshev
 ball; one it cannot certify costs a DAQP Chebyshev LP (and cddlib's certified LP near zero
 radius).  A full-dimensional set also needs its minimal representation, which both the output
@@ -273,7 +273,8 @@ class Workspace:
             # a sliver: scaled to its width, its long sides lie 1e5 widths or more away, too
             # far for DAQP's tolerance (on coupled_masses(N=8) it left a 2.8e-8 sliver
             # unbounded).  The walk decides about the certified centre; where it cannot,
-            # cddlib's ball and Qhull's dual hull, ten times dearer.
+            # Qhull's dual hull, ten times dearer, about the compiled Chebyshev centre (about
+            # cddlib's ball where there is none, or where it is off centre).
             facet = None if walked else _walked(A, b, theta)
             if facet is None and not t >= 0.5 * radius:  # Qhull wants a well-centred point: cddlib's ball
                 ball = chebyshev_ball(*self._with_box(A, b))
