@@ -2,14 +2,15 @@
 
 :func:`evaluate_packed` runs on the driver or on a worker process; it needs only the
 :class:`~empc._mpldp.MPLDP`, the mpQP and a list of candidates, and returns one
-:class:`Outcome` each and their regions as arrays (:func:`evaluate` joins the two).  The compiled batch (:func:`empc._candidate.evaluate_batch`) decides
-nearly every candidate with no DAQP call, and gives each full-dimensional one its Chebyshev
-ball; one it cannot certify costs a DAQP Chebyshev LP (and cddlib's certified LP near zero
-radius).  A full-dimensional set also needs its minimal representation, which both the output
-region and the face-restricted moves need: for most, one compiled call for the batch
-(:func:`_walked_regions`, the walk of :mod:`empc._vertices`); for the rest
-:meth:`Workspace._region` (:func:`_irredundant`: the walk in up to 8-D, Qhull's dual hull
-where the walk fails, ``daqp.minrep`` about the centre in more dimensions).
+:class:`Outcome` each and their regions as arrays (:func:`evaluate` joins the two).  The
+compiled batch (:func:`empc._candidate.evaluate_batch`) decides nearly every candidate with no
+DAQP call, and gives each full-dimensional one its Chebyshev ball; one it cannot certify costs
+a DAQP Chebyshev LP (and cddlib's certified LP near zero radius).  A full-dimensional set also
+needs its minimal representation, which both the output region and the face-restricted moves
+need: for most, one compiled call for the batch (:func:`_walked_regions`, the rays and walk of
+:mod:`empc._facets`); for the rest :meth:`Workspace._region` (:func:`_irredundant`: the walk in
+up to 8-D, Qhull's dual hull where the walk fails, ``daqp.minrep`` about the centre in more
+dimensions).
 """
 
 import enum
@@ -18,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import _daqp, _vertices
+from . import _daqp, _facets
 from ._candidate import OK as OK_STATUS
 from ._candidate import (
     CONSTANT_INFEASIBLE,
@@ -59,7 +60,7 @@ MINREP_TRUST = 1e-5
 #: its neighbour.  In ``φ`` the region holds a ball of radius ≥ 1 and the tolerance is at most
 #: 1e-9 in ``θ``, below the thinness bound; minimal rows are the same in any affine coordinates.
 MINREP_SCALE = 1e-3
-#: The walk's tolerance (relative, :func:`empc._vertices.minimal_rows`): a row that cuts no
+#: The walk's tolerance (relative, :func:`empc._facets.minimal_rows`): a row that cuts no
 #: vertex deeper than this is redundant; in ``θ``, where the problem's box has half-width ≈ 1,
 #: about 1e-9 or less deep, below the thinness bound.
 WALK_TOL = 1e-9
@@ -128,7 +129,7 @@ def _irredundant(A, b, theta, radius, walk=True):
     ``theta`` has failed already).
 
     In 2 to :data:`WALK_MAX_DIM` dimensions the compiled walk
-    (:func:`empc._vertices.minimal_rows`) decides wherever its self-checks pass.  Where they
+    (:func:`empc._facets.minimal_rows`) decides wherever its self-checks pass.  Where they
     fail, and for a sliver (``radius`` < :data:`MINREP_TRUST`) above them, Qhull's dual hull
     with certified LPs decides; a wider set in more dimensions gets DAQP's minrep, about
     ``theta`` scaled by :data:`MINREP_SCALE`.  Measured (process time, best of 3 in one
@@ -167,8 +168,8 @@ def _walked(A, b, theta):
     if not 2 <= A.shape[1] <= WALK_MAX_DIM or len(b) <= A.shape[1]:
         return None
     facet = np.empty(len(b), dtype=bool)
-    status = _vertices.minimal_rows(A, b - A @ theta, WALK_TOL, WALK_BASES, facet)
-    return facet if status == _vertices.OK else None
+    status = _facets.minimal_rows(A, b - A @ theta, WALK_TOL, WALK_BASES, facet)
+    return facet if status == _facets.OK else None
 
 
 def _radius_at(A_lp, b_lp, theta):
@@ -394,7 +395,7 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     """The :class:`RegionRows` of the full-dimensional candidates ``chosen`` (indices into
     ``candidates``, with the outputs of :func:`~empc._candidate.evaluate_batch`) that the walk
     decides alone, by candidate index: their minimal rows from one compiled call
-    (:func:`empc._vertices.minimal_rows_batch`) about their compiled Chebyshev centres.
+    (:func:`empc._facets.minimal_rows_batch`) about their compiled Chebyshev centres.
 
     They are what :meth:`Workspace._region` would make of them, without its Python per
     region: each has a Chebyshev ball (not NaN) whose certified radius clears the thinness
@@ -426,15 +427,15 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     facet = np.zeros(len(b_rows), dtype=bool)
     status = np.zeros(k, dtype=np.int64)
     centres = thetas[chosen]
-    _vertices.minimal_rows_batch(A_rows, b_rows, row_ptr, centres, WALK_TOL, WALK_BASES, facet, status)
+    _facets.minimal_rows_batch(A_rows, b_rows, row_ptr, centres, WALK_TOL, WALK_BASES, facet, status)
     A_rows, b_rows, ids = A_rows[facet], b_rows[facet], ids[facet]
     kept = np.zeros(k + 1, dtype=np.int64)
     np.cumsum(np.add.reduceat(facet, row_ptr[:-1]), out=kept[1:])
     some_identical = np.any(flags[chosen] == ROW_IDENTICAL, axis=1).tolist()
     chosen, radius, kept = chosen.tolist(), radius.tolist(), kept.tolist()
     out = {}
-    failed = {chosen[i] for i in np.flatnonzero(status != _vertices.OK).tolist()}
-    for i in np.flatnonzero(status == _vertices.OK).tolist():
+    failed = {chosen[i] for i in np.flatnonzero(status != _facets.OK).tolist()}
+    for i in np.flatnonzero(status == _facets.OK).tolist():
         c = chosen[i]
         if some_identical[i] and not set(np.flatnonzero(flags[c] == ROW_IDENTICAL).tolist()) <= set(candidates[c]):
             continue  # a row identically weakly active on the region: Workspace._region

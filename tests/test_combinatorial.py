@@ -655,6 +655,24 @@ def test_minimal_rows_come_from_the_walk_then_qhull_where_it_cannot_certify_and_
     assert daqp_calls == [18]
 
 
+def test_every_kernel_module_that_imports_another_ones_kernels_is_in_the_chain():
+    # a module's compiled code holds that of the kernels it imports from another module: both
+    # must be invalidated together (empc._jit.CHAIN)
+    import ast
+    import pathlib
+
+    from empc._jit import CHAIN
+
+    root = pathlib.Path(empc.__file__).parent
+    compiled = {path.stem for path in root.glob("*.py") if "njit" in path.read_text() or "@kernel" in path.read_text()}
+    for path in root.glob("*.py"):
+        if path.stem not in compiled:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module in compiled - {"_jit"}:
+                assert path.stem in CHAIN and node.module in CHAIN, (path.stem, node.module)
+
+
 def test_a_change_to_one_kernel_module_clears_the_cache_of_its_whole_chain(tmp_path):
     # numba checks a cached kernel against its own file only: a caller would keep its callee's
     # old machine code (empc._jit)

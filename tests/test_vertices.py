@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import empc
-from empc import _vertices
+from empc import _facets, _vertices
 from empc._hrep import vertices as qhull_vertices
 from empc.lookup import _walked_vertices, region_vertices
 
@@ -233,7 +233,7 @@ def test_a_region_past_the_work_bound_goes_to_qhull_behind_one_that_fills_the_bu
         assert_same_points(V, qhull_vertices(r.polytope.A, r.polytope.b, r.interior_point))
 
 
-# ---- minimal rows (facets) by rays and the walk: empc._vertices.minimal_rows ----------------
+# ---- minimal rows (facets) by rays and the walk: empc._facets.minimal_rows ----------------
 
 
 def lp_facets(A, b, tol=1e-7):
@@ -250,7 +250,7 @@ def lp_facets(A, b, tol=1e-7):
 
 def walk_facets(A, b, max_bases=1024):
     facet = np.zeros(len(b), dtype=bool)
-    status = _vertices.minimal_rows(np.asarray(A, dtype=float), np.asarray(b, dtype=float), 1e-9, max_bases, facet)
+    status = _facets.minimal_rows(np.asarray(A, dtype=float), np.asarray(b, dtype=float), 1e-9, max_bases, facet)
     return facet, int(status)
 
 
@@ -284,7 +284,7 @@ def test_minimal_rows_batch_is_minimal_rows_of_each_polytope_about_its_centre():
         polys.append((A, b, c))
     row_ptr = np.cumsum([0] + [len(b) for _, b, _ in polys])
     facet, status = np.zeros(row_ptr[-1], dtype=bool), np.zeros(len(polys), dtype=np.int64)
-    _vertices.minimal_rows_batch(np.vstack([A for A, _, _ in polys]), np.concatenate([b for _, b, _ in polys]),
+    _facets.minimal_rows_batch(np.vstack([A for A, _, _ in polys]), np.concatenate([b for _, b, _ in polys]),
                                  row_ptr, np.array([c for _, _, c in polys]), 1e-9, 1024, facet, status)
     for i, (A, b, c) in enumerate(polys):
         alone, alone_status = walk_facets(A, b - A @ c)
