@@ -38,7 +38,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _daqp
-from ._candidates import INFEASIBLE, Kind, evaluate
+from ._candidates import Kind, evaluate
 from ._critical_region import reaches
 from ._hrep import minimal_rows, near_rows, quantize, quantized_unique, row_hashes
 from ._mpldp import to_mpldp
@@ -56,9 +56,6 @@ MAX_CHUNK = 1024
 CHUNK_SECONDS = 0.02
 #: Multipliers below this (relative) leave a row out of the start set.
 START_MULTIPLIER_TOL = 1e-9
-#: The counter of ``stats`` each kind of candidate adds to.
-_COUNTER = {Kind.DEPENDENT: "dependent", Kind.INFEASIBLE: "infeasible", Kind.THIN: "thin",
-            Kind.REGION: "full_dimensional"}
 #: Seconds between two progress lines.
 PROGRESS_EVERY = 0.5
 #: A facet hyperplane supports the feasible set when an LP over the set reaches past it by no
@@ -316,14 +313,18 @@ def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exha
             stats["waves"] += 1
             wave_end = len(queue)
         stats["candidates"] += 1
-        if out is INFEASIBLE:  # most candidates: a dead end, nothing more to do
+        kind = out.kind  # members compared by identity: hashing an Enum member runs Python code
+        stats["by_daqp"] += out.by_daqp
+        if kind is Kind.INFEASIBLE:  # most candidates: a dead end, nothing more to do
             stats["lps"] += 1
             stats["infeasible"] += 1
             continue
-        stats["by_daqp"] += out.by_daqp
-        stats["lps"] += out.kind is not Kind.DEPENDENT
-        stats[_COUNTER[out.kind]] += 1
-        if out.kind is Kind.REGION:
+        if kind is Kind.DEPENDENT:
+            stats["dependent"] += 1
+        else:
+            stats["lps"] += 1
+            stats["thin" if kind is Kind.THIN else "full_dimensional"] += 1
+        if kind is Kind.REGION:
             if out.key in seen_regions:
                 stats["duplicates"] += 1
             elif len(regions) >= max_regions:
@@ -353,7 +354,8 @@ def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exha
             if child not in visited:
                 visited.add(child)
                 queue.append(child)
-        meter.show(len(regions), stats["candidates"], len(queue) - stats["candidates"])
+        if progress:
+            meter.show(len(regions), stats["candidates"], len(queue) - stats["candidates"])
     outcomes.close()
     meter.show(len(regions), stats["candidates"], len(queue) - stats["candidates"], final=True)
     return Search(regions, candidates, status, stats)

@@ -31,6 +31,9 @@ from ._candidates import evaluate_packed, with_regions
 #: Candidates a task tests.  Larger chunks cost less to send; smaller ones keep the workers
 #: busy at the start of a search, where the queue is short.
 TASK_CHUNK = 256
+#: A shorter chunk, of at least this many candidates, goes out while some worker has no task
+#: (between waves, at the start), so that it does not wait for a full one.
+SHORT_CHUNK = 32
 #: Chunks in flight per worker: one being tested, one waiting behind it.
 TASKS_PER_WORKER = 2
 #: Workers where the executor does not tell its number.
@@ -54,15 +57,21 @@ def executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats
     in order, testing them on ``executor``; counts the tasks in ``stats["tasks"]``."""
     token = uuid.uuid4().hex
     problem = pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL)
-    depth = TASKS_PER_WORKER * workers(executor)
+    n_workers = workers(executor)
+    depth = TASKS_PER_WORKER * n_workers
     in_flight = collections.deque()
     sent = 0
     stats["tasks"] = 0
 
     def send():
-        # full chunks while there is room; a short one only where nothing else is in flight
+        # full chunks while there is room; a short one where a worker may be idle; any where
+        # nothing is in flight
         nonlocal sent
-        while len(in_flight) < depth and (len(queue) - sent >= TASK_CHUNK or (not in_flight and sent < len(queue))):
+        while len(in_flight) < depth:
+            unsent = len(queue) - sent
+            if not (unsent >= TASK_CHUNK or (len(in_flight) < n_workers and unsent >= SHORT_CHUNK)
+                    or (not in_flight and unsent)):
+                return
             chunk = queue[sent:sent + TASK_CHUNK]
             in_flight.append(executor.submit(evaluate_task, token, problem, chunk, region_radius, exhaustive))
             sent += len(chunk)
@@ -74,7 +83,8 @@ def executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats
             outcomes, batch = in_flight.popleft().result()
             for outcome in with_regions(outcomes, batch.regions(P.row_sources, mpqp.nu)):
                 yield outcome
-                send()  # the search has added this candidate's children to the queue
+                if len(queue) - sent >= SHORT_CHUNK:  # the search has added this candidate's children
+                    send()
             send()
     finally:  # the search stopped (a limit), or an error: nothing more is needed
         for future in in_flight:
