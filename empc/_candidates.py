@@ -453,8 +453,9 @@ def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
 
 def with_regions(outcomes, regions):
     """``outcomes`` with the regions of their full-dimensional ones (in order) filled in."""
-    regions = iter(regions)
-    return [o._replace(region=next(regions)) if o.kind is Kind.REGION else o for o in outcomes]
+    regions = iter(regions)  # a new Outcome: _replace costs twice as much
+    return [Outcome(o.kind, o.adds, o.drops, next(regions), o.key, o.by_daqp, o.swaps) if o.kind is Kind.REGION
+            else o for o in outcomes]
 
 
 def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):

@@ -83,7 +83,7 @@ def executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats
             outcomes, batch = in_flight.popleft().result()
             for outcome in with_regions(outcomes, batch.regions(P.row_sources, mpqp.nu)):
                 yield outcome
-                if len(queue) - sent >= SHORT_CHUNK:  # the search has added this candidate's children
+                if len(in_flight) < depth and len(queue) - sent >= SHORT_CHUNK:  # children were added
                     send()
             send()
     finally:  # the search stopped (a limit), or an error: nothing more is needed
