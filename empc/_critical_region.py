@@ -162,7 +162,8 @@ def region_batch(P, mpqp, items):
     radii = P.s * np.array([rows.radius for _, rows in items], dtype=float)
     merged = np.add.reduceat(first != np.arange(len(first)), row_ptr[:-1]) if len(first) else np.zeros(n, int)
     special = {}
-    for i in np.flatnonzero(merged).tolist() + [i for i, (_, rows) in enumerate(items) if rows.identical]:
+    apart = set(np.flatnonzero(merged).tolist()).union(i for i, (_, rows) in enumerate(items) if rows.identical)
+    for i in sorted(apart):
         active, rows = items[i]
         a, e = row_ptr[i], row_ptr[i + 1]
         j, k = ptr[i], ptr[i + 1]

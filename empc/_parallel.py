@@ -45,10 +45,12 @@ _PROBLEM = {}  # token -> (P, mpqp): the problem of the worker's last task
 def evaluate_task(token, problem, candidates, region_radius, exhaustive):
     """:func:`empc._candidates.evaluate_packed` on a worker: ``problem`` is the pickled
     ``(P, mpqp)`` of the search whose ``token`` it carries."""
-    if token not in _PROBLEM:
+    known = _PROBLEM.get(token)  # one dictionary operation: threads of one pool share it
+    if known is None:
+        known = pickle.loads(problem)
         _PROBLEM.clear()
-        _PROBLEM[token] = pickle.loads(problem)
-    P, mpqp = _PROBLEM[token]
+        _PROBLEM[token] = known
+    P, mpqp = known
     return evaluate_packed(P, mpqp, candidates, region_radius, exhaustive)
 
 

@@ -450,6 +450,25 @@ def test_limits_on_an_executor_are_the_serial_runs(small, small_tasks, capsys):
     assert f"regions {len(serial.regions)}" in err and err.endswith("\n")
 
 
+def test_two_searches_at_once_share_a_thread_pool(small, small_tasks):
+    # the workers keep the problem of their last task: two problems in turn on the same threads
+    import threading
+
+    problems = [small("random_nx3_seed1"), small("triple_integrator_N5")]
+    results = [None, None]
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        def run(i):
+            results[i] = empc.solve_explicit(problems[i][0], executor=pool)
+
+        threads = [threading.Thread(target=run, args=(i,)) for i in range(2)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    for (_, serial), parallel in zip(problems, results):
+        same_as_serial(parallel, serial)
+
+
 def test_a_search_stopped_early_cancels_its_tasks(small, small_tasks):
     # one worker, tasks queued behind it: after a region limit the pool runs the next search
     q, serial = small("random_nx3_seed1")

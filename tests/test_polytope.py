@@ -124,12 +124,15 @@ def test_minimal_rows_with_vertices_on_a_degenerate_vertex():
     assert incidence[:, apex].any(axis=1).sum() == 4  # the apex is on the four side facets
 
 
+def random_polytopes(seed, count):
+    """``count`` random polytopes ``(A, b)`` of 25 rows in 2 to 4 dimensions, the origin inside."""
+    rng = np.random.default_rng(seed)
+    for trial in range(count):
+        yield rng.standard_normal((25, 2 + trial % 3)), rng.uniform(0.5, 2.0, 25)
+
+
 def test_minimal_rows_agrees_with_lp_only_path_on_random_polytopes():
-    rng = np.random.default_rng(3)
-    for trial in range(30):
-        n = 2 + trial % 3
-        A = rng.standard_normal((25, n))
-        b = rng.uniform(0.5, 2.0, 25)
+    for A, b in random_polytopes(3, 30):
         keep = minimal_rows(A, b)
         # a row is a facet iff dropping it enlarges the set: maximize its normal without it
         facets = []
@@ -141,11 +144,7 @@ def test_minimal_rows_agrees_with_lp_only_path_on_random_polytopes():
 
 
 def test_minimal_rows_tests_only_the_rows_not_known_to_be_facets():
-    rng = np.random.default_rng(5)
-    for trial in range(20):
-        n = 2 + trial % 3
-        A = rng.standard_normal((25, n))
-        b = rng.uniform(0.5, 2.0, 25)
+    for A, b in random_polytopes(5, 20):
         keep = minimal_rows(A, b)
         known = np.zeros(25, dtype=bool)
         known[keep[::2]] = True  # half the facets given: the LPs find the rest, and only them
