@@ -126,14 +126,15 @@ def _feasible_set(mpqp, regions, scale, executor=None):
     in a neighbour lies on the boundary unless rounding split the hyperplane keys).
 
     A region's facet on a hyperplane that supports the feasible set is a facet of it too (the
-    region's facet, of dimension ``n - 1``, lies in it), so only the other rows kept go
-    through the redundancy LPs of :func:`empc._hrep.minimal_rows`: a row within
-    :data:`TWIN_TOL` of another one, and a row kept without support.  On random_mpc(0, nx=6,
-    N=3), whose feasible set has 1,073 facets, the minimal representation took 0.56 s with
-    every row tested (Qhull fails there, and each row costs an LP): the whole feasible set
-    took 0.85 s so and takes 0.30 s (process time, best of 3, in one process).  On
-    coupled_masses(N=10) the LPs removed 4 of 1,198 rows that Qhull had kept, each within
-    2e-10 of another row.
+    region's facet, of dimension ``n - 1``, lies in it), so where Qhull cannot decide the
+    rows, only the other rows kept go through the redundancy LPs of
+    :func:`empc._hrep.minimal_rows`: a row within :data:`TWIN_TOL` of another one, and a row
+    kept without support.  On random_mpc(0, nx=6, N=3), whose feasible set has 1,073 facets
+    and where Qhull fails, the whole feasible set took 0.85 s with every row tested and takes
+    0.30 s so (process time, best of 3, in one process).  Where Qhull decides, it decides
+    every row, to rounding: the LPs, with their tolerance, had dropped a row within 2.6e-9 of
+    two others from degenerate fuzz seed 1325, whose domain then reached 3.6e-9 beyond the
+    feasible set.
     """
     A = np.vstack([r.polytope.A for r in regions])
     b = np.concatenate([r.polytope.b for r in regions])

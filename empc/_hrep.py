@@ -303,8 +303,8 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=N
     with_vertices : bool
         Also return the vertices and which kept row each lies on (the set must be bounded).
     facets : ndarray of bool, shape (m,), optional
-        Rows the caller knows to be facets: stage 2 is skipped, and stage 3 tests only the
-        other rows.
+        Rows the caller knows to be facets: where Qhull does not decide (stage 2), stage 3
+        tests only the other rows.
 
     Returns
     -------
@@ -360,8 +360,8 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=N
         raise InfeasibleError("the polytope is empty")
     # (2) rows decided without an LP: ``alive`` may still be a facet, ``facet`` surely is
     exact = tol <= DEFAULT_TOL
-    hull = _dual_hull(An, bn, center) if known is None and exact and n >= 2 and tol < radius < np.inf else None
-    if known is not None:
+    hull = _dual_hull(An, bn, center) if exact and n >= 2 and tol < radius < np.inf else None
+    if hull is None and known is not None:  # Qhull, where it decides, decides all rows
         alive, facet, undecided = np.ones(len(idx), dtype=bool), known, ~known
     elif hull is not None:
         facet, undecided, V, incidence = hull

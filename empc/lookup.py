@@ -23,7 +23,7 @@ from functools import cached_property
 
 import numpy as np
 
-from . import _locate, _vertices
+from . import _locate, _tree_build, _vertices
 from ._hrep import quantized_unique, unit_rows, vertices
 from ._validation import KeepsArraysReadOnly, as_count
 from .exceptions import SolverError
@@ -221,7 +221,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
     contains all its vertices, to both sides when the hyperplane cuts it; candidates are
     therefore a superset of the regions meeting a node's cell, and the exact leaf test keeps
     the answer exact.  Hyperplanes are chosen greedily to minimize the larger child
-    (:func:`empc._locate.greedy_tree`).
+    (:func:`empc._tree_build.greedy_tree`).
     """
 
     h: np.ndarray
@@ -277,7 +277,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
                 return None
         if deadline is not None and time.perf_counter() > deadline:
             return None
-        node_k, children, leaves, max_depth, ok = _locate.greedy_tree(
+        node_k, children, leaves, max_depth, ok = _tree_build.greedy_tree(
             side, np.asarray(law_ids, dtype=np.int64), _BIG if max_nodes is None else int(max_nodes),
             _BIG if max_work is None else int(max_work))
         if not ok:
@@ -348,7 +348,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
           the region, the only one that can meet the cell.
         - Another leaf whose cell holds a vertex or the centre of a candidate (a point of the
           domain): the domain's rows on which a candidate has a vertex
-          (:func:`empc._locate.leaf_domain_rows` gives the argument).
+          (:func:`empc._tree_build.leaf_domain_rows` gives the argument).
         - Any other leaf: every row of the domain.
 
         Parameters
@@ -382,7 +382,7 @@ class BinarySearchTree(KeepsArraysReadOnly):
         norms[norms == 0] = 1.0
         n_rows = np.array([r.polytope.n_constraints for r in regions], dtype=np.int64)
         first_row = len(d) + np.cumsum(n_rows) - n_rows
-        row_ptr, rows = _locate.leaf_domain_rows(self.h / norms[:, None], self.beta / norms, self.children,
+        row_ptr, rows = _tree_build.leaf_domain_rows(self.h / norms[:, None], self.beta / norms, self.children,
                                                  self.leaf_candidates, np.vstack(points), ptr, touched, 0.0,
                                                  first_row, n_rows)
         A = np.vstack([D] + [r.polytope.A for r in regions])

@@ -143,7 +143,12 @@ def test_minimal_rows_agrees_with_lp_only_path_on_random_polytopes():
         assert keep.tolist() == np.flatnonzero(facets).tolist()
 
 
-def test_minimal_rows_tests_only_the_rows_not_known_to_be_facets():
+def test_minimal_rows_tests_only_the_rows_not_known_to_be_facets(monkeypatch):
+    import empc._hrep as hrep
+
+    for A, b in random_polytopes(5, 20):
+        assert minimal_rows(A, b, facets=np.zeros(25, dtype=bool)).tolist() == minimal_rows(A, b).tolist()
+    monkeypatch.setattr(hrep, "_dual_hull", lambda *args: None)  # where Qhull decides, it decides all
     for A, b in random_polytopes(5, 20):
         keep = minimal_rows(A, b)
         known = np.zeros(25, dtype=bool)
