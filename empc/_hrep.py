@@ -271,9 +271,9 @@ def near_rows(R, tol):
     """
     k, n = R.shape
     w = np.cos(np.arange(1.0, n + 1.0))
-    order = np.argsort(R @ (w / np.linalg.norm(w)), kind="stable")
-    R = R[order]
     p = R @ (w / np.linalg.norm(w))
+    order = np.argsort(p, kind="stable")
+    R, p = R[order], p[order]
     near = np.zeros(k, dtype=bool)
     for d in range(1, k):
         pairs = np.flatnonzero(p[d:] - p[:-d] <= tol)

@@ -13,7 +13,10 @@ A task (:func:`evaluate_task`) gets the problem as pickled bytes and a token, an
 it once a worker process (the last problem seen is kept); it sends back the outcomes and the
 regions as stacked arrays (:class:`~empc._critical_region.RegionBatch`), which the driver
 turns into :class:`~empc.Region` objects while the workers go on.  The driver's own work is
-then the search's bookkeeping, those objects and the feasible set at the end.
+then the search's bookkeeping, those objects and the feasible set at the end (its support
+LPs on the workers too).  On a 2-core machine, where that work competes with two workers for
+the cores, two processes ran coupled_masses(N=10) 1.25–1.6 times as fast as one
+(``benchmarks/RESULTS.md``, session 13).
 
 A first design cut the parameter set into one box per worker and searched the boxes apart:
 on coupled_masses(N=10) the cut crossed 16 % of the regions, which both boxes then found

@@ -81,7 +81,8 @@ def solve_explicit(mpqp, *, method="combinatorial", region_tol=1e-8, max_regions
         ``status`` is ``COMPLETE`` only when the search was exhausted.  ``stats`` holds the
         counters of the search (candidates, feasibility problems, seconds, ...); for
         ``"combinatorial"``, ``by_daqp`` counts the candidates whose compiled test was not
-        certified and that DAQP decided.
+        certified and that DAQP decided, and ``tasks`` (with an executor) the chunks of
+        candidates sent to its workers.
 
     Raises
     ------
