@@ -39,6 +39,13 @@ from ._feasibility import FEASIBLE, INFEASIBLE, PRIMAL_TOL, chebyshev_centre, fa
 from ._jit import kernel
 from ._linalg import _cholesky_solve, _licq, _qr_solve, same_hyperplane
 
+#: A vertex of a region lies on its facet when the facet's unit row holds there to this
+#: (relative): the walk's vertices solve their rows to rounding, and a vertex counted on the
+#: facet wrongly only makes the swap filter of :func:`region_swaps` prune less.
+FACET_VERTEX_TOL = 1e-7
+#: A swap is dropped only where another row's ratio is below its own by this (relative to the
+#: ratios' size) at every vertex of the facet (:func:`region_swaps`).
+RATIO_MARGIN = 1e-9
 #: A row of the set whose coefficients are this small relative to the terms that formed it is
 #: constant: ``0 ≤ b``.  With ``|b|`` as small too, the constraint is identically weakly active.
 ZERO_TOL = 1e-10
@@ -224,7 +231,34 @@ def dependent_moves(active, pivot, alpha, exhaustive, out):
 
 
 @kernel
-def region_swaps(K, M, nz, active, adds, A_lp, b_lp, is_facet, out_adds, out_swaps):
+def _multipliers_at(K, M, D, nz, active, V, lam):
+    """``λ_A(θ) = -K_AA⁻¹ D_A [θ; 1]`` of the independent set ``active`` at each row of ``V``
+    (nv, nθ), into ``lam`` (k, nv): the multipliers whose rows :func:`candidate_rows` writes,
+    from the same factor.  Returns False where ``active`` is dependent."""
+    k, nt = active.shape[0], D.shape[1] - 1
+    C = np.zeros((k, k))
+    alpha = np.zeros(k)
+    pivot, from_m, Q, R, _ = _licq(K, M, nz, active, C, alpha)
+    if pivot >= 0:
+        return False
+    X = np.empty((k, nt + 1))
+    for i in range(k):
+        X[i, :] = D[active[i]]
+    if from_m:
+        _qr_solve(Q, R, X)
+    else:
+        _cholesky_solve(C, X)
+    for i in range(k):
+        for w in range(V.shape[0]):
+            v = X[i, nt]
+            for c in range(nt):
+                v += X[i, c] * V[w, c]
+            lam[i, w] = -v
+    return True
+
+
+@kernel
+def region_swaps(K, M, D, nz, active, adds, A_lp, b_lp, is_facet, V, out_adds, out_swaps):
     """Split the adds of a full-dimensional region into adds and swaps.
 
     Across the facet ``μ_j = 0`` of the region of the independent set ``A`` (``active``) the
@@ -240,6 +274,14 @@ def region_swaps(K, M, nz, active, adds, A_lp, b_lp, is_facet, out_adds, out_swa
     on the facet; a row ``q`` whose λ row is the facet's own hyperplane (``is_facet[q]`` and
     the same row of ``A_lp``, ``b_lp``: a degenerate region) leaves whatever its sign.
 
+    With the region's vertices ``V`` (nv, nθ; none: no filter), a swap is dropped where it
+    cannot leave anywhere on the facet: where another row ``p`` of the circuit, of the same
+    sign, has ``λ_p / |β_p| < λ_q / |β_q|`` at every vertex of the facet (by more than
+    :data:`RATIO_MARGIN`), the difference of the two affine ratios is negative on the whole
+    facet, so ``q`` is never the first to reach zero there and its swap does not border the
+    region.  (Testing where ``q`` itself is smallest, vertex by vertex, would not be exact: it
+    can be smallest only inside the facet.)
+
     Writes the adds whose set is independent to ``out_adds`` and the swaps ``(j, q)`` to
     ``out_swaps`` (shape (≥ n, 2)); returns their numbers.
     """
@@ -248,6 +290,13 @@ def region_swaps(K, M, nz, active, adds, A_lp, b_lp, is_facet, out_adds, out_swa
     T = np.empty(k + 1, dtype=np.int64)
     C = np.zeros((k + 1, k + 1))
     alpha = np.zeros(k + 1)
+    nv = V.shape[0]
+    lam = np.empty((k, nv))
+    if nv > 0 and not _multipliers_at(K, M, D, nz, active, V, lam):
+        nv = 0
+    on_facet = np.empty(nv, dtype=np.bool_)
+    leaving = np.empty(k + 1, dtype=np.int64)  # positions in T of the swaps' rows
+    ratio = np.empty((k + 1, nv))
     n_adds = 0
     n_swaps = 0
     for a in range(adds.shape[0]):
@@ -272,14 +321,55 @@ def region_swaps(K, M, nz, active, adds, A_lp, b_lp, is_facet, out_adds, out_swa
             out_adds[n_adds] = j
             n_adds += 1
             continue
+        n_leaving = 0
         for q in range(pivot + 1):
             bq = 1.0 if q == pivot else -alpha[q]
             # a coefficient of the sign of β_j only by rounding still leaves: SWAP_SIGN_TOL
             if q == pj or abs(bq) <= CIRCUIT_TOL * top:
                 continue
-            if bq * np.sign(bj) < SWAP_SIGN_TOL * top or (is_facet[T[q]] and same_hyperplane(A_lp, b_lp, j, T[q], nt)):
-                out_swaps[n_swaps, 0] = j
+            if is_facet[T[q]] and same_hyperplane(A_lp, b_lp, j, T[q], nt):
+                out_swaps[n_swaps, 0] = j  # its λ row is the facet's hyperplane: it leaves
                 out_swaps[n_swaps, 1] = T[q]
+                n_swaps += 1
+            elif bq * np.sign(bj) < SWAP_SIGN_TOL * top:
+                leaving[n_leaving] = q
+                n_leaving += 1
+        # the vertices on the facet μ_j = 0, and there λ_q / |β_q| of each row that may leave
+        n_on = 0
+        for w in range(nv):
+            s = b_lp[j]
+            for c in range(nt):
+                s -= A_lp[j, c] * V[w, c]
+            on_facet[w] = abs(s) <= FACET_VERTEX_TOL * max(1.0, abs(b_lp[j]))
+            n_on += on_facet[w]
+        filtered = n_leaving > 1 and n_on >= nt
+        size = 0.0
+        if filtered:
+            for e in range(n_leaving):
+                q = leaving[e]
+                bq = 1.0 if q == pivot else -alpha[q]
+                row = q if q < pj else q - 1  # its position in A
+                for w in range(nv):
+                    ratio[e, w] = lam[row, w] / abs(bq)
+                    if on_facet[w]:
+                        size = max(size, abs(ratio[e, w]))
+        for e in range(n_leaving):
+            dominated = False
+            if filtered:
+                for f in range(n_leaving):
+                    if f == e:
+                        continue
+                    beaten = True  # row f reaches zero first at every vertex of the facet
+                    for w in range(nv):
+                        if on_facet[w] and not ratio[f, w] < ratio[e, w] - RATIO_MARGIN * (1.0 + size):
+                            beaten = False
+                            break
+                    if beaten:
+                        dominated = True
+                        break
+            if not dominated:
+                out_swaps[n_swaps, 0] = j
+                out_swaps[n_swaps, 1] = T[leaving[e]]
                 n_swaps += 1
     return n_adds, n_swaps
 

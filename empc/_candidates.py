@@ -74,6 +74,9 @@ WALK_TOL = 1e-9
 WALK_MAX_DIM = 8
 #: Bases the walk may visit per region before DAQP decides its minimal rows.
 WALK_BASES = 1024
+#: Rows of vertices kept per region of a batch, on average (coupled_masses(N=10): 17 a
+#: region); a region whose vertices do not fit has its swaps unfiltered.
+VERTEX_ROOM = 64
 #: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
 T_MAX = 4.0
 
@@ -168,7 +171,8 @@ def _walked(A, b, theta):
     if not 2 <= A.shape[1] <= WALK_MAX_DIM or len(b) <= A.shape[1]:
         return None
     facet = np.empty(len(b), dtype=bool)
-    status = _facets.minimal_rows(A, b - A @ theta, WALK_TOL, WALK_BASES, facet)
+    status = _facets.minimal_rows(A, b - A @ theta, WALK_TOL, WALK_BASES, facet, np.empty((WALK_BASES, A.shape[1])),
+                                  np.zeros(1, dtype=np.int64))
     return facet if status == _facets.OK else None
 
 
@@ -197,6 +201,7 @@ class Workspace:
         self.moves = np.zeros(m, dtype=np.int64)
         self.swaps = np.zeros((m * (problem.nz + 1), 2), dtype=np.int64)
         self.everything = tuple(range(m))
+        self.no_vertices = np.zeros((0, nt))
 
     def _rows(self, active):
         """Run the kernel on ``active``: its status, the dependency's pivot, and the index array."""
@@ -303,11 +308,13 @@ class Workspace:
         key = tuple(sorted(set(active).union(identical))) if identical else active
         return self._region_outcome(active, idx, keep, self.A_lp, self.b_lp, region, key)
 
-    def _region_outcome(self, active, idx, keep, A_lp, b_lp, region, key):
+    def _region_outcome(self, active, idx, keep, A_lp, b_lp, region, key, vertices=None):
         """The :class:`Outcome` of a full-dimensional candidate whose region has the facet rows
-        ``keep`` (the candidate's kernel rows ``A_lp``, ``b_lp``): its moves are the drops of
-        its λ facets, the adds of its μ facets and the swaps of those adds that make the set
-        dependent (:func:`~empc._candidate.region_swaps`), all moves if exhaustive."""
+        ``keep`` (the candidate's kernel rows ``A_lp``, ``b_lp``) and, where known, the
+        ``vertices`` (nv, nθ): its moves are the drops of its λ facets, the adds of its μ
+        facets and the swaps of those adds that make the set dependent
+        (:func:`~empc._candidate.region_swaps`, which the vertices let filter), all moves if
+        exhaustive."""
         P = self.problem
         if self.exhaustive:
             return Outcome(Kind.REGION, self._all_adds(active), active, region, key)
@@ -320,7 +327,10 @@ class Workspace:
             return Outcome(Kind.REGION, (), drops, region, key)
         adds = facets[~in_active]
         self.is_active[facets] = True  # here: whether a row is a facet of the region
-        n_adds, n_swaps = region_swaps(P.K, P.M, P.nz, idx, adds, A_lp, b_lp, self.is_active, self.moves, self.swaps)
+        if vertices is None:
+            vertices = self.no_vertices
+        n_adds, n_swaps = region_swaps(P.K, P.M, P.D, P.nz, idx, adds, A_lp, b_lp, self.is_active, vertices,
+                                       self.moves, self.swaps)
         self.is_active[facets] = False
         return Outcome(Kind.REGION, tuple(self.moves[:n_adds].tolist()), drops, region, key,
                        swaps=tuple(map(tuple, self.swaps[:n_swaps].tolist())))
@@ -427,12 +437,13 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     facet = np.zeros(len(b_rows), dtype=bool)
     status = np.zeros(k, dtype=np.int64)
     centres = thetas[chosen]
-    _facets.minimal_rows_batch(A_rows, b_rows, row_ptr, centres, WALK_TOL, WALK_BASES, facet, status)
+    V, v_ptr = np.empty((VERTEX_ROOM * k, nt)), np.zeros(k + 1, dtype=np.int64)
+    _facets.minimal_rows_batch(A_rows, b_rows, row_ptr, centres, WALK_TOL, WALK_BASES, facet, status, V, v_ptr)
     A_rows, b_rows, ids = A_rows[facet], b_rows[facet], ids[facet]
     kept = np.zeros(k + 1, dtype=np.int64)
     np.cumsum(np.add.reduceat(facet, row_ptr[:-1]), out=kept[1:])
     some_identical = np.any(flags[chosen] == ROW_IDENTICAL, axis=1).tolist()
-    chosen, radius, kept = chosen.tolist(), radius.tolist(), kept.tolist()
+    chosen, radius, kept, v_ptr = chosen.tolist(), radius.tolist(), kept.tolist(), v_ptr.tolist()
     out = {}
     failed = {chosen[i] for i in np.flatnonzero(status != _facets.OK).tolist()}
     for i in np.flatnonzero(status == _facets.OK).tolist():
@@ -440,7 +451,8 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
         if some_identical[i] and not set(np.flatnonzero(flags[c] == ROW_IDENTICAL).tolist()) <= set(candidates[c]):
             continue  # a row identically weakly active on the region: Workspace._region
         rows = slice(kept[i], kept[i + 1])
-        out[c] = RegionRows(A_rows[rows], b_rows[rows], ids[rows], centres[i], radius[i], ())
+        out[c] = (RegionRows(A_rows[rows], b_rows[rows], ids[rows], centres[i], radius[i], ()),
+                  centres[i] + V[v_ptr[i]:v_ptr[i + 1]])
     return out, failed
 
 
@@ -496,9 +508,9 @@ def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):
             out.append(Outcome(Kind.DEPENDENT if kind == KIND_DEPENDENT else Kind.THIN, tuple(row[:n_adds[c]]),
                                tuple(row[n_adds[c]:]), None))
         elif c in walked:
-            rows = walked[c]
+            rows, vertices = walked[c]
             out.append(ws._region_outcome(active, np.array(active, dtype=np.int64), rows.row_ids, live_A[c],
-                                          live_b[c], (active, rows), active))
+                                          live_b[c], (active, rows), active, vertices))
         elif kind == KIND_REGION:
             ws.A_lp[:m], ws.b_lp[:m], ws.flags[:] = live_A[c], live_b[c], flags[c]
             out.append(ws._region(active, np.array(active, dtype=np.int64), thetas[c], radii[c], c in failed))

@@ -4,7 +4,7 @@ The optimal active sets of a strictly convex mpQP form a connected graph when tw
 neighbours if one is the other plus one constraint (Gupta, Bhartiya & Nataraj 2011).  The
 search starts from the active set at a deep interior parameter and, in waves, tests every
 neighbour not yet seen (:mod:`empc._candidates`): no facet, vertex or point across a facet is
-computed, and each candidate costs one small LP.  Two pruning rules cut the candidates, each
+computed, and each candidate costs one small LP.  Pruning rules cut the candidates, each
 checked against the unpruned search (``exhaustive=True``) in the tests:
 
 * **face-restricted moves**: from a full-dimensional region, add only a constraint whose slack
@@ -15,7 +15,11 @@ checked against the unpruned search (``exhaustive=True``) in the tests:
 * **signed swaps**: where a region's add ``j`` makes its set dependent, go straight to the swaps
   ``A ∪ {j} − {q}`` with ``q`` of the circuit on the other side of ``j`` (the dual simplex
   ratio test, :func:`empc._candidate.region_swaps`): the other swaps are infeasible.  On
-  coupled_masses(N=10) the search tests 49,202 candidates instead of 87,235.
+  coupled_masses(N=10) the search tests 49,202 candidates instead of 87,235;
+* **swaps that cannot leave on the facet**: of those swaps, drop ``q`` where another row of
+  the circuit reaches zero first at every vertex of the facet (the vertices come from the
+  walk that finds the region's facets), so on the whole facet: coupled_masses(N=10) then
+  tests 15,960 candidates instead of 36,455, with the same regions.
 
 Lower-dimensional sets are searched through but not output; a set identically weakly active
 with another gives the same region, output once.

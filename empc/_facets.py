@@ -108,7 +108,7 @@ def _shoot_near(A, b, m, d, in_S, tol, e, d_try):
 
 
 @kernel
-def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
+def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
     """The facets of a bounded polytope ``{x : A x ≤ b}`` that holds the origin strictly inside,
     found by rays from the origin and by the walk of :mod:`empc._vertices` over the facets
     found so far.
@@ -136,6 +136,11 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
         Bases the walk may visit before it fails.
     facet : ndarray of bool, shape (m,)
         Written: whether each row is a facet.
+    V : ndarray, shape (max_bases, nx)
+        The walk's buffer; where the answer is ``OK``, its first ``n_vertices[0]`` rows are the
+        polytope's vertices (those of the last walk, over its facets).
+    n_vertices : ndarray of int64, shape (1,)
+        Written: the number of vertices (0 where the answer is not ``OK``).
 
     Returns
     -------
@@ -152,6 +157,7 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
     walk's (Balinski 1961).
     """
     m, nx = A_in.shape
+    n_vertices[0] = 0
     A = np.empty((m, nx))
     b = np.empty(m)
     scale = 1.0
@@ -216,8 +222,8 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
     work = _workspace(max_bases, MAX_ROWS, nx)
     A_S = np.empty((MAX_ROWS, nx))
     b_S = np.empty(MAX_ROWS)
-    V = np.empty((max_bases, nx))
     origin = np.zeros(nx)
+    nv = 0
     added = np.empty(MAX_ROWS, dtype=np.int64)
     for _ in range(MAX_ROWS):
         for q in range(n_S):
@@ -278,12 +284,13 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet):
             if _same_row(A, b, i, S[q], tol):
                 facet[i] = True
                 break
+    n_vertices[0] = nv
     return OK
 
 
 @kernel
-def minimal_rows_batch(A_rows, b_rows, row_ptr, centres, tol_rel, max_bases, facet, status):
-    """:func:`minimal_rows` of many polytopes, each about its own centre.
+def minimal_rows_batch(A_rows, b_rows, row_ptr, centres, tol_rel, max_bases, facet, status, V_out, v_ptr):
+    """:func:`minimal_rows` of many polytopes, each about its own centre, with their vertices.
 
     Parameters
     ----------
@@ -300,8 +307,16 @@ def minimal_rows_batch(A_rows, b_rows, row_ptr, centres, tol_rel, max_bases, fac
         Written: whether each row is a facet of its polytope.
     status : ndarray of int64, shape (R,)
         Written: :func:`minimal_rows`'s status for each polytope.
+    V_out : ndarray, shape (cap, nx)
+        Written: the vertices of polytope ``r`` (as offsets from its centre) are
+        ``V_out[v_ptr[r]:v_ptr[r + 1]]``; none where it failed, or where they did not fit.
+    v_ptr : ndarray of int64, shape (R + 1,)
+        Written.
     """
     nx = A_rows.shape[1]
+    V = np.empty((max_bases, nx))
+    n_vertices = np.zeros(1, dtype=np.int64)
+    v_ptr[0] = 0
     for r in range(row_ptr.shape[0] - 1):
         lo, hi = row_ptr[r], row_ptr[r + 1]
         slack = np.empty(hi - lo)
@@ -310,4 +325,12 @@ def minimal_rows_batch(A_rows, b_rows, row_ptr, centres, tol_rel, max_bases, fac
             for k in range(nx):
                 v -= A_rows[i, k] * centres[r, k]
             slack[i - lo] = v
-        status[r] = minimal_rows(A_rows[lo:hi], slack, tol_rel, max_bases, facet[lo:hi])
+        status[r] = minimal_rows(A_rows[lo:hi], slack, tol_rel, max_bases, facet[lo:hi], V, n_vertices)
+        nv = n_vertices[0]
+        first = v_ptr[r]
+        if first + nv > V_out.shape[0]:
+            nv = 0
+        for w in range(nv):
+            for k in range(nx):
+                V_out[first + w, k] = V[w, k]
+        v_ptr[r + 1] = first + nv

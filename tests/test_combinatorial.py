@@ -111,17 +111,44 @@ def test_pruned_search_finds_what_the_exhaustive_one_does_on_degenerate_problems
     assert keys(pruned) == keys(full)
 
 
-def _swaps(M, active, adds, facets=(), nt=1):
+def _swaps(M, active, adds, facets=(), nt=1, D=None, V=None):
     """``region_swaps`` of the mpLDP rows ``M`` (m, nz), with ``facets`` the region's λ rows
-    that are facets (every row of the set the same hyperplane ``θ ≤ 1``)."""
+    that are facets (every row of the set the same hyperplane ``θ·1/√nt ≤ 1``), the
+    right-hand sides ``D`` (m, nt + 1) and the region's vertices ``V`` (none: no filter)."""
     M = np.asarray(M, dtype=float)
     m, nz = M.shape
     A_lp = np.hstack([np.ones((m, nt)) / np.sqrt(nt), np.ones((m, 1))])
     is_facet = np.isin(np.arange(m), facets)
+    D = np.zeros((m, nt + 1)) if D is None else np.asarray(D, dtype=float)
+    V = np.zeros((0, nt)) if V is None else np.asarray(V, dtype=float)
     out_adds, out_swaps = np.zeros(m, dtype=np.int64), np.zeros((m * m, 2), dtype=np.int64)
-    n_adds, n_swaps = region_swaps(M @ M.T, M, nz, np.array(active, dtype=np.int64), np.array(adds, dtype=np.int64),
-                                   A_lp, np.ones(m), is_facet, out_adds, out_swaps)
+    n_adds, n_swaps = region_swaps(M @ M.T, M, D, nz, np.array(active, dtype=np.int64),
+                                   np.array(adds, dtype=np.int64), A_lp, np.ones(m), is_facet, V, out_adds, out_swaps)
     return out_adds[:n_adds].tolist(), sorted(map(tuple, out_swaps[:n_swaps].tolist()))
+
+
+def test_a_swap_that_cannot_leave_anywhere_on_the_facet_is_dropped():
+    # m_2 = m_0 + m_1: adding 2 leaves 0 or 1, whichever multiplier reaches zero first, λ_0 or
+    # λ_1 (β of the same size): λ_A = -D_A [θ; 1] here (K_AA = I)
+    M = [[1, 0], [0, 1], [1, 1]]
+    facet_vertex = [[np.sqrt(1.0)]]  # θ = 1: the facet θ ≤ 1 of a 1-D region [-1, 1]
+    V = [[-1.0], facet_vertex[0]]
+    # λ_0 = 1 and λ_1 = 5 on the facet: 0 leaves, always
+    assert _swaps(M, [0, 1], [2], D=[[0, -1], [0, -5], [0, 0]], V=V) == ([], [(2, 0)])
+    # λ_1 = 10 θ: 10 on the facet (only its vertex counts; -10 at the other end)
+    assert _swaps(M, [0, 1], [2], D=[[0, -1], [-10, 0], [0, 0]], V=V) == ([], [(2, 0)])
+    # λ_1 = θ / 2: 1 leaves
+    assert _swaps(M, [0, 1], [2], D=[[0, -1], [-0.5, 0], [0, 0]], V=V) == ([], [(2, 1)])
+    # equal on the facet: both may leave
+    assert _swaps(M, [0, 1], [2], D=[[0, -1], [-1, 0], [0, 0]], V=V) == ([], [(2, 0), (2, 1)])
+    # a 2-D region whose facet x + y = √2 runs from (√2, 0) to (0, √2): λ_0 = 1 everywhere,
+    # λ_1 = 3x/√2, below λ_0 near (0, √2) only; both leave somewhere
+    r = np.sqrt(2.0)
+    V2 = [[r, 0.0], [0.0, r], [-1.0, -1.0]]
+    D2 = [[0, 0, -1], [-3 / r, 0, 0], [0, 0, 0]]
+    assert _swaps(M, [0, 1], [2], nt=2, D=D2, V=V2) == ([], [(2, 0), (2, 1)])
+    # without vertices, no filter
+    assert _swaps(M, [0, 1], [2], D=[[0, -1], [0, -5], [0, 0]]) == ([], [(2, 0), (2, 1)])
 
 
 def test_a_dependent_add_swaps_only_the_rows_of_the_other_sign():

@@ -250,7 +250,9 @@ def lp_facets(A, b, tol=1e-7):
 
 def walk_facets(A, b, max_bases=1024):
     facet = np.zeros(len(b), dtype=bool)
-    status = _facets.minimal_rows(np.asarray(A, dtype=float), np.asarray(b, dtype=float), 1e-9, max_bases, facet)
+    A, b = np.asarray(A, dtype=float), np.asarray(b, dtype=float)
+    status = _facets.minimal_rows(A, b, 1e-9, max_bases, facet, np.empty((max_bases, A.shape[1])),
+                                  np.zeros(1, dtype=np.int64))
     return facet, int(status)
 
 
@@ -284,14 +286,26 @@ def test_minimal_rows_batch_is_minimal_rows_of_each_polytope_about_its_centre():
         polys.append((A, b, c))
     row_ptr = np.cumsum([0] + [len(b) for _, b, _ in polys])
     facet, status = np.zeros(row_ptr[-1], dtype=bool), np.zeros(len(polys), dtype=np.int64)
+    V, v_ptr = np.zeros((4000, nx)), np.zeros(len(polys) + 1, dtype=np.int64)
     _facets.minimal_rows_batch(np.vstack([A for A, _, _ in polys]), np.concatenate([b for _, b, _ in polys]),
-                                 row_ptr, np.array([c for _, _, c in polys]), 1e-9, 1024, facet, status)
+                               row_ptr, np.array([c for _, _, c in polys]), 1e-9, 1024, facet, status, V, v_ptr)
     for i, (A, b, c) in enumerate(polys):
         alone, alone_status = walk_facets(A, b - A @ c)
         assert status[i] == alone_status
         if alone_status == _vertices.OK:
             np.testing.assert_array_equal(facet[row_ptr[i]:row_ptr[i + 1]], alone)
+            # the vertices, as offsets from the centre, are Qhull's
+            assert_same_points(c + V[v_ptr[i]:v_ptr[i + 1]], qhull_vertices(A, b, c))
+        else:
+            assert v_ptr[i + 1] == v_ptr[i]
     assert status[5] != _vertices.OK and np.sum(status == _vertices.OK) == 11
+    # vertices that do not fit are left out, region by region
+    small, small_ptr = np.zeros((30, nx)), np.zeros(len(polys) + 1, dtype=np.int64)
+    _facets.minimal_rows_batch(np.vstack([A for A, _, _ in polys]), np.concatenate([b for _, b, _ in polys]),
+                               row_ptr, np.array([c for _, _, c in polys]), 1e-9, 1024, facet, status, small,
+                               small_ptr)
+    counts = np.diff(small_ptr)
+    assert small_ptr[-1] <= 30 and np.all((counts == 0) | (counts == np.diff(v_ptr)))
 
 
 def test_minimal_rows_of_a_cube_with_duplicated_scaled_and_weakly_redundant_rows():
