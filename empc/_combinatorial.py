@@ -3,8 +3,9 @@
 The optimal active sets of a strictly convex mpQP form a connected graph when two sets are
 neighbours if one is the other plus one constraint (Gupta, Bhartiya & Nataraj 2011).  The
 search starts from the active set at a deep interior parameter and, in waves, tests every
-neighbour not yet seen (:mod:`empc._candidates`): no facet, vertex or point across a facet is
-computed, and each candidate costs one small LP.  Pruning rules cut the candidates, each
+neighbour not yet seen (:mod:`empc._candidates`): no point across a facet is computed, each
+candidate costs one small LP, and only an output region gets its facets and vertices (one
+compiled walk).  Pruning rules cut the candidates, each
 checked against the unpruned search (``exhaustive=True``) in the tests:
 
 * **face-restricted moves**: from a full-dimensional region, add only a constraint whose slack
