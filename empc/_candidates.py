@@ -74,9 +74,6 @@ WALK_TOL = 1e-9
 WALK_MAX_DIM = 8
 #: Bases the walk may visit per region before DAQP decides its minimal rows.
 WALK_BASES = 1024
-#: Rows of vertices kept per region of a batch, on average (coupled_masses(N=10): 17 a
-#: region); a region whose vertices do not fit has its swaps unfiltered.
-VERTEX_ROOM = 64
 #: Largest radius of the Chebyshev LP (θ lies in a box of half-width ≈ 1).
 T_MAX = 4.0
 
@@ -437,8 +434,8 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     facet = np.zeros(len(b_rows), dtype=bool)
     status = np.zeros(k, dtype=np.int64)
     centres = thetas[chosen]
-    V, v_ptr = np.empty((VERTEX_ROOM * k, nt)), np.zeros(k + 1, dtype=np.int64)
-    _facets.minimal_rows_batch(A_rows, b_rows, row_ptr, centres, WALK_TOL, WALK_BASES, facet, status, V, v_ptr)
+    v_ptr = np.zeros(k + 1, dtype=np.int64)
+    V = _facets.minimal_rows_batch(A_rows, b_rows, row_ptr, centres, WALK_TOL, WALK_BASES, facet, status, v_ptr)
     A_rows, b_rows, ids = A_rows[facet], b_rows[facet], ids[facet]
     kept = np.zeros(k + 1, dtype=np.int64)
     np.cumsum(np.add.reduceat(facet, row_ptr[:-1]), out=kept[1:])

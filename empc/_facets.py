@@ -289,7 +289,7 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
 
 
 @kernel
-def minimal_rows_batch(A_rows, b_rows, row_ptr, centres, tol_rel, max_bases, facet, status, V_out, v_ptr):
+def minimal_rows_batch(A_rows, b_rows, row_ptr, centres, tol_rel, max_bases, facet, status, v_ptr):
     """:func:`minimal_rows` of many polytopes, each about its own centre, with their vertices.
 
     Parameters
@@ -307,17 +307,24 @@ def minimal_rows_batch(A_rows, b_rows, row_ptr, centres, tol_rel, max_bases, fac
         Written: whether each row is a facet of its polytope.
     status : ndarray of int64, shape (R,)
         Written: :func:`minimal_rows`'s status for each polytope.
-    V_out : ndarray, shape (cap, nx)
-        Written: the vertices of polytope ``r`` (as offsets from its centre) are
-        ``V_out[v_ptr[r]:v_ptr[r + 1]]``; none where it failed, or where they did not fit.
     v_ptr : ndarray of int64, shape (R + 1,)
-        Written.
+        Written: the vertices of polytope ``r`` are rows ``v_ptr[r]:v_ptr[r + 1]`` of the
+        array returned (none where it failed).
+
+    Returns
+    -------
+    ndarray, shape (≥ v_ptr[R], nx)
+        The vertices, as offsets from each polytope's centre: every polytope answered has all
+        of its vertices there (the array grows as needed), so what a polytope gets does not
+        depend on the others of the batch.
     """
     nx = A_rows.shape[1]
+    R = row_ptr.shape[0] - 1
     V = np.empty((max_bases, nx))
+    V_out = np.empty((max(32 * R, 1), nx))
     n_vertices = np.zeros(1, dtype=np.int64)
     v_ptr[0] = 0
-    for r in range(row_ptr.shape[0] - 1):
+    for r in range(R):
         lo, hi = row_ptr[r], row_ptr[r + 1]
         slack = np.empty(hi - lo)
         for i in range(lo, hi):
@@ -329,8 +336,11 @@ def minimal_rows_batch(A_rows, b_rows, row_ptr, centres, tol_rel, max_bases, fac
         nv = n_vertices[0]
         first = v_ptr[r]
         if first + nv > V_out.shape[0]:
-            nv = 0
+            grown = np.empty((2 * V_out.shape[0] + nv, nx))
+            grown[:first] = V_out[:first]
+            V_out = grown
         for w in range(nv):
             for k in range(nx):
                 V_out[first + w, k] = V[w, k]
         v_ptr[r + 1] = first + nv
+    return V_out

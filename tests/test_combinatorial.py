@@ -424,6 +424,34 @@ def test_the_executor_gives_the_serial_partition_of_degenerate_problems(seed, sm
     same_as_serial(parallel, serial)
 
 
+def test_a_candidates_outcome_does_not_depend_on_its_batch(small):
+    # the serial search and an executor cut the queue into different chunks: every candidate
+    # must get the same outcome (moves, swaps filtered by the region's vertices) in any
+    import time
+
+    from empc._candidates import evaluate_packed
+    from empc._combinatorial import search_regions
+    from empc._mpldp import to_mpldp
+
+    q = small("random_nx3_seed1")[0]
+    P = to_mpldp(q)
+    search = search_regions(q, P, 2e-8, 10_000, np.inf, False, False, time.perf_counter)
+    queue = search.candidates + [c + (j,) for c in search.candidates[:20] for j in range(P.m) if j not in c][:200]
+    queue = [tuple(sorted(c)) for c in queue]
+
+    def moves(size):
+        out = []
+        for start in range(0, len(queue), size):
+            out += [(o.kind, o.adds, o.drops, o.swaps) for o in evaluate_packed(P, q, queue[start:start + size],
+                                                                                2e-8, False)[0]]
+        return out
+
+    whole = moves(len(queue))
+    assert any(kind.name == "REGION" and swaps for kind, _, _, swaps in whole)
+    for size in (1, 7, 64):
+        assert moves(size) == whole
+
+
 def test_region_batches_travel_whole():
     # what a worker sends back: pickled and loaded, the same regions, read-only
     import pickle

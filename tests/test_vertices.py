@@ -286,9 +286,9 @@ def test_minimal_rows_batch_is_minimal_rows_of_each_polytope_about_its_centre():
         polys.append((A, b, c))
     row_ptr = np.cumsum([0] + [len(b) for _, b, _ in polys])
     facet, status = np.zeros(row_ptr[-1], dtype=bool), np.zeros(len(polys), dtype=np.int64)
-    V, v_ptr = np.zeros((4000, nx)), np.zeros(len(polys) + 1, dtype=np.int64)
-    _facets.minimal_rows_batch(np.vstack([A for A, _, _ in polys]), np.concatenate([b for _, b, _ in polys]),
-                               row_ptr, np.array([c for _, _, c in polys]), 1e-9, 1024, facet, status, V, v_ptr)
+    v_ptr = np.zeros(len(polys) + 1, dtype=np.int64)
+    V = _facets.minimal_rows_batch(np.vstack([A for A, _, _ in polys]), np.concatenate([b for _, b, _ in polys]),
+                                   row_ptr, np.array([c for _, _, c in polys]), 1e-9, 1024, facet, status, v_ptr)
     for i, (A, b, c) in enumerate(polys):
         alone, alone_status = walk_facets(A, b - A @ c)
         assert status[i] == alone_status
@@ -299,13 +299,16 @@ def test_minimal_rows_batch_is_minimal_rows_of_each_polytope_about_its_centre():
         else:
             assert v_ptr[i + 1] == v_ptr[i]
     assert status[5] != _vertices.OK and np.sum(status == _vertices.OK) == 11
-    # vertices that do not fit are left out, region by region
-    small, small_ptr = np.zeros((30, nx)), np.zeros(len(polys) + 1, dtype=np.int64)
-    _facets.minimal_rows_batch(np.vstack([A for A, _, _ in polys]), np.concatenate([b for _, b, _ in polys]),
-                               row_ptr, np.array([c for _, _, c in polys]), 1e-9, 1024, facet, status, small,
-                               small_ptr)
-    counts = np.diff(small_ptr)
-    assert small_ptr[-1] <= 30 and np.all((counts == 0) | (counts == np.diff(v_ptr)))
+    # one polytope of more vertices than the array's first size (32 a polytope): it grows
+    A = rng.standard_normal((60, nx))
+    A /= np.linalg.norm(A, axis=1)[:, None]
+    b = np.ones(60)
+    one_ptr = np.zeros(2, dtype=np.int64)
+    V = _facets.minimal_rows_batch(A, b, np.array([0, 60]), np.zeros((1, nx)), 1e-9, 1024, np.zeros(60, dtype=bool),
+                                   np.zeros(1, dtype=np.int64), one_ptr)
+    expected = qhull_vertices(A, b, np.zeros(nx))
+    assert len(expected) > 32
+    assert_same_points(V[:one_ptr[1]], expected)
 
 
 def test_minimal_rows_of_a_cube_with_duplicated_scaled_and_weakly_redundant_rows():
