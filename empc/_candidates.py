@@ -399,9 +399,10 @@ class Workspace:
 
 
 def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii, region_radius):
-    """The :class:`RegionRows` of the full-dimensional candidates ``chosen`` (indices into
-    ``candidates``, with the outputs of :func:`~empc._candidate.evaluate_batch`) that the walk
-    decides alone, by candidate index: their minimal rows from one compiled call
+    """The :class:`RegionRows` and the vertices (nv, nθ) of the full-dimensional candidates
+    ``chosen`` (indices into ``candidates``, with the outputs of
+    :func:`~empc._candidate.evaluate_batch`) that the walk decides alone, by candidate index:
+    their minimal rows and vertices from one compiled call
     (:func:`empc._facets.minimal_rows_batch`) about their compiled Chebyshev centres.
 
     They are what :meth:`Workspace._region` would make of them, without its Python per
