@@ -59,6 +59,31 @@ ROW_LIVE, ROW_CONSTANT, ROW_IDENTICAL = 0, 1, 2
 
 
 @kernel
+def _multiplier_laws(K, M, D, nz, active, C, alpha):
+    """The LICQ screen of ``active`` (:func:`empc._linalg._licq`, into ``C`` and ``alpha``)
+    and, where it is independent, ``X = K_AA⁻¹ D_A`` (k, nθ + 1): ``λ_A(θ) = -X [θ; 1]``.
+
+    Returns ``(pivot, from_m, X, W, inv2)``: ``pivot ≥ 0`` for a dependent set (``X`` and
+    ``W`` then empty); ``W = M_Aᵀ X`` where the factor came from ``M`` (a nearly dependent
+    set, ``from_m``), else empty; ``inv2`` as from :func:`empc._linalg._licq`.
+    """
+    nt = D.shape[1] - 1
+    k = active.shape[0]
+    pivot, from_m, Q, R, inv2 = _licq(K, M, nz, active, C, alpha)
+    if pivot >= 0:
+        return pivot, from_m, np.empty((0, nt + 1)), np.empty((0, nt + 1)), inv2
+    X = np.empty((k, nt + 1))
+    for i in range(k):
+        X[i, :] = D[active[i]]
+    if from_m:
+        W = _qr_solve(Q, R, X)  # X = K_AA⁻¹ D_A, W = M_Aᵀ X
+    else:
+        _cholesky_solve(C, X)  # X = K_AA⁻¹ D_A by two triangular solves, (k, nθ + 1)
+        W = np.zeros((0, nt + 1))
+    return pivot, from_m, X, W, inv2
+
+
+@kernel
 def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, alpha):
     """Rows of the critical set of ``active``, or the linear dependency that breaks LICQ.
 
@@ -98,17 +123,9 @@ def candidate_rows(K, M, D, d_scale, nz, active, is_active, A_lp, b_lp, flags, a
     nt = D.shape[1] - 1
     k = active.shape[0]
     C = np.zeros((k, k))
-    pivot, from_m, Q, R, inv2 = _licq(K, M, nz, active, C, alpha)
+    pivot, from_m, X, W, inv2 = _multiplier_laws(K, M, D, nz, active, C, alpha)
     if pivot >= 0:
         return DEPENDENT, pivot
-    X = np.empty((k, nt + 1))
-    for i in range(k):
-        X[i, :] = D[active[i]]
-    if from_m:
-        W = _qr_solve(Q, R, X)  # X = K_AA⁻¹ D_A, W = M_Aᵀ X
-    else:
-        _cholesky_solve(C, X)  # X = K_AA⁻¹ D_A by two triangular solves, (k, nθ + 1)
-        W = np.zeros((0, nt + 1))
     xnorm = np.empty(k)
     for i in range(k):
         v = 0.0
@@ -234,20 +251,12 @@ def dependent_moves(active, pivot, alpha, exhaustive, out):
 def _multipliers_at(K, M, D, nz, active, V, lam):
     """``λ_A(θ) = -K_AA⁻¹ D_A [θ; 1]`` of the independent set ``active`` at each row of ``V``
     (nv, nθ), into ``lam`` (k, nv): the multipliers whose rows :func:`candidate_rows` writes,
-    from the same factor.  Returns False where ``active`` is dependent."""
+    from the same factor (:func:`_multiplier_laws`).  Returns False where ``active`` is
+    dependent."""
     k, nt = active.shape[0], D.shape[1] - 1
-    C = np.zeros((k, k))
-    alpha = np.zeros(k)
-    pivot, from_m, Q, R, _ = _licq(K, M, nz, active, C, alpha)
+    pivot, _, X, _, _ = _multiplier_laws(K, M, D, nz, active, np.zeros((k, k)), np.zeros(k))
     if pivot >= 0:
         return False
-    X = np.empty((k, nt + 1))
-    for i in range(k):
-        X[i, :] = D[active[i]]
-    if from_m:
-        _qr_solve(Q, R, X)
-    else:
-        _cholesky_solve(C, X)
     for i in range(k):
         for w in range(V.shape[0]):
             v = X[i, nt]

@@ -167,11 +167,11 @@ def _feasible_set(mpqp, regions, scale, executor=None):
         futures = [executor.submit(support_bounds, A[chunk], nz, A_lp, b_lp, radius) for chunk in chunks]
         answers = list(itertools.chain.from_iterable(future.result() for future in futures))
     for f, answer in zip(todo, answers):
-        c = np.concatenate([np.zeros(nz), -A[f]])
         if answer is not None and -answer[1] <= b[f] + SUPPORT_TOL * scale:
             supports[f] = True  # DAQP's multipliers certify that the facet supports the set
         elif answer is None or abs(-answer[0] - b[f]) <= BOUNDARY_TOL * scale:
-            res = solve_lp(c, A_lp, b_lp)  # near the facet, or no answer from DAQP: certified
+            # near the facet, or no answer from DAQP: certified
+            res = solve_lp(np.concatenate([np.zeros(nz), -A[f]]), A_lp, b_lp)
             beyond = b[f] + SUPPORT_TOL * scale
             supports[f] = res.optimal and -res.fun <= beyond
             boundary[f] = supports[f] or not res.optimal or not _region_beyond(regions, A[f], beyond)
