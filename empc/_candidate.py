@@ -267,6 +267,23 @@ def _multipliers_at(K, M, D, nz, active, V, lam):
 
 
 @kernel
+def _beaten_on_facet(ratio, e, n_rows, on_facet, margin):
+    """Whether another of the first ``n_rows`` rows of ``ratio`` (rows, nv) is below row ``e``
+    by more than ``margin`` at every vertex ``w`` with ``on_facet[w]``."""
+    for f in range(n_rows):
+        if f == e:
+            continue
+        beaten = True
+        for w in range(on_facet.shape[0]):
+            if on_facet[w] and not ratio[f, w] < ratio[e, w] - margin:
+                beaten = False
+                break
+        if beaten:
+            return True
+    return False
+
+
+@kernel
 def region_swaps(K, M, D, nz, active, adds, A_lp, b_lp, is_facet, V, out_adds, out_swaps):
     """Split the adds of a full-dimensional region into adds and swaps.
 
@@ -362,21 +379,9 @@ def region_swaps(K, M, D, nz, active, adds, A_lp, b_lp, is_facet, V, out_adds, o
                     ratio[e, w] = lam[row, w] / abs(bq)
                     if on_facet[w]:
                         size = max(size, abs(ratio[e, w]))
+        margin = RATIO_MARGIN * (1.0 + size)
         for e in range(n_leaving):
-            dominated = False
-            if filtered:
-                for f in range(n_leaving):
-                    if f == e:
-                        continue
-                    beaten = True  # row f reaches zero first at every vertex of the facet
-                    for w in range(nv):
-                        if on_facet[w] and not ratio[f, w] < ratio[e, w] - RATIO_MARGIN * (1.0 + size):
-                            beaten = False
-                            break
-                    if beaten:
-                        dominated = True
-                        break
-            if not dominated:
+            if not (filtered and _beaten_on_facet(ratio, e, n_leaving, on_facet, margin)):
                 out_swaps[n_swaps, 0] = j
                 out_swaps[n_swaps, 1] = T[leaving[e]]
                 n_swaps += 1
