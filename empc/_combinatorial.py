@@ -264,6 +264,13 @@ def _collector_paused():
     collector off, best of 3 in one process), on the two-input masses 17 %.  The search makes
     no reference cycles of its own; those of other code wait until it ends.  The collector
     is global to the interpreter, so it is paused for other threads too, for that long.
+
+    Resumed plainly, the collector would walk every object made meanwhile at once, since they
+    all count as young (57–75 ms on coupled_masses(N=10)).  So they go to the oldest
+    generation first (``gc.freeze`` then ``gc.unfreeze``, which move the generations' lists
+    without walking them), where they wait for the next full collection; where the caller has
+    frozen objects of its own, which ``gc.unfreeze`` would release, the collector resumes
+    plainly.
     """
     running = gc.isenabled()
     gc.disable()
@@ -271,6 +278,9 @@ def _collector_paused():
         yield
     finally:
         if running:
+            if gc.get_freeze_count() == 0:
+                gc.freeze()
+                gc.unfreeze()
             gc.enable()
 
 

@@ -328,6 +328,29 @@ def test_progress_line(capsys, example):
     assert capsys.readouterr().err == ""
 
 
+def test_the_collector_resumes_without_walking_what_the_search_made():
+    import gc
+
+    from empc._combinatorial import _collector_paused
+
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    with _collector_paused():
+        made = [[i] for i in range(10_000)]
+    # in the oldest generation, not all young at once (a collection would walk them all)
+    oldest = {id(o) for o in gc.get_objects(generation=2)}
+    assert all(id(o) in oldest for o in made) and gc.get_count()[0] < 100
+    # a caller's frozen objects stay frozen: the collector then resumes plainly
+    del made, oldest
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        with _collector_paused():
+            made = [[i] for i in range(1_000)]
+        assert gc.get_freeze_count() == frozen and gc.isenabled()
+    finally:
+        gc.unfreeze()
+
+
 def test_the_collector_is_paused_during_the_search_only(example, monkeypatch):
     import gc
 
