@@ -98,21 +98,29 @@ class RegionBatch(NamedTuple):
             arr.setflags(write=False)
         for region in self.special.values():  # read-only again where pickling copied them
             _read_only(region)
-        sources = [row_sources[i] for i in self.sources.tolist()]
+        sources = [(row_sources[i],) for i in self.sources.tolist()]
         starts, ends = self.row_ptr.tolist(), self.entry_ptr.tolist()
-        active_sets, values, radii = self.active_sets.tolist(), self.r.tolist(), self.radii.tolist()
+        active_sets, special = self.active_sets.tolist(), self.special
+        A, b, L, l = self.A, self.b, self.L, self.l
+        new = object.__new__
         out = []
-        for i in range(len(values)):
-            if i in self.special:
-                out.append(self.special[i])
+        for i, (Z, z0, Pv, q, r, centre, radius) in enumerate(zip(
+                self.Z, self.z0, self.Pv, self.q, self.r.tolist(), self.centres, self.radii.tolist())):
+            if i in special:
+                out.append(special[i])
                 continue
             a, e = starts[i], starts[i + 1]
             j, k = ends[i], ends[i + 1]
-            out.append(Region.trusted(
-                polytope=Polytope.trusted(self.A[a:e], self.b[a:e]), active_set=tuple(active_sets[j:k]), Z=self.Z[i],
-                z0=self.z0[i], L=self.L[j:k], l=self.l[j:k], P=self.Pv[i], q=self.q[i], r=values[i],
-                interior_point=self.centres[i], radius=radii[i], facet_sources=tuple(zip(sources[a:e])),
-                degenerate=False, nu=nu))
+            # Polytope.trusted and Region.trusted without their checks and flags: every field is
+            # given, and every array is a row view of the batch's read-only arrays (N=10's 14,623
+            # regions: 0.09-0.12 s through them, 0.07 s so)
+            polytope = new(Polytope)
+            polytope.__dict__.update(A=A[a:e], b=b[a:e])
+            region = new(Region)
+            region.__dict__.update(polytope=polytope, active_set=tuple(active_sets[j:k]), Z=Z, z0=z0, L=L[j:k],
+                                   l=l[j:k], P=Pv, q=q, r=r, interior_point=centre, radius=radius,
+                                   facet_sources=tuple(sources[a:e]), degenerate=False, nu=nu)
+            out.append(region)
         return out
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import empc
-from empc import EnumerationStatus, MPQP, Polytope
+from empc import MPQP, EnumerationStatus, Polytope, Region
 from empc._candidate import region_swaps
 from empc._feasibility import chebyshev_centre
 from empc._combinatorial import solve_combinatorial
@@ -346,7 +346,7 @@ def test_the_collector_resumes_without_walking_what_the_search_made():
         frozen = gc.get_freeze_count()
         with _collector_paused():
             made = [[i] for i in range(1_000)]
-        assert gc.get_freeze_count() == frozen and gc.isenabled()
+        assert gc.get_freeze_count() == frozen and gc.isenabled() and len(made) == 1_000
     finally:
         gc.unfreeze()
 
@@ -495,6 +495,9 @@ def test_region_batches_travel_whole():
         (outcomes, batch), protocol=4))))
     assert [o.kind for o in here] == [o.kind for o in there]
     for a, b in ((a.region, b.region) for a, b in zip(here, there) if a.region is not None):
+        # made without Region.trusted's checks: exactly its fields, C-contiguous rows
+        assert vars(b).keys() == {f.name for f in fields(type(b))} and vars(b.polytope).keys() == {"A", "b"}
+        assert b.polytope.A.flags.c_contiguous and Region.trusted(**vars(b)).polytope is b.polytope
         for f in fields(type(a)):
             x, y = getattr(a, f.name), getattr(b, f.name)
             if f.name == "polytope":
