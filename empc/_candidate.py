@@ -389,6 +389,116 @@ def region_swaps(K, M, D, nz, active, adds, A_lp, b_lp, is_facet, V, out_adds, o
 
 
 @kernel
+def walk_rows(live_A, live_b, chosen, theta_A, theta_b, thetas, region_radius, walk, certified, A_rows, b_rows, ids,
+              row_ptr):
+    """The rows that the batch walk needs, gathered: of each full-dimensional candidate
+    ``chosen[i]`` (kernel rows ``live_A[c]``, ``live_b[c]``; a row with ``b ≥ FREE`` is not
+    live), its live rows and then the parameter rows (``theta_A``, ``theta_b``).
+
+    ``certified[i]`` is the smallest slack of those rows at its Chebyshev centre
+    ``thetas[c]``, and the candidate is walked (``walk[i]``) where that clears
+    ``region_radius`` and it has more rows than parameters.  The walked candidates' rows are
+    written in order to ``A_rows`` (≥ len(chosen) × (m + p), nθ), ``b_rows`` and ``ids`` (its
+    index: ``j`` for kernel row ``j``, ``m + j`` for parameter row ``j``); ``row_ptr`` (≥ k + 1)
+    gets where each starts.  Returns the number ``k`` walked.  (In numpy, the copies of the
+    batch's rows, their mask and the slacks cost a tenth of coupled_masses(N=10)'s batches.)
+    """
+    m = live_b.shape[1]
+    p = theta_b.shape[0]
+    nt = theta_A.shape[1]
+    k = 0
+    r = 0
+    for i in range(chosen.shape[0]):
+        c = chosen[i]
+        smallest = np.inf
+        start = r
+        for j in range(m + p):
+            if j < m:
+                if live_b[c, j] >= FREE:
+                    continue
+                s = live_b[c, j]
+                for d in range(nt):
+                    A_rows[r, d] = live_A[c, j, d]
+                    s -= live_A[c, j, d] * thetas[c, d]
+                b_rows[r] = live_b[c, j]
+            else:
+                s = theta_b[j - m]
+                for d in range(nt):
+                    A_rows[r, d] = theta_A[j - m, d]
+                    s -= theta_A[j - m, d] * thetas[c, d]
+                b_rows[r] = theta_b[j - m]
+            ids[r] = j
+            r += 1
+            smallest = min(smallest, s)
+        certified[i] = smallest
+        walk[i] = smallest > region_radius and r - start > nt
+        if walk[i]:
+            row_ptr[k] = start
+            k += 1
+        else:
+            r = start
+    row_ptr[k] = r
+    return k
+
+
+@kernel
+def region_moves(K, M, D, nz, flat, ptr, cands, facet_ids, facet_ptr, live_A, live_b, centres, V, v_ptr,
+                 out_drops, drop_ptr, out_adds, add_ptr, out_swaps, swap_ptr):
+    """The moves of a batch's full-dimensional regions, in one call: region ``i`` is candidate
+    ``cands[i]`` (active set ``flat[ptr[c]:ptr[c + 1]]``, kernel rows ``live_A[c]``,
+    ``live_b[c]``), with the facet rows ``facet_ids[facet_ptr[i]:facet_ptr[i + 1]]`` (a row
+    ``≥ m`` is a parameter row) and the vertices ``centres[i] + V[v_ptr[i]:v_ptr[i + 1]]``.
+
+    Its drops are its λ facets, its adds and swaps those of :func:`region_swaps` from its μ
+    facets (none where ``nz`` rows are active: every add would be dependent), each in the
+    order of its facet rows.  Writes them to ``out_drops``, ``out_adds`` (≥ the facet rows)
+    and ``out_swaps`` (≥ (nz + 1) × the facet rows, 2), region ``i``'s from
+    ``drop_ptr[i]``, ``add_ptr[i]`` and ``swap_ptr[i]`` to the next entry (each (n + 1,)).
+    A call per region cost 10-20 µs more in Python than the moves themselves.
+    """
+    m = live_b.shape[1]
+    is_active = np.zeros(m, dtype=np.bool_)
+    is_facet = np.zeros(m, dtype=np.bool_)
+    adds = np.empty(m, dtype=np.int64)
+    n_drops = 0
+    n_adds = 0
+    n_swaps = 0
+    for i in range(cands.shape[0]):
+        c = cands[i]
+        active = flat[ptr[c]:ptr[c + 1]]
+        for a in active:
+            is_active[a] = True
+        n_candidates = 0
+        for f in range(facet_ptr[i], facet_ptr[i + 1]):
+            row = facet_ids[f]
+            if row >= m:
+                continue
+            if is_active[row]:
+                out_drops[n_drops] = row
+                n_drops += 1
+            else:
+                adds[n_candidates] = row
+                n_candidates += 1
+        for a in active:
+            is_active[a] = False
+        drop_ptr[i + 1] = n_drops
+        if active.shape[0] <= nz:
+            for f in range(facet_ptr[i], facet_ptr[i + 1]):
+                if facet_ids[f] < m:
+                    is_facet[facet_ids[f]] = True
+            vertices = V[v_ptr[i]:v_ptr[i + 1]] + centres[i]
+            a_i, s_i = region_swaps(K, M, D, nz, active, adds[:n_candidates], live_A[c], live_b[c], is_facet,
+                                    vertices, out_adds[n_adds:], out_swaps[n_swaps:])
+            n_adds += a_i
+            n_swaps += s_i
+            for f in range(facet_ptr[i], facet_ptr[i + 1]):
+                if facet_ids[f] < m:
+                    is_facet[facet_ids[f]] = False
+        add_ptr[i + 1] = n_adds
+        swap_ptr[i + 1] = n_swaps
+
+
+@kernel
 def thin_moves(active, nz, flags, A_lp, b_lp, theta, has_point, exhaustive, out):
     """The moves from a lower-dimensional critical set: every drop, and some adds.
 

@@ -8,7 +8,7 @@ DAQP call, and gives each full-dimensional one its Chebyshev ball; one it cannot
 a DAQP Chebyshev LP (and cddlib's certified LP near zero radius).  A full-dimensional set also
 needs its minimal representation, which both the output region and the face-restricted moves
 need: for most, one compiled call for the batch (:func:`_walked_regions`, the rays and walk of
-:mod:`empc._facets`); for the rest :meth:`Workspace._region` (:func:`_irredundant`: the walk in
+:mod:`empc._facets`), and one more for their moves (:func:`_walked_moves`); for the rest :meth:`Workspace._region` (:func:`_irredundant`: the walk in
 up to 8-D, Qhull's dual hull where the walk fails, ``daqp.minrep`` about the centre in more
 dimensions).
 """
@@ -33,8 +33,10 @@ from ._candidate import (
     candidate_rows,
     dependent_moves,
     evaluate_batch,
+    region_moves,
     region_swaps,
     thin_moves,
+    walk_rows,
 )
 from ._critical_region import MERGE_TOL, RANK_TOL, is_independent, reaches, region_batch
 from ._hrep import chebyshev_ball, minimal_rows
@@ -305,13 +307,13 @@ class Workspace:
         key = tuple(sorted(set(active).union(identical))) if identical else active
         return self._region_outcome(active, idx, keep, self.A_lp, self.b_lp, region, key)
 
-    def _region_outcome(self, active, idx, keep, A_lp, b_lp, region, key, vertices=None):
+    def _region_outcome(self, active, idx, keep, A_lp, b_lp, region, key):
         """The :class:`Outcome` of a full-dimensional candidate whose region has the facet rows
-        ``keep`` (the candidate's kernel rows ``A_lp``, ``b_lp``) and, where known, the
-        ``vertices`` (nv, nθ): its moves are the drops of its λ facets, the adds of its μ
-        facets and the swaps of those adds that make the set dependent
-        (:func:`~empc._candidate.region_swaps`, which the vertices let filter), all moves if
-        exhaustive."""
+        ``keep`` (the candidate's kernel rows ``A_lp``, ``b_lp``): its moves are the drops of
+        its λ facets, the adds of its μ facets and the swaps of those adds that make the set
+        dependent (:func:`~empc._candidate.region_swaps`, unfiltered: no vertices here; the
+        walked regions' moves, with their vertices, come from :func:`_walked_moves`), all
+        moves if exhaustive."""
         P = self.problem
         if self.exhaustive:
             return Outcome(Kind.REGION, self._all_adds(active), active, region, key)
@@ -324,10 +326,8 @@ class Workspace:
             return Outcome(Kind.REGION, (), drops, region, key)
         adds = facets[~in_active]
         self.is_active[facets] = True  # here: whether a row is a facet of the region
-        if vertices is None:
-            vertices = self.no_vertices
-        n_adds, n_swaps = region_swaps(P.K, P.M, P.D, P.nz, idx, adds, A_lp, b_lp, self.is_active, vertices,
-                                       self.moves, self.swaps)
+        n_adds, n_swaps = region_swaps(P.K, P.M, P.D, P.nz, idx, adds, A_lp, b_lp, self.is_active,
+                                       self.no_vertices, self.moves, self.swaps)
         self.is_active[facets] = False
         return Outcome(Kind.REGION, tuple(self.moves[:n_adds].tolist()), drops, region, key,
                        swaps=tuple(map(tuple, self.swaps[:n_swaps].tolist())))
@@ -398,11 +398,25 @@ class Workspace:
         return tuple(j for j in self.everything if j not in active) if len(active) <= self.problem.nz else ()
 
 
+class Walked(NamedTuple):
+    """The regions that the batch walk decided alone (:func:`_walked_regions`): their rows by
+    candidate index, and for their moves (:func:`_walked_moves`) their candidates, facet rows
+    (region ``i``'s are ``facet_ids[facet_ptr[i]:facet_ptr[i + 1]]``), Chebyshev centres and
+    vertices about them (``V[v_ptr[i]:v_ptr[i + 1]]``), in θ."""
+
+    rows: dict
+    cands: np.ndarray  # (k,)
+    facet_ids: np.ndarray  # (facet rows,)
+    facet_ptr: np.ndarray  # (k + 1,)
+    centres: np.ndarray  # (k, nθ)
+    V: np.ndarray  # (vertices, nθ)
+    v_ptr: np.ndarray  # (k + 1,)
+
+
 def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii, region_radius):
-    """The :class:`RegionRows` and the vertices (nv, nθ) of the full-dimensional candidates
-    ``chosen`` (indices into ``candidates``, with the outputs of
-    :func:`~empc._candidate.evaluate_batch`) that the walk decides alone, by candidate index:
-    their minimal rows and vertices from one compiled call
+    """The full-dimensional candidates ``chosen`` (indices into ``candidates``, with the
+    outputs of :func:`~empc._candidate.evaluate_batch`) that the walk decides alone, as
+    :class:`Walked`: their minimal rows and vertices from one compiled call
     (:func:`empc._facets.minimal_rows_batch`) about their compiled Chebyshev centres.
 
     They are what :meth:`Workspace._region` would make of them, without its Python per
@@ -412,26 +426,22 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     the set of those whose walk failed (returned second), which it does not walk again.
     """
     nt, m, p = P.ntheta, P.m, len(P.theta_b)
+    nothing = Walked({}, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64),
+                     np.zeros((0, nt)), np.zeros((0, nt)), np.zeros(1, dtype=np.int64))
     chosen = chosen[~np.isnan(radii[chosen])]
     if not 2 <= nt <= WALK_MAX_DIM or not len(chosen):
-        return {}, set()
+        return nothing, set()
     # each candidate's live rows, then the parameter rows (as in Workspace.A_lp)
-    mask = np.concatenate([live_b[chosen] < FREE, np.ones((len(chosen), p), dtype=bool)], axis=1)
-    counts = mask.sum(axis=1)
-    slack = (live_b[chosen] - np.einsum("kij,kj->ki", live_A[chosen, :, :nt], thetas[chosen]))
-    certified = np.minimum(np.min(slack, axis=1, where=mask[:, :m], initial=np.inf),
-                           np.min(P.theta_b[None] - thetas[chosen] @ P.theta_A.T, axis=1, initial=np.inf))
-    radius = np.minimum(radii[chosen], certified)
-    walk = (certified > region_radius) & (counts > nt)
-    chosen, mask, counts, radius = chosen[walk], mask[walk], counts[walk], radius[walk]
-    k = len(chosen)
+    n = len(chosen)
+    walk, certified = np.zeros(n, dtype=bool), np.zeros(n)
+    A_rows, b_rows = np.empty((n * (m + p), nt)), np.empty(n * (m + p))
+    ids, row_ptr = np.empty(n * (m + p), dtype=np.int64), np.zeros(n + 1, dtype=np.int64)
+    k = walk_rows(live_A, live_b, chosen, P.theta_A, P.theta_b, thetas, region_radius, walk, certified, A_rows, b_rows,
+                  ids, row_ptr)
     if not k:
-        return {}, set()
-    A_rows = np.concatenate([live_A[chosen, :, :nt], np.broadcast_to(P.theta_A, (k, p, nt))], axis=1)[mask]
-    b_rows = np.concatenate([live_b[chosen], np.broadcast_to(P.theta_b, (k, p))], axis=1)[mask]
-    ids = np.nonzero(mask)[1]
-    row_ptr = np.zeros(k + 1, dtype=np.int64)
-    np.cumsum(counts, out=row_ptr[1:])
+        return nothing, set()
+    chosen, radius, row_ptr = chosen[walk], np.minimum(radii[chosen], certified)[walk], row_ptr[:k + 1]
+    A_rows, b_rows, ids = A_rows[:row_ptr[k]], b_rows[:row_ptr[k]], ids[:row_ptr[k]]
     facet = np.zeros(len(b_rows), dtype=bool)
     status = np.zeros(k, dtype=np.int64)
     centres = thetas[chosen]
@@ -440,18 +450,38 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
     A_rows, b_rows, ids = A_rows[facet], b_rows[facet], ids[facet]
     kept = np.zeros(k + 1, dtype=np.int64)
     np.cumsum(np.add.reduceat(facet, row_ptr[:-1]), out=kept[1:])
-    some_identical = np.any(flags[chosen] == ROW_IDENTICAL, axis=1).tolist()
-    chosen, radius, kept, v_ptr = chosen.tolist(), radius.tolist(), kept.tolist(), v_ptr.tolist()
-    out = {}
-    failed = {chosen[i] for i in np.flatnonzero(status != _facets.OK).tolist()}
-    for i in np.flatnonzero(status == _facets.OK).tolist():
-        c = chosen[i]
-        if some_identical[i] and not set(np.flatnonzero(flags[c] == ROW_IDENTICAL).tolist()) <= set(candidates[c]):
-            continue  # a row identically weakly active on the region: Workspace._region
-        rows = slice(kept[i], kept[i + 1])
-        out[c] = (RegionRows(A_rows[rows], b_rows[rows], ids[rows], centres[i], radius[i], ()),
-                  centres[i] + V[v_ptr[i]:v_ptr[i + 1]])
-    return out, failed
+    good = status == _facets.OK
+    failed = set(chosen[~good].tolist())
+    for i in np.flatnonzero(good & np.any(flags[chosen] == ROW_IDENTICAL, axis=1)).tolist():
+        c = chosen[i]  # a row identically weakly active on the region: Workspace._region
+        good[i] = set(np.flatnonzero(flags[c] == ROW_IDENTICAL).tolist()) <= set(candidates[c])
+    take = np.flatnonzero(good)
+    cands, radius, kept_list = chosen.tolist(), radius.tolist(), kept.tolist()
+    rows = {cands[i]: RegionRows(A_rows[kept_list[i]:kept_list[i + 1]], b_rows[kept_list[i]:kept_list[i + 1]],
+                                 ids[kept_list[i]:kept_list[i + 1]], centres[i], radius[i], ())
+            for i in take.tolist()}
+    facet_ptr, taken_v_ptr = np.zeros(len(take) + 1, dtype=np.int64), np.zeros(len(take) + 1, dtype=np.int64)
+    np.cumsum(np.diff(kept)[take], out=facet_ptr[1:])
+    np.cumsum(np.diff(v_ptr)[take], out=taken_v_ptr[1:])
+    return Walked(rows, chosen[take], ids[np.repeat(good, np.diff(kept))], facet_ptr, centres[take],
+                  V[:v_ptr[-1]][np.repeat(good, np.diff(v_ptr))], taken_v_ptr), failed
+
+
+def _walked_moves(P, walked, flat, ptr, live_A, live_b):
+    """The moves ``(adds, drops, swaps)`` (tuples) of each region of ``walked``, by candidate
+    index, from one compiled call (:func:`~empc._candidate.region_moves`; ``flat``, ``ptr``:
+    the batch's active sets, ``live_A``, ``live_b``: its kernel rows)."""
+    k, n_rows = len(walked.cands), len(walked.facet_ids)
+    drops, adds = np.empty(n_rows, dtype=np.int64), np.empty(n_rows, dtype=np.int64)
+    swaps = np.empty((n_rows * (P.nz + 1), 2), dtype=np.int64)
+    drop_ptr, add_ptr, swap_ptr = (np.zeros(k + 1, dtype=np.int64) for _ in range(3))
+    region_moves(P.K, P.M, P.D, P.nz, flat, ptr, walked.cands, walked.facet_ids, walked.facet_ptr, live_A, live_b,
+                 walked.centres, walked.V, walked.v_ptr, drops, drop_ptr, adds, add_ptr, swaps, swap_ptr)
+    drops, adds, swaps = drops.tolist(), adds.tolist(), list(map(tuple, swaps[:swap_ptr[-1]].tolist()))
+    drop_ptr, add_ptr, swap_ptr = drop_ptr.tolist(), add_ptr.tolist(), swap_ptr.tolist()
+    return {c: (tuple(adds[add_ptr[i]:add_ptr[i + 1]]), tuple(drops[drop_ptr[i]:drop_ptr[i + 1]]),
+                tuple(swaps[swap_ptr[i]:swap_ptr[i + 1]]))
+            for i, c in enumerate(walked.cands.tolist())}
 
 
 def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
@@ -495,27 +525,35 @@ def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):
                    T_MAX, exhaustive, flat, ptr, kinds, flags, thetas, radii, moves, n_adds, n_drops, live_A, live_b)
     walked, failed = _walked_regions(P, candidates, np.flatnonzero(kinds == KIND_REGION), live_A, live_b, flags,
                                      thetas, radii, region_radius)
+    moves_of = {} if exhaustive else _walked_moves(P, walked, flat, ptr, live_A, live_b)
     kinds, n_adds, n_ends = kinds.tolist(), n_adds.tolist(), (n_adds + n_drops).tolist()
-    out = []
+    out, found = [], []  # the outcomes; the regions' (active, rows), in order
     for c, active in enumerate(candidates):
         kind = kinds[c]
         if kind == KIND_INFEASIBLE:
             out.append(INFEASIBLE)
-        elif kind == KIND_DEPENDENT or kind == KIND_THIN:
+            continue
+        if kind == KIND_DEPENDENT or kind == KIND_THIN:
             row = moves[c, :n_ends[c]].tolist()
             out.append(Outcome(Kind.DEPENDENT if kind == KIND_DEPENDENT else Kind.THIN, tuple(row[:n_adds[c]]),
                                tuple(row[n_adds[c]:]), None))
-        elif c in walked:
-            rows, vertices = walked[c]
-            out.append(ws._region_outcome(active, np.array(active, dtype=np.int64), rows.row_ids, live_A[c],
-                                          live_b[c], (active, rows), active, vertices))
+            continue
+        if c in moves_of:
+            adds, drops, swaps = moves_of[c]
+            out.append(Outcome(Kind.REGION, adds, drops, None, active, swaps=swaps))
+            found.append((active, walked.rows[c]))
+            continue
+        if c in walked.rows:  # an exhaustive search: every move
+            rows = walked.rows[c]
+            outcome = ws._region_outcome(active, np.array(active, dtype=np.int64), rows.row_ids, live_A[c],
+                                         live_b[c], (active, rows), active)
         elif kind == KIND_REGION:
             ws.A_lp[:m], ws.b_lp[:m], ws.flags[:] = live_A[c], live_b[c], flags[c]
-            out.append(ws._region(active, np.array(active, dtype=np.int64), thetas[c], radii[c], c in failed))
+            outcome = ws._region(active, np.array(active, dtype=np.int64), thetas[c], radii[c], c in failed)
         else:
-            out.append(ws.test(active)._replace(by_daqp=True))
-    found = [c for c, o in enumerate(out) if o.kind is Kind.REGION]
-    batch = region_batch(P, mpqp, [out[c].region for c in found])
-    for c in found:
-        out[c] = out[c]._replace(region=None)
-    return out, batch
+            outcome = ws.test(active)._replace(by_daqp=True)
+        if outcome.kind is Kind.REGION:
+            found.append(outcome.region)
+            outcome = outcome._replace(region=None)
+        out.append(outcome)
+    return out, region_batch(P, mpqp, found)

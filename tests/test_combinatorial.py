@@ -475,6 +475,75 @@ def test_a_candidates_outcome_does_not_depend_on_its_batch(small):
         assert moves(size) == whole
 
 
+def test_the_batch_kernels_agree_with_their_numpy_and_per_region_forms(example):
+    # walk_rows against the numpy gathering it replaced; region_moves against region_swaps
+    # called region by region with the region's vertices, as the search did before
+    import time
+
+    from empc._candidate import FREE, KIND_REGION, evaluate_batch, walk_rows
+    from empc._candidates import _walked_moves, _walked_regions
+    from empc._combinatorial import search_regions
+    from empc._mpldp import to_mpldp
+
+    q = example("coupled_masses_N5")[0]
+    P = to_mpldp(q)
+    search = search_regions(q, P, 2e-8, 10_000, np.inf, False, False, time.perf_counter)
+    queue = search.candidates[:300]
+    n, m, nt, p = len(queue), P.m, P.ntheta, len(P.theta_b)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum([len(a) for a in queue], out=ptr[1:])
+    flat = np.array([j for a in queue for j in a], dtype=np.int64)
+    kinds, flags = np.empty(n, dtype=np.int8), np.empty((n, m), dtype=np.int8)
+    thetas, radii = np.zeros((n, nt)), np.full(n, np.nan)
+    moves, n_adds, n_drops = np.zeros((n, m), dtype=np.int64), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    live_A, live_b = np.zeros((n, m, nt + 1)), np.zeros((n, m))
+    evaluate_batch(P.K, P.M, P.D, P.d_scale, P.nz, P.theta_A, P.theta_b, P.lo, P.hi, 2e-8, 1e-7, 4.0, False, flat,
+                   ptr, kinds, flags, thetas, radii, moves, n_adds, n_drops, live_A, live_b)
+    chosen = np.flatnonzero(~np.isnan(radii))
+    # the numpy form
+    mask = np.concatenate([live_b[chosen] < FREE, np.ones((len(chosen), p), dtype=bool)], axis=1)
+    slack = live_b[chosen] - np.einsum("kij,kj->ki", live_A[chosen, :, :nt], thetas[chosen])
+    certified = np.minimum(np.min(slack, axis=1, where=mask[:, :m], initial=np.inf),
+                           np.min(P.theta_b[None] - thetas[chosen] @ P.theta_A.T, axis=1, initial=np.inf))
+    walk = (certified > 2e-8) & (mask.sum(axis=1) > nt)
+    k = len(chosen)
+    taken = mask & walk[:, None]
+    A_rows = np.concatenate([live_A[chosen, :, :nt], np.broadcast_to(P.theta_A, (k, p, nt))], axis=1)[taken]
+    ids = np.nonzero(taken)[1]
+    got_walk, got_certified = np.zeros(k, dtype=bool), np.zeros(k)
+    got_A, got_b = np.empty((k * (m + p), nt)), np.empty(k * (m + p))
+    got_ids, row_ptr = np.empty(k * (m + p), dtype=np.int64), np.zeros(k + 1, dtype=np.int64)
+    walked_count = walk_rows(live_A, live_b, chosen, P.theta_A, P.theta_b, thetas, 2e-8, got_walk, got_certified, got_A,
+                             got_b, got_ids, row_ptr)
+    assert walked_count == walk.sum() > 100 and np.array_equal(got_walk, walk)
+    np.testing.assert_allclose(got_certified, certified, rtol=1e-12, atol=1e-12)
+    assert np.array_equal(got_A[:row_ptr[walked_count]], A_rows) and np.array_equal(got_ids[:len(ids)], ids)
+    # region_moves against region_swaps region by region
+    regions = np.flatnonzero(kinds == KIND_REGION)
+    walked, _ = _walked_regions(P, queue, regions, live_A, live_b, flags, thetas, radii, 2e-8)
+    batch = _walked_moves(P, walked, flat, ptr, live_A, live_b)
+    is_facet = np.zeros(m, dtype=bool)
+    out_adds, out_swaps = np.zeros(m, dtype=np.int64), np.zeros((m * (P.nz + 1), 2), dtype=np.int64)
+    some_swaps = 0
+    for i, c in enumerate(walked.cands.tolist()):
+        facets = walked.facet_ids[walked.facet_ptr[i]:walked.facet_ptr[i + 1]]
+        facets = facets[facets < m]
+        active = np.array(queue[c], dtype=np.int64)
+        drops = tuple(j for j in facets.tolist() if j in queue[c])
+        adds = np.array([j for j in facets.tolist() if j not in queue[c]], dtype=np.int64)
+        if len(active) > P.nz:
+            assert batch[c] == ((), drops, ())
+            continue
+        is_facet[facets] = True
+        vertices = walked.centres[i] + walked.V[walked.v_ptr[i]:walked.v_ptr[i + 1]]
+        a, sw = region_swaps(P.K, P.M, P.D, P.nz, active, adds, live_A[c], live_b[c], is_facet, vertices, out_adds,
+                             out_swaps)
+        is_facet[facets] = False
+        assert batch[c] == (tuple(out_adds[:a].tolist()), drops, tuple(map(tuple, out_swaps[:sw].tolist())))
+        some_swaps += sw
+    assert some_swaps > 0
+
+
 def test_region_batches_travel_whole():
     # what a worker sends back: pickled and loaded, the same regions, read-only
     import pickle
