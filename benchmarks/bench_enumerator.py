@@ -15,12 +15,16 @@ empc is timed four ways on each problem:
   created once, outside the timing, and warmed up by one untimed call on the paper's problem;
   its runs alternate with the combinatorial ones, so that their ratio sees one state of the
   machine; best of the runs;
+* ``2 at once``: two serial ``solve_explicit(q)`` calls at the same time, one on each of the
+  pool's workers, in their runs' rounds too: ``2 × combinatorial / 2 at once`` is the
+  throughput two processes reach on this machine with no work shared, the ceiling of the
+  2-process speed-up (the two cores' caches, memory and neighbours on the host);
 * ``geometric``: ``solve_explicit(q, method="geometric")``, the facet walk, best of the runs,
   after the others (on coupled_masses N=10, in one process, the combinatorial runs after one
   geometric run took 2.13–2.22 s, against 1.85–1.93 s before it).
 
 A variant stops repeating once its runs have taken ``--empc-budget`` seconds in all (the
-alternating pair: twice that for both; at least one run is always made).  From the
+alternating three: three times that for all; at least one run is always made).  From the
 combinatorial run's ``Partition.stats`` the table gives the candidates tested and the cost per
 candidate (best seconds / ``stats["candidates"]``) and per region (best seconds / regions).
 
@@ -165,17 +169,34 @@ def time_empc(q, repeats, budget, **kwargs):
     return best, part
 
 
+def _regions_of_a_solve(q):
+    """The regions of ``solve_explicit(q)``: a task for a pool's worker."""
+    return len(empc.solve_explicit(q))
+
+
+def time_two_at_once(q, pool):
+    """Seconds for two serial solves of ``q`` at the same time on ``pool``'s two workers, and
+    the regions of one, or the name of the error raised."""
+    t = time.perf_counter()
+    try:
+        regions = [f.result() for f in [pool.submit(_regions_of_a_solve, q) for _ in range(2)]]
+    except Exception as exc:  # a benchmark reports a failure of the code it measures
+        return type(exc).__name__
+    return time.perf_counter() - t, regions[0]
+
+
 def time_alternating(q, repeats, budget, variants):
-    """:func:`time_empc` for each keyword set of ``variants``, their runs taken in turn (one of
-    each per round, until ``repeats`` rounds or ``budget`` seconds): one result a variant."""
+    """:func:`time_empc` for each keyword set of ``variants`` (or, for a callable, its
+    ``(seconds, result)`` of ``q``), their runs taken in turn (one of each per round, until
+    ``repeats`` rounds or ``budget`` seconds): one result a variant."""
     best = [np.inf] * len(variants)
     parts = [None] * len(variants)
     spent = 0.0
     for _ in range(repeats):
-        for i, kwargs in enumerate(variants):
+        for i, variant in enumerate(variants):
             if isinstance(parts[i], str):
                 continue
-            result = time_empc(q, 1, np.inf, **kwargs)
+            result = variant(q) if callable(variant) else time_empc(q, 1, np.inf, **variant)
             if isinstance(result, str):
                 parts[i] = result
                 continue
@@ -247,16 +268,19 @@ def main():
           "(2-process: ProcessPoolExecutor(2), created and warmed up once before all timings).  "
           "Speed-up = PPOPT's fastest run with the most regions / empc's time, same run.\n")
     print("| problem | regions: comb / geom / 2-proc | comb cold s (regions) | comb s | candidates | µs / candidate "
-          "| ms / region | geom s | 2-proc s | parallel speed-up | PPOPT fastest (algorithm, LP/QP) "
-          "| PPOPT regions | PPOPT s | speed-up comb | speed-up geom | speed-up 2-proc |")
-    print("|" + "---|" * 16, flush=True)
+          "| ms / region | geom s | 2-proc s | parallel speed-up | 2 at once s (throughput) "
+          "| PPOPT fastest (algorithm, LP/QP) | PPOPT regions | PPOPT s | speed-up comb | speed-up geom "
+          "| speed-up 2-proc |")
+    print("|" + "---|" * 17, flush=True)
     try:
         for name in names:
             q = PROBLEMS[name]().to_mpqp()
             cold = time_cold(name)
             # serial and 2-process runs alternate, so that their ratio sees one state of the
             # machine; the geometric walk after both (its large partition slowed later runs)
-            comb, par = time_alternating(q, args.repeats, 2 * args.empc_budget, [{}, dict(executor=pool)])
+            time_two_at_once(q, pool)  # warm-up: the workers load the serial path's kernels
+            comb, par, pair = time_alternating(q, args.repeats, 3 * args.empc_budget,
+                                               [{}, dict(executor=pool), lambda q: time_two_at_once(q, pool)])
             geom = time_empc(q, args.repeats, args.empc_budget, method="geometric")
             if isinstance(comb, tuple):
                 cand = comb[1].stats.get("candidates", 0)
@@ -265,10 +289,11 @@ def main():
             else:
                 per = "– | – | –"
             speedup = _ratio(comb[0], par) if isinstance(comb, tuple) else "–"
+            ceiling = _ratio(2 * comb[0], pair) if isinstance(comb, tuple) else "–"
             results, timed_out, skipped = ppopt_peer(name, algorithms, args.timeout, args.ppopt_budget)
             cold_n = f" ({cold[1]})" if isinstance(cold, tuple) else ""
             head = (f"| {name} | {_n(comb)} / {_n(geom)} / {_n(par)} | {_s(cold)}{cold_n} | {_s(comb)} | {per} "
-                    f"| {_s(geom)} | {_s(par)} | {speedup}")
+                    f"| {_s(geom)} | {_s(par)} | {speedup} | {_s(pair)} ({ceiling})")
             if results:
                 # the peer is the fastest run among those that found the most regions: some of
                 # PPOPT's parallel variants return incomplete partitions quickly
@@ -289,7 +314,7 @@ def main():
                     f"{a} ({b:.0f} s)" for a, b in sorted(timed_out.items())))
             if skipped:
                 parts.append(f"skipped (budget {args.ppopt_budget:.0f} s spent): {', '.join(skipped)}")
-            print(f"|  ↳ all PPOPT runs | {'; '.join(parts)} |" + " |" * 14, flush=True)
+            print(f"|  ↳ all PPOPT runs | {'; '.join(parts)} |" + " |" * 15, flush=True)
     finally:
         pool.shutdown()
 
