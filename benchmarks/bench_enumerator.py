@@ -15,16 +15,17 @@ empc is timed four ways on each problem:
   created once, outside the timing, and warmed up by one untimed call on the paper's problem;
   its runs alternate with the combinatorial ones, so that their ratio sees one state of the
   machine; best of the runs;
-* ``2 at once``: two serial ``solve_explicit(q)`` calls at the same time, one on each of the
-  pool's workers, in their runs' rounds too: ``2 × combinatorial / 2 at once`` is the
-  throughput two processes reach on this machine with no work shared, the ceiling of the
-  2-process speed-up (the two cores' caches, memory and neighbours on the host);
+* ``1 in a worker`` and ``2 at once``: one serial ``solve_explicit(q)`` on one of the pool's
+  workers, and two at the same time, one on each, in the same rounds: ``2 × 1 in a worker / 2
+  at once`` is the throughput two processes reach on this machine with no work shared, the
+  ceiling of the 2-process speed-up (the two cores share caches, memory and the host's other
+  tenants);
 * ``geometric``: ``solve_explicit(q, method="geometric")``, the facet walk, best of the runs,
   after the others (on coupled_masses N=10, in one process, the combinatorial runs after one
   geometric run took 2.13–2.22 s, against 1.85–1.93 s before it).
 
 A variant stops repeating once its runs have taken ``--empc-budget`` seconds in all (the
-alternating three: three times that for all; at least one run is always made).  From the
+alternating four: four times that for all; at least one run is always made).  From the
 combinatorial run's ``Partition.stats`` the table gives the candidates tested and the cost per
 candidate (best seconds / ``stats["candidates"]``) and per region (best seconds / regions).
 
@@ -174,12 +175,12 @@ def _regions_of_a_solve(q):
     return len(empc.solve_explicit(q))
 
 
-def time_two_at_once(q, pool):
-    """Seconds for two serial solves of ``q`` at the same time on ``pool``'s two workers, and
-    the regions of one, or the name of the error raised."""
+def time_on_workers(q, pool, n):
+    """Seconds for ``n`` serial solves of ``q`` at the same time on ``pool``'s workers, and the
+    regions of one, or the name of the error raised."""
     t = time.perf_counter()
     try:
-        regions = [f.result() for f in [pool.submit(_regions_of_a_solve, q) for _ in range(2)]]
+        regions = [f.result() for f in [pool.submit(_regions_of_a_solve, q) for _ in range(n)]]
     except Exception as exc:  # a benchmark reports a failure of the code it measures
         return type(exc).__name__
     return time.perf_counter() - t, regions[0]
@@ -268,7 +269,7 @@ def main():
           "(2-process: ProcessPoolExecutor(2), created and warmed up once before all timings).  "
           "Speed-up = PPOPT's fastest run with the most regions / empc's time, same run.\n")
     print("| problem | regions: comb / geom / 2-proc | comb cold s (regions) | comb s | candidates | µs / candidate "
-          "| ms / region | geom s | 2-proc s | parallel speed-up | 2 at once s (throughput) "
+          "| ms / region | geom s | 2-proc s | parallel speed-up | 1 in a worker s / 2 at once s (throughput) "
           "| PPOPT fastest (algorithm, LP/QP) | PPOPT regions | PPOPT s | speed-up comb | speed-up geom "
           "| speed-up 2-proc |")
     print("|" + "---|" * 17, flush=True)
@@ -278,9 +279,10 @@ def main():
             cold = time_cold(name)
             # serial and 2-process runs alternate, so that their ratio sees one state of the
             # machine; the geometric walk after both (its large partition slowed later runs)
-            time_two_at_once(q, pool)  # warm-up: the workers load the serial path's kernels
-            comb, par, pair = time_alternating(q, args.repeats, 3 * args.empc_budget,
-                                               [{}, dict(executor=pool), lambda q: time_two_at_once(q, pool)])
+            time_on_workers(q, pool, 2)  # warm-up: the workers load the serial path's kernels
+            comb, par, one, pair = time_alternating(
+                q, args.repeats, 4 * args.empc_budget,
+                [{}, dict(executor=pool), lambda q: time_on_workers(q, pool, 1), lambda q: time_on_workers(q, pool, 2)])
             geom = time_empc(q, args.repeats, args.empc_budget, method="geometric")
             if isinstance(comb, tuple):
                 cand = comb[1].stats.get("candidates", 0)
@@ -289,11 +291,11 @@ def main():
             else:
                 per = "– | – | –"
             speedup = _ratio(comb[0], par) if isinstance(comb, tuple) else "–"
-            ceiling = _ratio(2 * comb[0], pair) if isinstance(comb, tuple) else "–"
+            ceiling = _ratio(2 * one[0], pair) if isinstance(one, tuple) else "–"
             results, timed_out, skipped = ppopt_peer(name, algorithms, args.timeout, args.ppopt_budget)
             cold_n = f" ({cold[1]})" if isinstance(cold, tuple) else ""
             head = (f"| {name} | {_n(comb)} / {_n(geom)} / {_n(par)} | {_s(cold)}{cold_n} | {_s(comb)} | {per} "
-                    f"| {_s(geom)} | {_s(par)} | {speedup} | {_s(pair)} ({ceiling})")
+                    f"| {_s(geom)} | {_s(par)} | {speedup} | {_s(one)} / {_s(pair)} ({ceiling})")
             if results:
                 # the peer is the fastest run among those that found the most regions: some of
                 # PPOPT's parallel variants return incomplete partitions quickly
