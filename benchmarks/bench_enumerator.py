@@ -264,9 +264,10 @@ def main():
     empc.solve_explicit(paper)  # warm-up: numba loads its cache in this process
     pool = concurrent.futures.ProcessPoolExecutor(2)
     empc.solve_explicit(paper, executor=pool)  # warm-up: the workers start (and load numba)
-    print("empc: cold = first call in a fresh interpreter; combinatorial, geometric and 2-process = best of "
-          f"up to {args.repeats} runs ({args.empc_budget:.0f} s per variant) after untimed warm-up calls "
-          "(2-process: ProcessPoolExecutor(2), created and warmed up once before all timings).  "
+    print("empc: cold = first call in a fresh interpreter; combinatorial, geometric, 2-process, 1 in a worker and "
+          f"2 at once = best of up to {args.repeats} runs ({args.empc_budget:.0f} s per variant) after untimed "
+          "warm-up calls (2-process: ProcessPoolExecutor(2), created and warmed up once before all timings; 1 in a "
+          "worker and 2 at once: serial solves on its workers).  "
           "Speed-up = PPOPT's fastest run with the most regions / empc's time, same run.\n")
     print("| problem | regions: comb / geom / 2-proc | comb cold s (regions) | comb s | candidates | µs / candidate "
           "| ms / region | geom s | 2-proc s | parallel speed-up | 1 in a worker s / 2 at once s (throughput) "
