@@ -8,9 +8,9 @@ DAQP call, and gives each full-dimensional one its Chebyshev ball; one it cannot
 a DAQP Chebyshev LP (and cddlib's certified LP near zero radius).  A full-dimensional set also
 needs its minimal representation, which both the output region and the face-restricted moves
 need: for most, one compiled call for the batch (:func:`_walked_regions`, the rays and walk of
-:mod:`empc._facets`), and one more for their moves (:func:`_walked_moves`); for the rest :meth:`Workspace._region` (:func:`_irredundant`: the walk in
-up to 8-D, Qhull's dual hull where the walk fails, ``daqp.minrep`` about the centre in more
-dimensions).
+:mod:`empc._facets`), and one more for their moves (:func:`_walked_moves`); for the rest
+:meth:`Workspace._region` (:func:`_irredundant`: the walk in up to 8-D, Qhull's dual hull
+where the walk fails, ``daqp.minrep`` about the centre in more dimensions).
 """
 
 import enum

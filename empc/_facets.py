@@ -20,13 +20,18 @@ algorithm for finding all vertices of convex polyhedral sets", J. SIAM 9(1), 196
 import numpy as np
 
 from ._jit import kernel
-from ._vertices import _GOLDEN, BAD_ROWS, MAX_ROWS, OK, PARALLEL, UNBOUNDED, _walk, _workspace
+from ._vertices import _GOLDEN, BAD_ROWS, ILL_CONDITIONED, MAX_ROWS, OK, PARALLEL, UNBOUNDED, _walk, _workspace
 
 
 #: Rows hit by a ray within this fraction of the first hit's distance tie with it.
 TIE = 1e-9
 #: Directions tried to start (at least ``nx + 1`` facets) and to get past a tie, per ray.
 MAX_TRIES = 64
+#: Walks of a polytope that may fail on an ill-conditioned basis before it fails: after each,
+#: the ray towards that basis' point finds a facet.  On coupled_masses(N=10) 208 of its 14,623
+#: regions failed at the first walk (164 of them on the facets the axis rays found), and 32 so;
+#: on random_mpc(0, nx=6, N=3) 379 of 4,514, and 26 so.
+MAX_RETRIES = 8
 
 
 @kernel
@@ -119,8 +124,11 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
     the vertices of ``P_S = {A_S x ≤ b_S}``, which contains the polytope; a row that no vertex
     violates (beyond the tolerance) is redundant, since ``P_S`` is their convex hull, and the
     ray towards a vertex that violates some row meets a row outside ``S`` first, a new facet.
-    Where ``P_S`` is unbounded the ray along its unbounded edge does the same.  Each round adds
-    a facet, so at most ``min(m, MAX_ROWS)`` rounds; when no vertex violates a row,
+    Where ``P_S`` is unbounded the ray along its unbounded edge does the same, and where the
+    walk meets a basis too ill-conditioned to trust (mostly a far corner of ``P_S``, where nearly
+    parallel facets of ``S`` meet, which a facet not yet found cuts off) the ray towards that
+    basis' point, up to :data:`MAX_RETRIES` times.  Each round adds a facet, so at most
+    ``min(m, MAX_ROWS)`` rounds; when no vertex violates a row,
     ``P_S`` is the polytope and ``S`` its facets.  Rows that are the same hyperplane as a facet
     count as facets too (``daqp.minrep`` keeps them as well; the caller merges them).
 
@@ -225,6 +233,7 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
     origin = np.zeros(nx)
     nv = 0
     added = np.empty(MAX_ROWS, dtype=np.int64)
+    retries = 0
     for _ in range(MAX_ROWS):
         for q in range(n_S):
             for k in range(nx):
@@ -236,6 +245,18 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
             hit = _shoot(A, b, m, d, in_S, tol)  # d: P_S's unbounded edge, which the polytope stops
             if hit < 0:
                 return BAD_ROWS
+            added[0] = hit
+            n_added = 1
+        elif nv == ILL_CONDITIONED and retries < MAX_RETRIES:
+            # d: the point of P_S's ill-conditioned basis; where the ray towards it meets no
+            # row outside S first (the polytope's own corner), the walk's failure stands
+            retries += 1
+            finite = True
+            for k in range(nx):
+                finite = finite and np.isfinite(d[k])
+            hit = _shoot_near(A, b, m, d, in_S, tol, e, d_try) if finite else -1
+            if hit < 0:
+                return nv
             added[0] = hit
             n_added = 1
         elif nv < 0:

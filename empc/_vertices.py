@@ -264,7 +264,8 @@ def _workspace(max_bases, rows, nx):
 def _walk(A_in, b_in, m, c, tol_rel, max_bases, work, V, ray):
     """Vertices of one region into ``V`` (max_bases, nx) (returns their count, or a negative
     status), with the buffers ``work`` of :func:`_workspace`.  On ``UNBOUNDED``, ``ray`` (nx,)
-    holds the direction of the edge that no row stops."""
+    holds the direction of the edge that no row stops; on ``ILL_CONDITIONED``, the point of the
+    ill-conditioned basis, as far as its inverse gives it (not refined)."""
     A, b, bases, masks, slots, table, shift, M, invs, depth, back, Ts, res, s, cand, V_mask, V_degenerate = work
     nx = A_in.shape[1]
     if m > MAX_ROWS or m < nx + 1:
@@ -322,6 +323,11 @@ def _walk(A_in, b_in, m, c, tol_rel, max_bases, work, V, ray):
             condition = _condition(A, basis, nx, inv)
         if condition > MAX_CONDITION:
             status = ILL_CONDITIONED
+            for k in range(nx):  # its point, for the caller: a facet not yet found may cut it off
+                acc = 0.0
+                for q in range(nx):
+                    acc += inv[k, q] * b[basis[q]]
+                ray[k] = acc
             break
         # v = inv b_B and one step of iterative refinement, for an inverse updated by pivots
         for k in range(nx):

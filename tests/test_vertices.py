@@ -15,6 +15,11 @@ from empc.lookup import _walked_vertices, region_vertices
 #: The first region of degenerate fuzz problems small_feasible_set_mpqp(2) (6-D, 28 rows, 521
 #: vertices) and (0) (8-D, 22 rows, 824 vertices), on which the first lookup never ended (issue 15).
 ISSUE_15 = Path(__file__).parent / "data" / "walk_issue15_regions.npz"
+#: Regions of coupled_masses(N=10) (4-D, 50 rows) and random_mpc(0, nx=6, N=3) (6-D, 54 rows),
+#: shifted to their Chebyshev centres, whose first walk over the facets found by the axis rays
+#: met an ill-conditioned basis: their minimal rows came from Qhull until the ray towards that
+#: basis' point found the facet that cuts it off (session 14).
+ILL_CONDITIONED_FIRST_WALK = Path(__file__).parent / "data" / "walk_ill_conditioned_regions.npz"
 
 # one xdist worker runs the modules that share conftest's solved problems (pyproject.toml)
 pytestmark = pytest.mark.xdist_group("solved_problems")
@@ -268,6 +273,15 @@ def test_minimal_rows_are_the_facets_an_lp_finds(nx):
         facet, status = walk_facets(A, b)
         assert status == _vertices.OK
         np.testing.assert_array_equal(facet, lp_facets(A, b))
+
+
+@pytest.mark.parametrize("nx", [4, 6])
+def test_minimal_rows_get_past_an_ill_conditioned_corner_of_the_facets_found_so_far(nx):
+    data = np.load(ILL_CONDITIONED_FIRST_WALK)
+    A, b = data[f"A_{nx}"], data[f"b_{nx}"]
+    facet, status = walk_facets(A, b)
+    assert status == _vertices.OK  # ILL_CONDITIONED without the ray towards the corner
+    np.testing.assert_array_equal(facet, lp_facets(A, b, tol=1e-9))
 
 
 def test_minimal_rows_batch_is_minimal_rows_of_each_polytope_about_its_centre():
