@@ -34,7 +34,6 @@ from ._candidate import (
     dependent_moves,
     evaluate_batch,
     region_moves,
-    region_swaps,
     thin_moves,
     walk_rows,
 )
@@ -198,7 +197,6 @@ class Workspace:
         self.alpha = np.zeros(m)
         self.is_active = np.zeros(m, dtype=bool)
         self.moves = np.zeros(m, dtype=np.int64)
-        self.swaps = np.zeros((m * (problem.nz + 1), 2), dtype=np.int64)
         self.everything = tuple(range(m))
         self.no_vertices = np.zeros((0, nt))
 
@@ -311,26 +309,17 @@ class Workspace:
         """The :class:`Outcome` of a full-dimensional candidate whose region has the facet rows
         ``keep`` (the candidate's kernel rows ``A_lp``, ``b_lp``): its moves are the drops of
         its λ facets, the adds of its μ facets and the swaps of those adds that make the set
-        dependent (:func:`~empc._candidate.region_swaps`, unfiltered: no vertices here; the
-        walked regions' moves, with their vertices, come from :func:`_walked_moves`), all
-        moves if exhaustive."""
+        dependent, from the batch's kernel (:func:`_walked_moves`) for this one region, without
+        vertices (so its swaps are not filtered), all moves if exhaustive."""
         P = self.problem
         if self.exhaustive:
             return Outcome(Kind.REGION, self._all_adds(active), active, region, key)
-        facets = keep[keep < P.m]
-        self.is_active[idx] = True
-        in_active = self.is_active[facets]
-        self.is_active[idx] = False
-        drops = tuple(facets[in_active].tolist())
-        if len(active) > P.nz:
-            return Outcome(Kind.REGION, (), drops, region, key)
-        adds = facets[~in_active]
-        self.is_active[facets] = True  # here: whether a row is a facet of the region
-        n_adds, n_swaps = region_swaps(P.K, P.M, P.D, P.nz, idx, adds, A_lp, b_lp, self.is_active,
-                                       self.no_vertices, self.moves, self.swaps)
-        self.is_active[facets] = False
-        return Outcome(Kind.REGION, tuple(self.moves[:n_adds].tolist()), drops, region, key,
-                       swaps=tuple(map(tuple, self.swaps[:n_swaps].tolist())))
+        one = Walked({}, np.zeros(1, dtype=np.int64), np.asarray(keep, dtype=np.int64),
+                     np.array([0, len(keep)], dtype=np.int64), np.zeros((1, P.ntheta)), self.no_vertices,
+                     np.zeros(2, dtype=np.int64))
+        adds, drops, swaps = _walked_moves(P, one, idx, np.array([0, len(idx)], dtype=np.int64), A_lp[None, :P.m],
+                                           b_lp[None, :P.m])[0]
+        return Outcome(Kind.REGION, adds, drops, region, key, swaps=swaps)
 
     def _union_of_bases(self, T, rows):
         """The region where the dependent set ``T`` is active: the union of its bases' parts.
