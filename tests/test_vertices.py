@@ -243,12 +243,15 @@ def test_a_region_past_the_work_bound_goes_to_qhull_behind_one_that_fills_the_bu
 
 def lp_facets(A, b, tol=1e-7):
     """Facets by LPs: row ``j`` is one when ``max a_j x`` over the other rows exceeds ``b_j``
-    (HiGHS; a reference independent of the walk)."""
+    (HiGHS; a reference independent of the walk).  With its default primal feasibility
+    tolerance (1e-7) HiGHS reached 0.0028 past a redundant row of a coupled_masses(N=10) region
+    by violating another row by 9e-8; with 1e-10, as cddlib, it found the row 0.0025 inside."""
     from scipy.optimize import linprog
     out = np.zeros(len(b), dtype=bool)
     for j in range(len(b)):
         others = np.delete(np.arange(len(b)), j)
-        res = linprog(-A[j], A_ub=A[others], b_ub=b[others], bounds=[(None, None)] * A.shape[1], method="highs")
+        res = linprog(-A[j], A_ub=A[others], b_ub=b[others], bounds=[(None, None)] * A.shape[1], method="highs",
+                      options=dict(primal_feasibility_tolerance=1e-10))
         out[j] = res.status == 3 or (res.status == 0 and -res.fun - b[j] > tol * np.linalg.norm(A[j]))
     return out
 
