@@ -251,10 +251,7 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
             # d: the point of P_S's ill-conditioned basis; where the ray towards it meets no
             # row outside S first (the polytope's own corner), the walk's failure stands
             retries += 1
-            finite = True
-            for k in range(nx):
-                finite = finite and np.isfinite(d[k])
-            hit = _shoot_near(A, b, m, d, in_S, tol, e, d_try) if finite else -1
+            hit = _shoot_near(A, b, m, d, in_S, tol, e, d_try) if np.all(np.isfinite(d)) else -1
             if hit < 0:
                 return nv
             added[0] = hit
