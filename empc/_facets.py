@@ -113,6 +113,72 @@ def _shoot_near(A, b, m, d, in_S, tol, e, d_try):
 
 
 @kernel
+def _axis_hits(A, b, m, tol, hits):
+    """:func:`_shoot` along each axis both ways, ``hits[2 k]`` along ``+e_k`` and ``hits[2 k + 1]``
+    along ``-e_k`` (without the ``-3`` of a row of ``S``): two passes over the rows for all
+    ``2 nx`` rays instead of two for each.  Bitwise the same answers: along ``±e_k`` the rate
+    ``a·d`` is ``±A[i, k]`` exactly."""
+    nx = A.shape[1]
+    t_best = np.full(2 * nx, np.inf)
+    hits[:] = -1
+    for i in range(m):
+        for k in range(nx):
+            a = A[i, k]
+            if a > PARALLEL:
+                t = b[i] / a
+                if t < t_best[2 * k]:
+                    t_best[2 * k], hits[2 * k] = t, i
+            elif -a > PARALLEL:
+                t = b[i] / -a
+                if t < t_best[2 * k + 1]:
+                    t_best[2 * k + 1], hits[2 * k + 1] = t, i
+    for i in range(m):
+        for r in range(2 * nx):
+            hit = hits[r]
+            if hit < 0 or i == hit:
+                continue
+            a = A[i, r // 2] if r % 2 == 0 else -A[i, r // 2]
+            if a > PARALLEL and b[i] <= t_best[r] * (1.0 + TIE) * a and not _same_row(A, b, i, hit, tol):
+                hits[r] = -2
+
+
+@kernel
+def _keep_near(A, b, m, in_S, S, n_S, orig, V, nv, tol):
+    """Move the rows that ``P_S`` (vertices ``V[:nv]``, about the origin) may reach to the front
+    of the unit rows ``A[:m]``, ``b[:m]``, in order, with the rows of ``S`` (``in_S``, and
+    ``S[:n_S]`` renumbered; ``orig``, each row's index in the input); returns their count.
+
+    A unit row with ``b_i`` beyond the largest ``‖v‖`` is met by no point of ``P_S``, nor of any
+    smaller ``P_S`` or of the polytope, nor by any ray from the origin before a row of theirs,
+    so neither the vertex test nor the rays need it again; the margin covers rounding and the
+    ties of :data:`TIE`.  Rows the same hyperplane as a facet are near, as the facet is.
+    Bitwise the same answers, a fifth faster on coupled_masses(N=10), whose regions have 100
+    rows of which 8.3 are facets.
+    """
+    nx = A.shape[1]
+    reach = 0.0
+    for w in range(nv):
+        r2 = 0.0
+        for k in range(nx):
+            r2 += V[w, k] * V[w, k]
+        reach = max(reach, r2)
+    bound = np.sqrt(reach) * (1.0 + 1e3 * TIE) + 2.0 * tol
+    position = np.empty(m, dtype=np.int64)
+    n = 0
+    for i in range(m):
+        if in_S[i] or b[i] <= bound:
+            if n != i:
+                for k in range(nx):
+                    A[n, k] = A[i, k]
+                b[n], in_S[n], orig[n] = b[i], in_S[i], orig[i]
+            position[i] = n
+            n += 1
+    for q in range(n_S):
+        S[q] = position[S[q]]
+    return n
+
+
+@kernel
 def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
     """The facets of a bounded polytope ``{x : A x ≤ b}`` that holds the origin strictly inside,
     found by rays from the origin and by the walk of :mod:`empc._vertices` over the facets
@@ -127,7 +193,8 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
     Where ``P_S`` is unbounded the ray along its unbounded edge does the same, and where the
     walk meets a basis too ill-conditioned to trust (mostly a far corner of ``P_S``, where nearly
     parallel facets of ``S`` meet, which a facet not yet found cuts off) the ray towards that
-    basis' point, up to :data:`MAX_RETRIES` times.  Each round adds a facet, so at most
+    basis' point, up to :data:`MAX_RETRIES` times.  Once a walk has bounded ``P_S``, the rows
+    beyond its farthest vertex leave the search (:func:`_keep_near`).  Each round adds a facet, so at most
     ``min(m, MAX_ROWS)`` rounds; when no vertex violates a row,
     ``P_S`` is the polytope and ``S`` its facets.  Rows that are the same hyperplane as a facet
     count as facets too (``daqp.minrep`` keeps them as well; the caller merges them).
@@ -183,11 +250,14 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
         scale = max(scale, b[i])
     tol = tol_rel * scale
     in_S = np.zeros(m, dtype=np.bool_)
+    orig = np.arange(m)  # rows move to the front as the others fall out of reach
     S = np.empty(MAX_ROWS, dtype=np.int64)
     n_S = 0
     d = np.empty(nx)
     e = np.empty(nx)
     d_try = np.empty(nx)
+    axis = np.empty(2 * nx, dtype=np.int64)
+    _axis_hits(A, b, m, tol, axis)
     # the start: rays along the axes; then, while S has at most nx rows (P_S is unbounded),
     # along a direction that no row of S stops: one where they do not change, or A_S d = -1
     # (pseudo-random directions while every ray so far met a lower face)
@@ -216,7 +286,10 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
                 y = np.linalg.solve(A_start, -np.ones(n_S))
                 for k in range(nx):
                     d[k] = y[k]
-        hit = _shoot(A, b, m, d, in_S, tol) if attempt < 2 * nx else _shoot_near(A, b, m, d, in_S, tol, e, d_try)
+        if attempt < 2 * nx:
+            hit = -3 if axis[attempt] >= 0 and in_S[axis[attempt]] else axis[attempt]
+        else:
+            hit = _shoot_near(A, b, m, d, in_S, tol, e, d_try)
         if hit == -1:
             return BAD_ROWS  # unbounded
         if hit >= 0:
@@ -259,6 +332,7 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
         elif nv < 0:
             return nv
         else:
+            m = _keep_near(A, b, m, in_S, S, n_S, orig, V, nv, tol)
             for w in range(nv):
                 worst = tol
                 for i in range(m):
@@ -296,11 +370,11 @@ def minimal_rows(A_in, b_in, tol_rel, max_bases, facet, V, n_vertices):
         return BAD_ROWS
     for i in range(m):
         if in_S[i]:
-            facet[i] = True
+            facet[orig[i]] = True
             continue
         for q in range(n_S):
             if _same_row(A, b, i, S[q], tol):
-                facet[i] = True
+                facet[orig[i]] = True
                 break
     n_vertices[0] = nv
     return OK

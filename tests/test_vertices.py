@@ -338,6 +338,24 @@ def test_minimal_rows_of_a_cube_with_duplicated_scaled_and_weakly_redundant_rows
     np.testing.assert_array_equal(facet, [True] * 6 + [True, True, False, False])
 
 
+def test_minimal_rows_with_rows_out_of_reach_before_between_and_after_the_facets():
+    """Once a walk bounds ``P_S``, the rows beyond its farthest vertex leave the search
+    (``_keep_near``) and the others move forward: the facets, a facet's duplicate behind far
+    rows, a row just beyond a vertex and one just cutting it keep their own places."""
+    rng = np.random.default_rng(3)
+    far = rng.standard_normal((40, 3))
+    far_b = np.linalg.norm(far, axis=1) * rng.uniform(1.8, 50.0, 40)  # beyond √3, the cube's reach
+    A = np.vstack([far[:15], np.eye(3), far[15:30], -np.eye(3), far[30:], [[2.0, 0, 0]], [[1, 1, 1]], [[1, 1, 1]]])
+    b = np.concatenate([far_b[:15], np.ones(3), far_b[15:30], np.ones(3), far_b[30:], [2.0], [3.0 + 1e-6],
+                        [3.0 - 1e-6]])
+    facet, status = walk_facets(A, b)
+    assert status == _vertices.OK
+    expected = np.zeros(len(b), dtype=bool)
+    expected[15:18] = expected[33:36] = True  # the cube
+    expected[-3] = expected[-1] = True  # the duplicate of x ≤ 1; the row cutting a corner off
+    np.testing.assert_array_equal(facet, expected)
+
+
 def test_minimal_rows_from_a_simplex_whose_axis_rays_find_too_few_facets():
     """The rays along the axes meet only some facets of a long simplex: the start then aims
     where no facet found so far stops a ray."""
