@@ -136,7 +136,9 @@ def _feasible_set(mpqp, regions, scale, executor=None):
     :func:`empc._hrep.minimal_rows`: a row within :data:`TWIN_TOL` of another one, and a row
     kept without support.  On random_mpc(0, nx=6, N=3), whose feasible set has 1,073 facets
     and where Qhull fails, the whole feasible set took 0.85 s with every row tested and takes
-    0.30 s so (process time, best of 3, in one process).  Where Qhull decides, it decides
+    0.30 s so (process time, best of 3, in one process; 0.63–0.99 s in a slow spell of session
+    15, of which 0.10–0.16 s Qhull's failure and 0.31 s the LPs of 23 near-twin rows, which
+    decide at about 1e-8: ``benchmarks/RESULTS.md``).  Where Qhull decides, it decides
     every row, to rounding: the LPs, with their tolerance, had dropped a row within 2.6e-9 of
     two others from degenerate fuzz seed 1325, whose domain then reached 3.6e-9 beyond the
     feasible set.
