@@ -45,7 +45,7 @@ import numpy as np
 from . import _daqp
 from ._candidates import Kind, evaluate
 from ._critical_region import reaches
-from ._hrep import minimal_rows, near_rows, quantize, quantized_unique, row_hashes
+from ._hrep import minimal_rows, quantize, quantized_unique, row_hashes, twin_groups
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError, SolverError, UnboundedError
 from .partition import EnumerationStatus, FacetKind, Partition
@@ -134,14 +134,18 @@ def _feasible_set(mpqp, regions, scale, executor=None):
     region's facet, of dimension ``n - 1``, lies in it), so where Qhull cannot decide the
     rows, only the other rows kept go through the redundancy LPs of
     :func:`empc._hrep.minimal_rows`: a row within :data:`TWIN_TOL` of another one, and a row
-    kept without support.  On random_mpc(0, nx=6, N=3), whose feasible set has 1,073 facets
-    and where Qhull fails, the whole feasible set took 0.85 s with every row tested and takes
-    0.30 s so (process time, best of 3, in one process; 0.63–0.99 s in a slow spell of session
-    15, of which 0.10–0.16 s Qhull's failure and 0.31 s the LPs of 23 near-twin rows, which
-    decide at about 1e-8: ``benchmarks/RESULTS.md``).  Where Qhull decides, it decides
-    every row, to rounding: the LPs, with their tolerance, had dropped a row within 2.6e-9 of
-    two others from degenerate fuzz seed 1325, whose domain then reached 3.6e-9 beyond the
-    feasible set.
+    kept without support.  The LPs go by groups of near twins (:func:`empc._hrep.twin_groups`),
+    the rows that can be redundant through each other, each group against all other rows,
+    and are taken in as one sequence of LPs would (a row whose proof used a row another group
+    dropped is tested again); on ``executor`` the groups' LPs run on the workers while Qhull
+    tries on the driver.  On
+    random_mpc(0, nx=6, N=3), whose feasible set has 1,073 facets and where Qhull fails, the
+    whole feasible set took 0.85 s with every row tested and takes 0.30 s so (process time,
+    best of 3, in one process; 0.63–0.99 s in a slow spell of session 15, of which 0.10–0.16 s
+    Qhull's failure and 0.31 s the LPs of 23 near-twin rows, which decide at about 1e-8:
+    ``benchmarks/RESULTS.md``).  Where Qhull decides, it decides every row, to rounding: the
+    LPs, with their tolerance, had dropped a row within 2.6e-9 of two others from degenerate
+    fuzz seed 1325, whose domain then reached 3.6e-9 beyond the feasible set.
     """
     A = np.vstack([r.polytope.A for r in regions])
     b = np.concatenate([r.polytope.b for r in regions])
@@ -160,40 +164,57 @@ def _feasible_set(mpqp, regions, scale, executor=None):
     boundary = given.copy()  # the rows kept
     radius = _daqp.extent_bounds(A_lp, b_lp)
     todo = np.flatnonzero(~given & ~mirrored)
+    tols = (SUPPORT_TOL * scale, BOUNDARY_TOL * scale)
     if executor is None:
-        answers = support_bounds(A[todo], nz, A_lp, b_lp, radius)
-    else:  # the LPs in one chunk a worker, the verdicts here
+        verdicts = support_verdicts(A[todo], b[todo], nz, A_lp, b_lp, radius, tols)
+    else:  # the LPs in one chunk a worker
         from ._parallel import workers
 
         chunks = np.array_split(todo, min(len(todo), workers(executor)) or 1)
-        futures = [executor.submit(support_bounds, A[chunk], nz, A_lp, b_lp, radius) for chunk in chunks]
-        answers = list(itertools.chain.from_iterable(future.result() for future in futures))
-    for f, answer in zip(todo, answers):
-        if answer is not None and -answer[1] <= b[f] + SUPPORT_TOL * scale:
-            supports[f] = True  # DAQP's multipliers certify that the facet supports the set
-        elif answer is None or abs(-answer[0] - b[f]) <= BOUNDARY_TOL * scale:
-            # near the facet, or no answer from DAQP: certified
-            res = solve_lp(np.concatenate([np.zeros(nz), -A[f]]), A_lp, b_lp)
-            beyond = b[f] + SUPPORT_TOL * scale
-            supports[f] = res.optimal and -res.fun <= beyond
-            boundary[f] = supports[f] or not res.optimal or not _region_beyond(regions, A[f], beyond)
-        else:
-            supports[f] = -answer[0] <= b[f]
-        boundary[f] |= supports[f]
+        futures = [executor.submit(support_verdicts, A[chunk], b[chunk], nz, A_lp, b_lp, radius, tols)
+                   for chunk in chunks]
+        verdicts = np.concatenate([future.result() for future in futures] or [np.zeros(0, np.int8)])
+    supports[todo] = verdicts == SUPPORTS
+    boundary[todo] = (verdicts == SUPPORTS) | (verdicts == UNDECIDED)
+    for f in todo[verdicts == REACHED]:  # kept where no region lies beyond (rounding split its keys)
+        boundary[f] = not _region_beyond(regions, A[f], b[f] + tols[0])
     A, b, supports = A[boundary], b[boundary], supports[boundary]
     norms = np.linalg.norm(A, axis=1)
     A, b = A / norms[:, None], b / norms
-    twins = near_rows(np.column_stack([A, b / max(1.0, scale)]), TWIN_TOL)
-    keep = minimal_rows(A, b, facets=supports & ~twins)
+    groups = twin_groups(np.column_stack([A, b / max(1.0, scale)]), TWIN_TOL)
+    twins = np.bincount(groups)[groups] > 1
+    keep = minimal_rows(A, b, facets=supports & ~twins, groups=groups, executor=executor)
     return Polytope(A[keep], b[keep])
 
 
-def support_bounds(A, nz, A_lp, b_lp, radius):
-    """DAQP's ``max aᵢᵀx`` over the feasible set ``{(z, x) : A_lp (z, x) ≤ b_lp}`` for each row
-    ``aᵢ`` of ``A`` (k, nx), as :func:`empc._daqp.lp_min_bound` gives it for ``-aᵢ``: a list of
-    ``(value, bound)`` or None.  A module-level function, so that an executor can run it."""
+#: The verdicts of :func:`support_verdicts` on a row.
+CUTS, SUPPORTS, UNDECIDED, REACHED = 0, 1, 2, 3
+
+
+def support_verdicts(A, b, nz, A_lp, b_lp, radius, tols):
+    """Whether the feasible set ``{x : ∃z, A_lp (z, x) ≤ b_lp}`` lies within each row of
+    ``A x ≤ b`` (k rows), int8, shape (k,): :data:`SUPPORTS`, :data:`CUTS`, :data:`REACHED`
+    (a certified LP reached beyond the row) or :data:`UNDECIDED` (that LP had no optimum).
+
+    DAQP's ``max aᵢᵀx`` over the set (:func:`empc._daqp.lp_min_bound`, inside the bounds
+    ``radius``) decides where its multipliers bound it by ``bᵢ + tols[0]`` or its value lies
+    more than ``tols[1]`` beyond ``bᵢ``; near the row, or without an answer from DAQP, a
+    certified LP (:func:`empc.solvers.solve_lp`) decides, within ``tols[0]``.  A module-level
+    function, so that an executor can run it.
+    """
+    out = np.full(len(b), CUTS, dtype=np.int8)
     zeros = np.zeros(nz)
-    return [_daqp.lp_min_bound(np.concatenate([zeros, -a]), A_lp, b_lp, radius) for a in A]
+    for i, (a, beta) in enumerate(zip(A, b)):
+        c = np.concatenate([zeros, -a])
+        answer = _daqp.lp_min_bound(c, A_lp, b_lp, radius)
+        if answer is not None and -answer[1] <= beta + tols[0]:
+            out[i] = SUPPORTS  # DAQP's multipliers certify it
+        elif answer is None or abs(-answer[0] - beta) <= tols[1]:
+            res = solve_lp(c, A_lp, b_lp)
+            out[i] = UNDECIDED if not res.optimal else SUPPORTS if -res.fun <= beta + tols[0] else REACHED
+        elif -answer[0] <= beta:
+            out[i] = SUPPORTS
+    return out
 
 
 #: Facet kinds that lie on the feasible set's boundary by definition.
@@ -230,11 +251,15 @@ def _rows_in(X, Y):
 
 
 def _region_beyond(regions, a, beta):
-    """Whether some region has points with ``a x > beta`` (``a`` a unit row): its Chebyshev
-    ball shows it, or else one LP over the region does."""
-    for r in regions:
-        if a @ r.interior_point + r.radius > beta:
-            return True
+    """Whether some region has points with ``a x > beta`` (``a`` a unit row): a Chebyshev
+    ball shows it, or else one LP over a region does, the regions whose balls come closest
+    first (on the 6-state random_mpc(0, nx=6, N=3), 999 LPs in two calls, 0.05 s, where
+    the regions were taken in order and a ball crossed the row)."""
+    reach = np.array([a @ r.interior_point + r.radius for r in regions]) - beta
+    if np.any(reach > 0):
+        return True
+    for k in np.argsort(-reach, kind="stable"):
+        r = regions[k]
         if reaches(a[None], np.array([beta]), r.polytope.A, r.polytope.b)[0] > 0:
             return True
     return False

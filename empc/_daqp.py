@@ -143,22 +143,23 @@ def lp_min_bound(c, A, b, radius):
     ``-inf``.
     """
     answer = lp_solve_bound(c, A, b, radius)
-    return None if answer is None else answer[1:]
+    return None if answer is None else answer[1:3]
 
 
 def lp_solve_bound(c, A, b, radius):
-    """:func:`lp_min_bound` with DAQP's minimizer first: ``(x (n,), value, bound)`` or None."""
+    """:func:`lp_min_bound` with DAQP's minimizer first and its multipliers (clipped at zero)
+    last: ``(x (n,), value, bound, lam (m,))`` or None."""
     answer = _lp(c, A, b)
     if answer is None:
         return None
     x, value, lam = answer
-    if radius is None:
-        return x, value, -np.inf
     lam = np.maximum(lam, 0.0)
+    if radius is None:
+        return x, value, -np.inf, lam
     residual = np.abs(c + A.T @ lam) @ radius
     size = np.abs(lam) @ np.abs(b) + (np.abs(lam) @ np.abs(A) + np.abs(c)) @ radius
     rounding = (len(b) + len(c)) * np.finfo(float).eps * size
-    return x, value, float(-(lam @ b) - residual - rounding)
+    return x, value, float(-(lam @ b) - residual - rounding), lam
 
 
 def extent_bounds(A, b):

@@ -15,6 +15,8 @@ norm, those below about 1e-154 underflow, and LP solvers work to absolute tolera
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.csgraph
 
 from . import _cdd, _daqp, _qhull
 from .exceptions import InfeasibleError, SolverError
@@ -262,8 +264,17 @@ def facet_ball(A, b, a, beta, origin=None, tol=0.0):
     return x0 + N @ y, r
 
 
-def near_rows(R, tol):
-    """Whether each row of ``R`` (k, n) lies within ``tol`` (Euclidean) of another row, bool (k,).
+def twin_groups(R, tol):
+    """Labels (k,) of the rows of ``R`` (k, n): rows chained by distances up to ``tol``
+    (Euclidean) share one, every other row has its own."""
+    i, j = _close_pairs(R, tol)
+    graph = scipy.sparse.coo_matrix((np.ones(len(i)), (i, j)), shape=(len(R), len(R)))
+    return scipy.sparse.csgraph.connected_components(graph, directed=False)[1]
+
+
+def _close_pairs(R, tol):
+    """The pairs ``(i, j)`` of rows of ``R`` (k, n) within ``tol`` (Euclidean) of each other,
+    as two index arrays.
 
     The rows are sorted by their projection on a fixed unit direction, which moves two rows
     apart by no more than their distance: only rows that close in that order are compared,
@@ -274,19 +285,18 @@ def near_rows(R, tol):
     p = R @ (w / np.linalg.norm(w))
     order = np.argsort(p, kind="stable")
     R, p = R[order], p[order]
-    near = np.zeros(k, dtype=bool)
+    firsts, seconds = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)]
     for d in range(1, k):
         pairs = np.flatnonzero(p[d:] - p[:-d] <= tol)
         if not len(pairs):
             break
         close = pairs[np.linalg.norm(R[pairs + d] - R[pairs], axis=1) <= tol]
-        near[close] = near[close + d] = True
-    out = np.zeros(k, dtype=bool)
-    out[order] = near
-    return out
+        firsts.append(order[close])
+        seconds.append(order[close + d])
+    return np.concatenate(firsts), np.concatenate(seconds)
 
 
-def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=None):
+def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=None, groups=None, executor=None):
     """Indices of the irredundant rows of ``{A x ≤ b}``.
 
     Parameters
@@ -305,6 +315,16 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=N
     facets : ndarray of bool, shape (m,), optional
         Rows the caller knows to be facets: where Qhull does not decide (stage 2), stage 3
         tests only the other rows.
+    groups : ndarray of int, shape (m,), optional
+        With ``facets``: labels of the rows to test in one sequence, such as near twins
+        (:func:`twin_groups`), which can be redundant through each other.  Where Qhull does
+        not decide, stage 3 then tests each group against all rows but those it dropped and
+        takes the verdicts in as one sequence of LPs would, testing again a row whose proof
+        used a row another group dropped: any labels give the rows of such a sequence, good
+        ones with few rows tested again.
+    executor : concurrent.futures.Executor, optional
+        With ``groups``: the groups' LPs run there, begun before Qhull, whose answer is
+        taken where it decides (the same rows as without an executor).
 
     Returns
     -------
@@ -358,12 +378,22 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=N
     center, radius = chebyshev_ball(An, bn) if ball is None else ball
     if center is None:
         raise InfeasibleError("the polytope is empty")
-    # (2) rows decided without an LP: ``alive`` may still be a facet, ``facet`` surely is
     exact = tol <= DEFAULT_TOL
-    hull = _dual_hull(An, bn, center) if exact and n >= 2 and tol < radius < np.inf else None
-    if hull is None and known is not None:  # Qhull, where it decides, decides all rows
+    tries_hull = exact and n >= 2 and tol < radius < np.inf
+    grouped = None
+    if known is not None and groups is not None:  # the LPs if Qhull does not decide, begun
+        box = _lp_box(An, bn) if np.any(~known) and np.isfinite(radius) else None
+        grouped = _GroupedVerdicts(An, bn, ~known, np.asarray(groups)[idx], center, tol, box, executor)
+    # (2) rows decided without an LP: ``alive`` may still be a facet, ``facet`` surely is
+    hull = _dual_hull(An, bn, center) if tries_hull else None
+    # Qhull, where it decides, decides all rows
+    if hull is None and grouped is not None:
+        alive, facet, undecided = grouped.result(), known, np.zeros(len(idx), dtype=bool)
+    elif hull is None and known is not None:
         alive, facet, undecided = np.ones(len(idx), dtype=bool), known, ~known
     elif hull is not None:
+        if grouped is not None:
+            grouped.cancel()
         facet, undecided, V, incidence = hull
         alive = facet | undecided
     else:
@@ -373,17 +403,8 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=N
     # (3) one LP per undecided row, on the rows still alive: DAQP's where it certifies its
     # verdict, cddlib's otherwise
     box = _lp_box(An, bn) if np.any(undecided) and np.isfinite(radius) else None
-    for i in np.flatnonzero(undecided):
-        alive[i] = False
-        rows = np.flatnonzero(alive)
-        # relaxing row i (b + 1) keeps the LP bounded when row i is a facet of a bounded set
-        A_lp = np.vstack([An[rows], An[i]])
-        b_lp = np.concatenate([bn[rows], [bn[i] + 1.0]])
-        verdict = None if box is None else _facet_by_daqp(A_lp, b_lp, center, tol, box)
-        if verdict is None:
-            res = solve_lp(-An[i], A_lp, b_lp)
-            verdict = not (res.optimal and -res.fun <= bn[i] + tol)
-        alive[i] = verdict
+    rows = np.flatnonzero(undecided)
+    alive[rows] = redundancy_verdicts(An, bn, alive, rows, center, tol, box)[0]
     order = np.argsort(idx[alive])
     keep = idx[alive][order]
     if not with_vertices:
@@ -398,6 +419,109 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=N
     return keep, V, incidence[order]
 
 
+def redundancy_verdicts(An, bn, alive, rows, center, tol, box):
+    """Stage 3 of :func:`minimal_rows`: whether each row ``rows[k]`` of ``{An x ≤ bn}`` (unit
+    rows; those with ``alive`` false left out) is a facet, in order, each found redundant left
+    out of the later LPs; DAQP's LP where it proves its verdict inside ``box`` (:func:`_lp_box`,
+    or None), else cddlib's certified one (:func:`empc.solvers.solve_lp`).
+
+    Returns the verdicts, bool (len(rows),), and for each row found redundant the rows whose
+    multipliers prove it (int array), None for the others.  A module-level function, so that
+    an executor can run it.
+    """
+    alive = alive.copy()
+    verdicts = np.zeros(len(rows), dtype=bool)
+    proofs = [None] * len(rows)
+    for k, i in enumerate(rows):
+        alive[i] = False
+        others = np.flatnonzero(alive)
+        # relaxing row i (b + 1) keeps the LP bounded when row i is a facet of a bounded set
+        A_lp = np.vstack([An[others], An[i]])
+        b_lp = np.concatenate([bn[others], [bn[i] + 1.0]])
+        verdict, used = (None, None) if box is None else _facet_by_daqp(A_lp, b_lp, center, tol, box)
+        if verdict is None:
+            res = solve_lp(-An[i], A_lp, b_lp)
+            verdict = not (res.optimal and -res.fun <= bn[i] + tol)
+            if not verdict:  # without multipliers, every other row counts as used
+                used = np.ones(len(others), dtype=bool) if res.multipliers is None else res.multipliers[:-1] > 0
+        alive[i] = verdicts[k] = verdict
+        if not verdict:
+            proofs[k] = others[used]
+    return verdicts, proofs
+
+
+class _GroupedVerdicts:
+    """The rows ``tested`` (bool, shape (m,)) of ``{An x ≤ bn}`` decided group by group
+    (``groups``, shape (m,)) by :func:`redundancy_verdicts`, each group against all rows but
+    those it dropped: at once on ``executor`` (in chunks of whole groups, two a worker, dealt
+    out in turn), or when :meth:`result` is called; then taken in as one sequence of LPs
+    would, the groups in order (:meth:`result`)."""
+
+    def __init__(self, An, bn, tested, groups, center, tol, box, executor):
+        self.An, self.bn, self.center, self.tol, self.box = An, bn, center, tol, box
+        rows = np.flatnonzero(tested)
+        # the groups in the order of their first row, the rows of each in order
+        _, first, label = np.unique(groups[rows], return_index=True, return_inverse=True)
+        rank = np.argsort(np.argsort(first))[label]
+        self.rows = rows[np.argsort(rank, kind="stable")]
+        self.ends = np.cumsum(np.bincount(rank))
+        self.futures = None
+        if executor is not None and len(rows):
+            from ._parallel import workers
+
+            everything = np.ones(len(bn), dtype=bool)
+            self.futures = [executor.submit(_chunk_verdicts, An, bn, everything, self.rows, bounds, center, tol, box)
+                            for bounds in self._chunks(2 * workers(executor))]
+
+    def _chunks(self, n):
+        """Up to ``n`` lists of ``(start, end)`` positions in ``rows``, whole groups, dealt out in turn."""
+        starts = np.concatenate([[0], self.ends])[:-1].astype(np.int64)
+        ends = self.ends.astype(np.int64)
+        return [list(zip(starts[c::n].tolist(), ends[c::n].tolist())) for c in range(min(n, len(starts)))]
+
+    def result(self):
+        """``alive`` (bool, shape (m,)): every row not tested, and the tested rows found facets.
+
+        The groups' verdicts are taken in, group after group, as the verdicts of one sequence
+        of LPs: a facet stays one when other rows go (its point beyond it stays), and a row
+        goes where the rows its proof uses are still there.  Where they are not, the row is
+        tested again against the rows left, and where that changes its verdict, so are the
+        rest of its group (their LPs had assumed it).
+        """
+        An, bn = self.An, self.bn
+        alive = np.ones(len(bn), dtype=bool)
+        if self.futures is None:
+            chunks = self._chunks(1)
+            parts = [_chunk_verdicts(An, bn, alive, self.rows, c, self.center, self.tol, self.box) for c in chunks]
+        else:
+            chunks = self._chunks(len(self.futures))
+            parts = [f.result() for f in self.futures]
+        by_start = {}
+        for bounds, part in zip(chunks, parts):
+            by_start.update(zip((a for a, _ in bounds), part))
+        for a, e in zip(*[np.concatenate([[0], self.ends])[:-1].tolist(), self.ends.tolist()]):
+            verdicts, proofs = by_start[a]
+            changed = False
+            for i, verdict, proof in zip(self.rows[a:e].tolist(), verdicts.tolist(), proofs):
+                if not changed and (verdict or np.all(alive[proof])):
+                    alive[i] = verdict
+                    continue
+                again = redundancy_verdicts(An, bn, alive, [i], self.center, self.tol, self.box)[0][0]
+                changed |= again != verdict
+                alive[i] = again
+        return alive
+
+    def cancel(self):
+        for f in self.futures or ():
+            f.cancel()
+
+
+def _chunk_verdicts(An, bn, alive, rows, bounds, center, tol, box):
+    """:func:`redundancy_verdicts` for each group ``rows[start:end]`` of ``bounds``, each from
+    ``alive``: a list of their answers."""
+    return [redundancy_verdicts(An, bn, alive, rows[a:e], center, tol, box) for a, e in bounds]
+
+
 def _lp_box(An, bn):
     """Rows ``|x_k| ≤ R_k`` of a box about the bounded ``{An x ≤ bn}`` with room around it
     (:func:`empc._daqp.extent_bounds`), and ``R`` (n,); None where DAQP gives no extent."""
@@ -410,7 +534,8 @@ def _lp_box(An, bn):
 
 def _facet_by_daqp(A_lp, b_lp, center, tol, box):
     """Whether the last row of ``A_lp x ≤ b_lp`` (relaxed by 1) is a facet of the set of all
-    rows, by DAQP's LP ``max a x`` with a proof; None where DAQP proves neither answer.
+    rows, by DAQP's LP ``max a x`` with a proof, None where DAQP proves neither answer; and
+    where redundant, which other rows its proof uses (bool, shape (p - 1,)), else None.
 
     The LP runs inside the box ``box`` about the set, which bounds DAQP's multipliers' residual.
     Without a tolerance the box changes no verdict: a point of the other rows beyond the row
@@ -426,18 +551,18 @@ def _facet_by_daqp(A_lp, b_lp, center, tol, box):
     a, beta = A_lp[-1], b_lp[-1] - 1.0
     answer = _daqp.lp_solve_bound(-a, np.vstack([A_lp, A_box]), np.concatenate([b_lp, b_box]), R)
     if answer is None:
-        return None
-    x, _, bound = answer
+        return None, None
+    x, _, bound, lam = answer
     if -bound <= beta + tol:
-        return False
+        return False, lam[:len(b_lp) - 1] > 0
     others_A, others_b = A_lp[:-1], b_lp[:-1]
     slack = others_b - others_A @ center  # > 0: the centre is strictly inside
     excess = np.maximum(others_A @ x - others_b, 0.0)
     shrink = float(np.max(excess / (excess + slack), initial=0.0))
     y = center + (1.0 - 2.0 * shrink) * (x - center) if shrink < 0.5 else None
     if y is not None and np.all(others_A @ y <= others_b) and a @ y > beta + tol:
-        return True
-    return None
+        return True, None
+    return None, None
 
 
 def _dual_hull(An, bn, center):

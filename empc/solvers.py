@@ -42,11 +42,15 @@ class LPResult:
         A minimizer when ``status`` is optimal, else ``None``.
     fun : float
         The optimal value (``inf`` if infeasible, ``-inf`` if unbounded).
+    multipliers : ndarray, shape (m,) or None
+        At an optimum, the multipliers ``y ≥ 0`` of the rows ``A_ub x ≤ b_ub`` (cddlib's,
+        which the certificate checked, or HiGHS's), else ``None``.
     """
 
     status: LPStatus
     x: np.ndarray | None
     fun: float
+    multipliers: np.ndarray | None = None
 
     @property
     def optimal(self):
@@ -107,7 +111,7 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
     if method == "cdd":
         res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq)
         if res is not None and _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
-            return LPResult(LPStatus.OPTIMAL, res[0], res[1])
+            return LPResult(LPStatus.OPTIMAL, res[0], res[1], res[2][:len(b_ub)])
     elif method != "highs":
         raise InvalidValueError(f"method must be 'cdd' or 'highs', got {method!r}")
     return _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq)
@@ -146,7 +150,8 @@ def _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq):
     res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq,
                   bounds=[(None, None)] * n, method="highs")
     if res.status == 0:
-        return LPResult(LPStatus.OPTIMAL, np.asarray(res.x, dtype=float), float(res.fun))
+        y = None if res.ineqlin is None else np.maximum(-np.asarray(res.ineqlin.marginals, dtype=float), 0.0)
+        return LPResult(LPStatus.OPTIMAL, np.asarray(res.x, dtype=float), float(res.fun), y)
     if res.status == 2:
         return LPResult(LPStatus.INFEASIBLE, None, np.inf)
     if res.status == 3:

@@ -159,8 +159,10 @@ def test_minimal_rows_tests_only_the_rows_not_known_to_be_facets(monkeypatch):
         assert len(minimal_rows(A, b, facets=wrong)) == len(keep) + int(wrong.sum() > known.sum())
 
 
-def test_near_rows_finds_the_pairs_a_brute_force_finds():
-    from empc._hrep import near_rows
+def test_twin_groups_are_the_components_a_brute_force_finds():
+    import scipy.sparse.csgraph
+
+    from empc._hrep import twin_groups
 
     rng = np.random.default_rng(2)
     for _ in range(40):
@@ -169,8 +171,45 @@ def test_near_rows_finds_the_pairs_a_brute_force_finds():
         twins = rng.integers(0, k, int(rng.integers(0, k + 1)))
         offsets = rng.uniform(-1, 1, (len(twins), n)) * 10.0 ** rng.uniform(-9, -5, (len(twins), 1))
         R = np.vstack([R, R[twins] + offsets])
-        distance = np.linalg.norm(R[:, None] - R[None], axis=2) + np.diag(np.full(len(R), np.inf))
-        assert near_rows(R, 1e-6).tolist() == (distance.min(axis=1) <= 1e-6).tolist()
+        close = np.linalg.norm(R[:, None] - R[None], axis=2) <= 1e-6
+        _, expected = scipy.sparse.csgraph.connected_components(close, directed=False)
+        groups = twin_groups(R, 1e-6)
+        # the same partition of the rows, whatever the labels
+        assert np.array_equal(groups[:, None] == groups[None], expected[:, None] == expected[None])
+
+
+@pytest.mark.parametrize("split", [False, True])
+def test_grouped_redundancy_lps_keep_the_facets_serially_and_on_an_executor(split):
+    """Where Qhull does not decide, the rows left to LPs are tested group by group (each
+    against all rows but those its own group dropped), then taken in as one sequence of LPs
+    would.  Two copies of each of three facets of a cube keep one of each, with and without an
+    executor, also where the groups split the copies: where both copies of a facet are found
+    redundant, each proven by the other, the second proof no longer holds once the first copy
+    is gone, and its row is tested again."""
+    import concurrent.futures
+
+    from empc import _hrep
+
+    A = np.vstack([np.eye(3), -np.eye(3), np.eye(3)])
+    b = np.concatenate([np.ones(6), np.ones(3) + 1e-9])  # near copies of x_i ≤ 1
+    A[6:] += 1e-9
+    facets = np.array([False] * 3 + [True] * 3 + [False] * 3)
+    groups = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8] if split else [0, 1, 2, 3, 4, 5, 0, 1, 2])
+    tested = []
+    real = _hrep.redundancy_verdicts
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(_hrep, "_dual_hull", lambda *args: None)  # as where Qhull fails
+        mp.setattr(_hrep, "redundancy_verdicts",
+                   lambda *args: len(args[3]) and tested.append(args[2].all()) or real(*args))
+        serial = _hrep.minimal_rows(A, b, facets=facets, groups=groups)
+        with concurrent.futures.ThreadPoolExecutor(2) as pool:
+            parallel = _hrep.minimal_rows(A, b, facets=facets, groups=groups, executor=pool)
+    assert serial.tolist() == parallel.tolist()
+    assert len(serial) == 6 and set(serial.tolist()) >= {3, 4, 5}
+    for i in range(3):  # one of each pair
+        assert (i in serial) != (i + 6 in serial)
+    retested = [everything for everything in tested if not everything]  # the replay's LPs
+    assert len(retested) == (2 if split else 0)  # one pair both dropped, serially and on the pool
 
 
 @pytest.mark.parametrize("decider", ["daqp", "cddlib"])
@@ -181,7 +220,7 @@ def test_minimal_rows_without_qhull_decides_by_proven_daqp_lps_or_cddlib(monkeyp
     import empc._hrep as hrep
     monkeypatch.setattr(hrep, "_dual_hull", lambda *args: None)
     if decider == "cddlib":
-        monkeypatch.setattr(hrep, "_facet_by_daqp", lambda *args: None)
+        monkeypatch.setattr(hrep, "_facet_by_daqp", lambda *args: (None, None))
     decided = []
     real = hrep._facet_by_daqp
     monkeypatch.setattr(hrep, "_facet_by_daqp", lambda *args: decided.append(real(*args)) or decided[-1])
@@ -197,7 +236,7 @@ def test_minimal_rows_without_qhull_decides_by_proven_daqp_lps_or_cddlib(monkeyp
             res = solve_lp(-A[i], np.vstack([A[rest], A[i]]), np.r_[b[rest], b[i] + 1])
             facets.append(-res.fun > b[i] + 1e-9 * np.linalg.norm(A[i]))
         assert keep.tolist() == np.flatnonzero(facets).tolist()
-    proven = [v for v in decided if v is not None]
+    proven = [v for v, _ in decided if v is not None]
     if decider == "daqp":
         assert len(proven) >= 0.9 * len(decided) and True in proven and False in proven
     else:
