@@ -12,6 +12,7 @@ from empc import MPQP, EnumerationStatus, Polytope, Region
 from empc._candidate import region_swaps
 from empc._feasibility import chebyshev_centre
 from empc._combinatorial import solve_combinatorial
+from empc.solvers import solve_lp
 from fuzz_problems import degenerate_mpqp
 
 
@@ -445,6 +446,43 @@ def test_the_executor_gives_the_serial_partition_of_degenerate_problems(seed, sm
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
         parallel = empc.solve_explicit(q, executor=pool)
     same_as_serial(parallel, serial)
+
+
+@pytest.mark.parametrize("seed", [36, 1])
+def test_the_feasible_set_where_qhull_fails_is_the_same_on_a_pool(seed, monkeypatch):
+    # where Qhull fails (as on the 6-state random_mpc(0, nx=6, N=3)), the rows left to LPs go
+    # by groups of near twins, on the workers where there is an executor: the same rows
+    # serially and on a process pool, minimal, and those Qhull keeps where it decides but for
+    # facets that cut less than the LPs' tolerance (seed 36: four rows left to LPs, two of
+    # them twins, one of which cuts 6.5e-10 beyond the other)
+    from empc import _hrep
+
+    q = degenerate_mpqp(seed)
+    decided = empc.solve_explicit(q)
+    monkeypatch.setattr(_hrep, "_dual_hull", lambda *args: None)  # Qhull runs on the driver
+    serial = empc.solve_explicit(q)
+    with concurrent.futures.ProcessPoolExecutor(2) as pool:
+        parallel = empc.solve_explicit(q, executor=pool)
+    for part in (serial, parallel):
+        np.testing.assert_array_equal(part.feasible_set.A, serial.feasible_set.A)
+        np.testing.assert_array_equal(part.feasible_set.b, serial.feasible_set.b)
+        assert part.feasible_set.minimal().n_constraints == part.feasible_set.n_constraints
+    by_lps, by_qhull = serial.feasible_set, decided.feasible_set
+    distance = np.abs(by_qhull.A[:, None] - by_lps.A[None]).sum(axis=2) + np.abs(by_qhull.b[:, None] - by_lps.b[None])
+    assert np.all(distance.min(axis=0) == 0.0)  # every row kept is one Qhull keeps
+    for a, beta in zip(by_qhull.A[distance.min(axis=1) > 0], by_qhull.b[distance.min(axis=1) > 0]):
+        assert -solve_lp(-a, by_lps.A, by_lps.b).fun <= beta + 1e-9
+
+
+@pytest.mark.slow
+def test_the_six_state_feasible_set_is_the_same_on_a_pool():
+    # Qhull fails on its 1,086 rows; 31 are left to LPs, in groups of near twins
+    q = empc.examples.random_mpc(0, nx=6, N=3).to_mpqp()
+    serial = empc.solve_explicit(q)
+    with concurrent.futures.ProcessPoolExecutor(2) as pool:
+        parallel = empc.solve_explicit(q, executor=pool)
+    np.testing.assert_array_equal(parallel.feasible_set.A, serial.feasible_set.A)
+    np.testing.assert_array_equal(parallel.feasible_set.b, serial.feasible_set.b)
 
 
 def test_a_candidates_outcome_does_not_depend_on_its_batch(small):
