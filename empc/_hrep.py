@@ -464,7 +464,9 @@ class _GroupedVerdicts:
         _, first, label = np.unique(groups[rows], return_index=True, return_inverse=True)
         rank = np.argsort(np.argsort(first))[label]
         self.rows = rows[np.argsort(rank, kind="stable")]
-        self.ends = np.cumsum(np.bincount(rank))
+        sizes = np.bincount(rank).astype(np.int64)
+        self.ends = np.cumsum(sizes)  # group g: rows[starts[g]:ends[g]]
+        self.starts = self.ends - sizes
         self.futures = None
         if executor is not None and len(rows):
             from ._parallel import workers
@@ -475,9 +477,8 @@ class _GroupedVerdicts:
 
     def _chunks(self, n):
         """Up to ``n`` lists of ``(start, end)`` positions in ``rows``, whole groups, dealt out in turn."""
-        starts = np.concatenate([[0], self.ends])[:-1].astype(np.int64)
-        ends = self.ends.astype(np.int64)
-        return [list(zip(starts[c::n].tolist(), ends[c::n].tolist())) for c in range(min(n, len(starts)))]
+        return [list(zip(self.starts[c::n].tolist(), self.ends[c::n].tolist()))
+                for c in range(min(n, len(self.starts)))]
 
     def result(self):
         """``alive`` (bool, shape (m,)): every row not tested, and the tested rows found facets.
@@ -499,7 +500,7 @@ class _GroupedVerdicts:
         by_start = {}
         for bounds, part in zip(chunks, parts):
             by_start.update(zip((a for a, _ in bounds), part))
-        for a, e in zip(*[np.concatenate([[0], self.ends])[:-1].tolist(), self.ends.tolist()]):
+        for a, e in zip(self.starts.tolist(), self.ends.tolist()):
             verdicts, proofs = by_start[a]
             changed = False
             for i, verdict, proof in zip(self.rows[a:e].tolist(), verdicts.tolist(), proofs):
