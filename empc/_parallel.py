@@ -14,10 +14,11 @@ it once a worker process (the last problem seen is kept); it sends back the outc
 regions as stacked arrays (:class:`~empc._critical_region.RegionBatch`), which the driver
 turns into :class:`~empc.Region` objects while the workers go on.  The driver's own work is
 then the search's bookkeeping, those objects and the feasible set at the end (its support
-LPs on the workers too).  On a 2-core machine, where that work competes with two workers for
-the cores, two processes ran coupled_masses(N=10) and random_mpc(0, nx=6, N=3) 1.35–1.8 times
-as fast as one, where two independent serial solves at once reached 1.6–2.2 times the
-throughput of one (``benchmarks/RESULTS.md``, session 14).
+LPs, and the redundancy LPs where Qhull fails, on the workers too).  On a 2-core machine,
+where that work competes with two workers for the cores, two processes ran
+coupled_masses(N=10) 1.46–1.53 times and random_mpc(0, nx=6, N=3) 1.55–1.70 times as fast as
+one, where two independent serial solves at once reached 1.9 times the throughput of one
+(``benchmarks/RESULTS.md``, session 16).
 
 A first design cut the parameter set into one box per worker and searched the boxes apart:
 on coupled_masses(N=10) the cut crossed 16 % of the regions, which both boxes then found

@@ -58,9 +58,10 @@ def solve_explicit(mpqp, *, method="combinatorial", region_tol=1e-8, max_regions
     executor : concurrent.futures.Executor, optional
         Test the search's candidate active sets on this executor's workers, in chunks, e.g. a
         ``ProcessPoolExecutor`` or a Dask ``distributed.Client(...).get_executor()``
-        (:mod:`empc._parallel`); the search itself, its limits and the feasible set stay in
-        this process.  The result is the serial run's, region for region and in the same
-        order, limits included.  ``"combinatorial"`` only.
+        (:mod:`empc._parallel`); the search itself and its limits stay in this process, and
+        so does the feasible set but for its LPs.  The result is the serial run's, region for
+        region and in the same order, limits and feasible set included.  ``"combinatorial"``
+        only.
     progress : bool
         Print a live line (regions, candidates, frontier, rate, elapsed) to stderr.
         ``"combinatorial"`` only.
