@@ -173,7 +173,7 @@ def _feasible_set(mpqp, regions, scale, executor=None):
         chunks = np.array_split(todo, min(len(todo), workers(executor)) or 1)
         futures = [executor.submit(support_verdicts, A[chunk], b[chunk], nz, A_lp, b_lp, radius, tols)
                    for chunk in chunks]
-        verdicts = np.concatenate([future.result() for future in futures] or [np.zeros(0, np.int8)])
+        verdicts = np.concatenate([future.result() for future in futures])  # one chunk at least
     supports[todo] = verdicts == SUPPORTS
     boundary[todo] = (verdicts == SUPPORTS) | (verdicts == UNDECIDED)
     for f in todo[verdicts == REACHED]:  # kept where no region lies beyond (rounding split its keys)

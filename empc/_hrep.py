@@ -380,7 +380,7 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=N
         raise InfeasibleError("the polytope is empty")
     exact = tol <= DEFAULT_TOL
     tries_hull = exact and n >= 2 and tol < radius < np.inf
-    grouped = None
+    grouped = box = None
     if known is not None and groups is not None:  # the LPs if Qhull does not decide, begun
         box = _lp_box(An, bn) if np.any(~known) and np.isfinite(radius) else None
         grouped = _GroupedVerdicts(An, bn, ~known, np.asarray(groups)[idx], center, tol, box, executor)
@@ -402,7 +402,8 @@ def minimal_rows(A, b, tol=DEFAULT_TOL, ball=None, with_vertices=False, facets=N
         undecided = ~facet
     # (3) one LP per undecided row, on the rows still alive: DAQP's where it certifies its
     # verdict, cddlib's otherwise
-    box = _lp_box(An, bn) if np.any(undecided) and np.isfinite(radius) else None
+    if box is None and np.any(undecided) and np.isfinite(radius):
+        box = _lp_box(An, bn)
     rows = np.flatnonzero(undecided)
     alive[rows] = redundancy_verdicts(An, bn, alive, rows, center, tol, box)[0]
     order = np.argsort(idx[alive])
@@ -471,9 +472,12 @@ class _GroupedVerdicts:
         if executor is not None and len(rows):
             from ._parallel import workers
 
+            self.chunks = self._chunks(2 * workers(executor))
             everything = np.ones(len(bn), dtype=bool)
             self.futures = [executor.submit(_chunk_verdicts, An, bn, everything, self.rows, bounds, center, tol, box)
-                            for bounds in self._chunks(2 * workers(executor))]
+                            for bounds in self.chunks]
+        else:
+            self.chunks = self._chunks(1)
 
     def _chunks(self, n):
         """Up to ``n`` lists of ``(start, end)`` positions in ``rows``, whole groups, dealt out in turn."""
@@ -492,13 +496,11 @@ class _GroupedVerdicts:
         An, bn = self.An, self.bn
         alive = np.ones(len(bn), dtype=bool)
         if self.futures is None:
-            chunks = self._chunks(1)
-            parts = [_chunk_verdicts(An, bn, alive, self.rows, c, self.center, self.tol, self.box) for c in chunks]
+            parts = [_chunk_verdicts(An, bn, alive, self.rows, c, self.center, self.tol, self.box) for c in self.chunks]
         else:
-            chunks = self._chunks(len(self.futures))
             parts = [f.result() for f in self.futures]
         by_start = {}
-        for bounds, part in zip(chunks, parts):
+        for bounds, part in zip(self.chunks, parts):
             by_start.update(zip((a for a, _ in bounds), part))
         for a, e in zip(self.starts.tolist(), self.ends.tolist()):
             verdicts, proofs = by_start[a]

@@ -195,12 +195,17 @@ def test_grouped_redundancy_lps_keep_the_facets_serially_and_on_an_executor(spli
     A[6:] += 1e-9
     facets = np.array([False] * 3 + [True] * 3 + [False] * 3)
     groups = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8] if split else [0, 1, 2, 3, 4, 5, 0, 1, 2])
-    tested = []
+    tested = []  # for each call with rows to test: whether it began from all rows
     real = _hrep.redundancy_verdicts
+
+    def recording(An, bn, alive, rows, *rest):
+        if len(rows):
+            tested.append(alive.all())
+        return real(An, bn, alive, rows, *rest)
+
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(_hrep, "_dual_hull", lambda *args: None)  # as where Qhull fails
-        mp.setattr(_hrep, "redundancy_verdicts",
-                   lambda *args: len(args[3]) and tested.append(args[2].all()) or real(*args))
+        mp.setattr(_hrep, "redundancy_verdicts", recording)
         serial = _hrep.minimal_rows(A, b, facets=facets, groups=groups)
         with concurrent.futures.ThreadPoolExecutor(2) as pool:
             parallel = _hrep.minimal_rows(A, b, facets=facets, groups=groups, executor=pool)
