@@ -35,7 +35,6 @@ multiparametric quadratic programming", Automatica 47(9), 2011.
 import bisect
 import contextlib
 import gc
-import itertools
 import sys
 import time
 from typing import NamedTuple
@@ -43,8 +42,8 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _daqp
-from ._candidates import Kind, evaluate
-from ._critical_region import reaches
+from ._candidates import Kind, evaluate_packed, with_regions
+from ._critical_region import reaches, stacked_rows
 from ._hrep import minimal_rows, quantize, quantized_unique, row_hashes, twin_groups
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError, SolverError, UnboundedError
@@ -122,7 +121,7 @@ class _Progress:
             sys.stderr.flush()
 
 
-def _feasible_set(mpqp, regions, scale, executor=None):
+def _feasible_set(mpqp, regions, scale, executor=None, blocks=()):
     """The feasible parameter set from the regions' facets (their union is convex).
 
     A facet hyperplane with regions on both sides cuts the union.  The others support it:
@@ -147,14 +146,15 @@ def _feasible_set(mpqp, regions, scale, executor=None):
     LPs, with their tolerance, had dropped a row within 2.6e-9 of two others from degenerate
     fuzz seed 1325, whose domain then reached 3.6e-9 beyond the feasible set.
     """
-    A = np.vstack([r.polytope.A for r in regions])
-    b = np.concatenate([r.polytope.b for r in regions])
+    A, b, counts = stacked_rows(regions, blocks)
     first, mirrored = _distinct_planes(quantize(np.column_stack([A, b / scale]), PLANE_QUANTUM))
     A, b = A[first], b[first]
-    sources = list(itertools.chain.from_iterable(r.facet_sources for r in regions))
     given = np.zeros(len(first), dtype=bool)  # looked at only where no region lies beyond
-    for f in np.flatnonzero(~mirrored):
-        given[f] = any(s.kind in _GIVEN for s in sources[first[f]])
+    lone = np.flatnonzero(~mirrored)
+    ends = np.cumsum(counts)
+    owners = np.searchsorted(ends, first[lone], side="right")  # the region of each row
+    for f, k, row in zip(lone.tolist(), owners.tolist(), (first[lone] - (ends[owners] - counts[owners])).tolist()):
+        given[f] = any(s.kind in _GIVEN for s in regions[k].facet_sources[row])
     nz, dom = mpqp.nz, mpqp.domain
     A_lp, b_lp = np.hstack([mpqp.G, -mpqp.S]), mpqp.w
     if dom is not None:
@@ -278,7 +278,8 @@ def solve_combinatorial(mpqp, *, region_tol, max_regions, time_limit, executor, 
         # full-dimensional: a Chebyshev radius above region_tol × the bounding box's longest side
         search = search_regions(mpqp, P, 2.0 * region_tol, max_regions, t0 + time_limit, progress, exhaustive,
                                 clock, executor)
-        return finish(mpqp, P, search.regions, search.status, search.stats, t0, clock, region_tol, executor)
+        return finish(mpqp, P, search.regions, search.status, search.stats, t0, clock, region_tol, executor,
+                      search.blocks)
 
 
 @contextlib.contextmanager
@@ -313,12 +314,14 @@ def _collector_paused():
 
 class Search(NamedTuple):
     """What :func:`search_regions` found: the regions, the candidate (mpLDP rows) each came
-    from, the status and the counters."""
+    from, the status, the counters and the batches the regions were made from (for
+    :func:`empc._critical_region.stacked_rows`)."""
 
     regions: list
     candidates: list
     status: EnumerationStatus
     stats: dict
+    blocks: list
 
 
 def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exhaustive, clock, executor=None):
@@ -341,12 +344,13 @@ def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exha
                  waves=0)
     status = EnumerationStatus.COMPLETE
     meter = _Progress(progress, clock)
+    blocks = []  # the batches the regions come from, for the feasible set's rows
     if executor is None:
-        outcomes = _serial_outcomes(P, mpqp, queue, region_radius, exhaustive)
+        outcomes = _serial_outcomes(P, mpqp, queue, region_radius, exhaustive, blocks)
     else:
         from ._parallel import executor_outcomes
 
-        outcomes = executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats)
+        outcomes = executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats, blocks)
     wave_end = 0  # the queue's length when the wave being taken began
     for active, out in zip(queue, outcomes):  # the queue grows while it is read
         if clock() > deadline:  # before taking this candidate into the result
@@ -401,17 +405,19 @@ def search_regions(mpqp, P, region_radius, max_regions, deadline, progress, exha
             meter.show(len(regions), stats["candidates"], len(queue) - stats["candidates"])
     outcomes.close()
     meter.show(len(regions), stats["candidates"], len(queue) - stats["candidates"], final=True)
-    return Search(regions, candidates, status, stats)
+    return Search(regions, candidates, status, stats, blocks)
 
 
-def finish(mpqp, P, regions, status, stats, t0, clock, region_tol, executor=None):
+def finish(mpqp, P, regions, status, stats, t0, clock, region_tol, executor=None, blocks=()):
     """The :class:`Partition` of a search's ``regions``, with the feasible set recorded when
-    the search is complete (its LPs on ``executor``, if given)."""
+    the search is complete (its LPs on ``executor``, if given; its rows from ``blocks``, the
+    batches the regions were made from, if given)."""
     if not regions and status is EnumerationStatus.COMPLETE:
         raise InfeasibleError("no full-dimensional critical region was found: the feasible set may be thinner "
                               f"than region_tol = {region_tol:g} of its bounding box")
     scale = 2.0 * P.s
-    feasible = _feasible_set(mpqp, regions, scale, executor) if status is EnumerationStatus.COMPLETE else None
+    feasible = (_feasible_set(mpqp, regions, scale, executor, blocks) if status is EnumerationStatus.COMPLETE
+                else None)
     stats["seconds"] = clock() - t0
     stats["scale"] = scale
     return Partition(tuple(regions), mpqp, status, stats, feasible)
@@ -434,17 +440,20 @@ def _start_set(mpqp, P, x0):
     return tuple(int(i) for i in np.flatnonzero(lam > START_MULTIPLIER_TOL * max(1.0, np.max(lam))))
 
 
-def _serial_outcomes(P, mpqp, queue, region_radius, exhaustive):
+def _serial_outcomes(P, mpqp, queue, region_radius, exhaustive, blocks):
     """Yield the outcome of each candidate of ``queue`` (a list that grows while it is read),
     in order, evaluating chunk by chunk: a chunk is evaluated only when its first outcome is
     asked for, so a search that stops at a deadline has wasted at most one chunk.  The chunks
     grow from :data:`SERIAL_CHUNK` while they take less than :data:`CHUNK_SECONDS` (wall time,
-    not the search's clock: the size changes no outcome)."""
+    not the search's clock: the size changes no outcome).  Each chunk's
+    :class:`~empc._critical_region.RegionBatch` and its regions go to ``blocks``."""
     start, size = 0, SERIAL_CHUNK
     while start < len(queue):
         t = time.perf_counter()
-        outcomes = evaluate(P, mpqp, queue[start:start + size], region_radius, exhaustive)
+        outcomes, batch = evaluate_packed(P, mpqp, queue[start:start + size], region_radius, exhaustive)
+        regions = batch.regions(P.row_sources, mpqp.nu)
+        blocks.append((batch, regions))
         if time.perf_counter() - t < CHUNK_SECONDS and size < MAX_CHUNK:
             size *= 2
         start += len(outcomes)
-        yield from outcomes
+        yield from with_regions(outcomes, regions)

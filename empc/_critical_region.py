@@ -14,6 +14,7 @@ by LPs avoids that projection, whose float arithmetic in cddlib loses thin regio
 convex hull of their vertices, which Qhull cannot always build in 8 dimensions).
 """
 
+import itertools
 from typing import NamedTuple
 
 import numpy as np
@@ -122,6 +123,61 @@ class RegionBatch(NamedTuple):
                                    facet_sources=tuple(sources[a:e]), degenerate=False, nu=nu)
             out.append(region)
         return out
+
+
+def stacked_rows(regions, blocks):
+    """The rows of ``regions`` stacked in their order, from the batches they were made from.
+
+    Parameters
+    ----------
+    regions : list of Region
+    blocks : list of (RegionBatch, list of Region)
+        Each batch with the regions :meth:`RegionBatch.regions` made of it, in the order made.
+
+    Returns
+    -------
+    A : ndarray, shape (k, nx)
+    b : ndarray, shape (k,)
+    counts : ndarray of int, shape (len(regions),)
+        The rows of each region.
+
+    A batch's regions are slices of its arrays, so where ``regions`` are the batches'
+    regions in order, less some (the search drops duplicates), each batch gives its rows in
+    one gather (a batch with regions built apart, region by region): on
+    coupled_masses(N=10), whose 14,623 regions have 122,086 rows, stacking them one region
+    at a time took 31 ms, 7 ms so.  Other ``regions`` are stacked one by one.
+    """
+    kept = [region for _, made in blocks for region in made]
+    if len(kept) == len(regions):
+        keeps = [np.ones(len(made), dtype=bool) for _, made in blocks]
+    else:
+        taken = {id(region) for region in regions}
+        keeps = [np.fromiter((id(region) in taken for region in made), dtype=bool, count=len(made))
+                 for _, made in blocks]
+        kept = [region for (_, made), keep in zip(blocks, keeps) for region in itertools.compress(made, keep)]
+    if len(kept) != len(regions) or any(a is not b for a, b in zip(kept, regions)):
+        A_parts, b_parts = [r.polytope.A for r in regions], [r.polytope.b for r in regions]
+        counts = [np.array([len(r.polytope.b) for r in regions], dtype=np.int64)]
+    else:
+        A_parts, b_parts, counts = [], [], []
+        for (batch, made), keep in zip(blocks, keeps):
+            if not keep.any():
+                continue
+            if batch.special:  # regions built apart hold rows of their own
+                mine = list(itertools.compress(made, keep))
+                A_parts.extend(region.polytope.A for region in mine)
+                b_parts.extend(region.polytope.b for region in mine)
+                counts.append(np.array([len(region.polytope.b) for region in mine], dtype=np.int64))
+                continue
+            n_rows = np.diff(batch.row_ptr)
+            rows = np.repeat(keep, n_rows)
+            A_parts.append(batch.A[rows])
+            b_parts.append(batch.b[rows])
+            counts.append(n_rows[keep])
+    nx = regions[0].polytope.A.shape[1] if regions else 0
+    A = np.concatenate(A_parts) if A_parts else np.zeros((0, nx))
+    b = np.concatenate(b_parts) if b_parts else np.zeros(0)
+    return A, b, np.concatenate(counts) if counts else np.zeros(0, dtype=np.int64)
 
 
 def _read_only(region):

@@ -36,9 +36,11 @@ from ._candidates import evaluate_packed, with_regions
 #: Candidates a task tests.  Larger chunks cost less to send; smaller ones keep the workers
 #: busy at the start of a search, where the queue is short.
 TASK_CHUNK = 256
-#: A shorter chunk, of at least this many candidates, goes out while some worker has no task
-#: (between waves, at the start), so that it does not wait for a full one.
-SHORT_CHUNK = 32
+#: While some workers have no task (between waves, at the start), the candidates not yet sent
+#: go out in one shorter chunk a worker without a task, of at least this many candidates, so
+#: that no worker waits for a full one: the search's second wave, 44 candidates on
+#: coupled_masses(N=10), then goes to both workers.
+SHORT_CHUNK = 16
 #: Chunks in flight per worker: one being tested, one waiting behind it.
 TASKS_PER_WORKER = 2
 #: Workers where the executor does not tell its number.
@@ -59,9 +61,10 @@ def evaluate_task(token, problem, candidates, region_radius, exhaustive):
     return evaluate_packed(P, mpqp, candidates, region_radius, exhaustive)
 
 
-def executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats):
+def executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats, blocks):
     """Yield the outcome of each candidate of ``queue`` (a list that grows while it is read),
-    in order, testing them on ``executor``; counts the tasks in ``stats["tasks"]``."""
+    in order, testing them on ``executor``; counts the tasks in ``stats["tasks"]``, and puts
+    each task's :class:`~empc._critical_region.RegionBatch` and its regions in ``blocks``."""
     token = uuid.uuid4().hex
     problem = pickle.dumps((P, mpqp), protocol=pickle.HIGHEST_PROTOCOL)
     n_workers = workers(executor)
@@ -71,15 +74,20 @@ def executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats
     stats["tasks"] = 0
 
     def send():
-        # full chunks while there is room; a short one where a worker may be idle; any where
-        # nothing is in flight
+        # full chunks while there is room; a share of the rest for each worker that may be idle;
+        # any where nothing is in flight
         nonlocal sent
         while len(in_flight) < depth:
-            unsent = len(queue) - sent
-            if not (unsent >= TASK_CHUNK or (len(in_flight) < n_workers and unsent >= SHORT_CHUNK)
-                    or (not in_flight and unsent)):
+            unsent, idle = len(queue) - sent, n_workers - len(in_flight)
+            if unsent >= TASK_CHUNK:
+                size = TASK_CHUNK
+            elif idle > 0 and unsent >= SHORT_CHUNK:
+                size = max(SHORT_CHUNK, -(-unsent // idle))
+            elif not in_flight and unsent:
+                size = unsent
+            else:
                 return
-            chunk = queue[sent:sent + TASK_CHUNK]
+            chunk = queue[sent:sent + size]
             in_flight.append(executor.submit(evaluate_task, token, problem, chunk, region_radius, exhaustive))
             sent += len(chunk)
             stats["tasks"] += 1
@@ -88,7 +96,9 @@ def executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats
         send()
         while in_flight:
             outcomes, batch = in_flight.popleft().result()
-            for outcome in with_regions(outcomes, batch.regions(P.row_sources, mpqp.nu)):
+            regions = batch.regions(P.row_sources, mpqp.nu)
+            blocks.append((batch, regions))
+            for outcome in with_regions(outcomes, regions):
                 yield outcome
                 if len(in_flight) < depth and len(queue) - sent >= SHORT_CHUNK:  # children were added
                     send()

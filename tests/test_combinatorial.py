@@ -617,6 +617,33 @@ def test_region_batches_travel_whole():
             else:
                 assert x == y, f.name
 
+@pytest.mark.parametrize("seed", [2, 4])
+def test_the_regions_rows_stack_from_their_batches(seed):
+    # the feasible set's rows, read from the batches: the regions' own rows in their order,
+    # with duplicates dropped and regions built apart (merged rows) holding rows of their own
+    import time
+
+    from empc._combinatorial import search_regions
+    from empc._critical_region import stacked_rows
+    from empc._mpldp import to_mpldp
+
+    q = degenerate_mpqp(seed)
+    search = search_regions(q, to_mpldp(q), 2e-8, 10_000, np.inf, False, False, time.perf_counter)
+    assert search.stats["duplicates"] > 0 and any(batch.special for batch, _ in search.blocks)
+
+    def one_by_one(regions):
+        return (np.concatenate([r.polytope.A for r in regions]), np.concatenate([r.polytope.b for r in regions]),
+                [len(r.polytope.b) for r in regions])
+
+    for regions in (search.regions, search.regions[1:], search.regions[::-1]):  # the last two: not the search's
+        A, b, counts = stacked_rows(regions, search.blocks)
+        A1, b1, counts1 = one_by_one(regions)
+        np.testing.assert_array_equal(A, A1)
+        np.testing.assert_array_equal(b, b1)
+        assert counts.tolist() == counts1
+    assert sum(len(made) for _, made in search.blocks) > len(search.regions)  # the duplicates were made
+
+
 
 def test_limits_on_an_executor_are_the_serial_runs(small, small_tasks, capsys):
     # the limits are checked on the driver, before each candidate, as in the serial search:
