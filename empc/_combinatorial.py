@@ -196,17 +196,15 @@ def support_verdicts(A, b, nz, A_lp, b_lp, radius, tols):
     ``A x ≤ b`` (k rows), int8, shape (k,): :data:`SUPPORTS`, :data:`CUTS`, :data:`REACHED`
     (a certified LP reached beyond the row) or :data:`UNDECIDED` (that LP had no optimum).
 
-    DAQP's ``max aᵢᵀx`` over the set (:func:`empc._daqp.lp_min_bound`, inside the bounds
+    DAQP's ``max aᵢᵀx`` over the set (:func:`empc._daqp.lp_min_bounds`, inside the bounds
     ``radius``) decides where its multipliers bound it by ``bᵢ + tols[0]`` or its value lies
     more than ``tols[1]`` beyond ``bᵢ``; near the row, or without an answer from DAQP, a
     certified LP (:func:`empc.solvers.solve_lp`) decides, within ``tols[0]``.  A module-level
     function, so that an executor can run it.
     """
     out = np.full(len(b), CUTS, dtype=np.int8)
-    zeros = np.zeros(nz)
-    for i, (a, beta) in enumerate(zip(A, b)):
-        c = np.concatenate([zeros, -a])
-        answer = _daqp.lp_min_bound(c, A_lp, b_lp, radius)
+    C = np.hstack([np.zeros((len(b), nz)), -A])
+    for i, (c, beta, answer) in enumerate(zip(C, b, _daqp.lp_min_bounds(C, A_lp, b_lp, radius))):
         if answer is not None and -answer[1] <= beta + tols[0]:
             out[i] = SUPPORTS  # DAQP's multipliers certify it
         elif answer is None or abs(-answer[0] - beta) <= tols[1]:

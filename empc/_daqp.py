@@ -154,12 +154,41 @@ def lp_solve_bound(c, A, b, radius):
         return None
     x, value, lam = answer
     lam = np.maximum(lam, 0.0)
+    return x, value, _dual_bound(c, A, np.abs(A), b, np.abs(b), lam, radius), lam
+
+
+def lp_min_bounds(C, A, b, radius):
+    """:func:`lp_min_bound` for each objective, row of ``C`` (k, n), over one set
+    ``A x ≤ b``: a list of ``(value, bound)`` or None, one a row.
+
+    The same arithmetic as k calls of :func:`lp_min_bound`, with the arrays DAQP takes and
+    the absolute values of the bound made once: on the 1,212 support LPs of
+    coupled_masses(N=10)'s feasible set they had taken a third of each LP's 90 µs.
+    """
+    A, b = _buffer(A), _buffer(b)
+    abs_A, abs_b = np.abs(A), np.abs(b)
+    lower, sense = np.full(len(b), -1e30), np.zeros(len(b), dtype=np.int32)
+    out = []
+    for c in C:
+        c = _buffer(c)
+        _, fval, flag, info = daqp.solve(None, c, A, b, lower, sense, iter_limit=LP_ITERATIONS)
+        if flag not in _SOLVED:
+            out.append(None)
+            continue
+        lam = np.maximum(np.asarray(info["lam"]), 0.0)
+        out.append((float(fval), _dual_bound(c, A, abs_A, b, abs_b, lam, radius)))
+    return out
+
+
+def _dual_bound(c, A, abs_A, b, abs_b, lam, radius):
+    """The weak-duality lower bound of :func:`lp_min_bound` from multipliers ``lam ≥ 0``
+    (``abs_A``, ``abs_b``: ``|A|``, ``|b|``), or ``-inf`` without ``radius``."""
     if radius is None:
-        return x, value, -np.inf, lam
+        return -np.inf
     residual = np.abs(c + A.T @ lam) @ radius
-    size = np.abs(lam) @ np.abs(b) + (np.abs(lam) @ np.abs(A) + np.abs(c)) @ radius
+    size = np.abs(lam) @ abs_b + (np.abs(lam) @ abs_A + np.abs(c)) @ radius
     rounding = (len(b) + len(c)) * np.finfo(float).eps * size
-    return x, value, float(-(lam @ b) - residual - rounding), lam
+    return float(-(lam @ b) - residual - rounding)
 
 
 def extent_bounds(A, b):

@@ -849,6 +849,11 @@ def test_daqps_multipliers_bound_the_lp_from_below():
         assert lower <= exact
         assert exact - lower < 1e-9 * (1 + abs(exact))
         assert abs(value - exact) < 1e-7 * (1 + abs(exact))
+        # many objectives over one set: the same answers, bit for bit
+        C = np.vstack([c, rng.standard_normal((3, n))])
+        answers = _daqp.lp_min_bounds(C, A, b, np.full(n, 2.0))
+        assert answers == [_daqp.lp_min_bound(row, A, b, np.full(n, 2.0)) for row in C]
+        assert answers[0] == (value, lower)
 
 
 @pytest.mark.slow
