@@ -148,13 +148,13 @@ def _feasible_set(mpqp, regions, scale, executor=None, blocks=()):
     """
     A, b, counts = stacked_rows(regions, blocks)
     first, mirrored = _distinct_planes(quantize(np.column_stack([A, b / scale]), PLANE_QUANTUM))
-    A, b = A[first], b[first]
-    given = np.zeros(len(first), dtype=bool)  # looked at only where no region lies beyond
-    lone = np.flatnonzero(~mirrored)
+    lone = first[~mirrored]  # the planes with no region beyond: the only candidates
+    A, b = A[lone], b[lone]
     ends = np.cumsum(counts)
-    owners = np.searchsorted(ends, first[lone], side="right")  # the region of each row
-    for f, k, row in zip(lone.tolist(), owners.tolist(), (first[lone] - (ends[owners] - counts[owners])).tolist()):
-        given[f] = any(s.kind in _GIVEN for s in regions[k].facet_sources[row])
+    owners = np.searchsorted(ends, lone, side="right")  # the region of each row, and its row there
+    rows = lone - (ends[owners] - counts[owners])
+    given = np.array([any(s.kind in _GIVEN for s in regions[k].facet_sources[row])
+                      for k, row in zip(owners.tolist(), rows.tolist())], dtype=bool)
     nz, dom = mpqp.nz, mpqp.domain
     A_lp, b_lp = np.hstack([mpqp.G, -mpqp.S]), mpqp.w
     if dom is not None:
@@ -163,7 +163,7 @@ def _feasible_set(mpqp, regions, scale, executor=None, blocks=()):
     supports = given.copy()  # the rows kept because they support the set
     boundary = given.copy()  # the rows kept
     radius = _daqp.extent_bounds(A_lp, b_lp)
-    todo = np.flatnonzero(~given & ~mirrored)
+    todo = np.flatnonzero(~given)
     tols = (SUPPORT_TOL * scale, BOUNDARY_TOL * scale)
     if executor is None:
         verdicts = support_verdicts(A[todo], b[todo], nz, A_lp, b_lp, radius, tols)
