@@ -456,35 +456,104 @@ def _walked_regions(P, candidates, chosen, live_A, live_b, flags, thetas, radii,
                   V[:v_ptr[-1]][np.repeat(good, np.diff(v_ptr))], taken_v_ptr), failed
 
 
-def _walked_moves(P, walked, flat, ptr, live_A, live_b):
-    """The moves ``(adds, drops, swaps)`` (tuples) of each region of ``walked``, by candidate
-    index, from one compiled call (:func:`~empc._candidate.region_moves`; ``flat``, ``ptr``:
-    the batch's active sets, ``live_A``, ``live_b``: its kernel rows)."""
+def _walked_move_arrays(P, walked, flat, ptr, live_A, live_b):
+    """The moves of each region of ``walked``, in its order, from one compiled call
+    (:func:`~empc._candidate.region_moves`; ``flat``, ``ptr``: the batch's active sets,
+    ``live_A``, ``live_b``: its kernel rows): ``(adds, add_ptr, drops, drop_ptr, swaps,
+    swap_ptr)``, region ``i``'s adds ``adds[add_ptr[i]:add_ptr[i + 1]]``, its swaps rows
+    ``(j, q)`` of ``swaps``, shape (·, 2)."""
     k, n_rows = len(walked.cands), len(walked.facet_ids)
     drops, adds = np.empty(n_rows, dtype=np.int64), np.empty(n_rows, dtype=np.int64)
     swaps = np.empty((n_rows * (P.nz + 1), 2), dtype=np.int64)
     drop_ptr, add_ptr, swap_ptr = (np.zeros(k + 1, dtype=np.int64) for _ in range(3))
     region_moves(P.K, P.M, P.D, P.nz, flat, ptr, walked.cands, walked.facet_ids, walked.facet_ptr, live_A, live_b,
                  walked.centres, walked.V, walked.v_ptr, drops, drop_ptr, adds, add_ptr, swaps, swap_ptr)
-    drops, adds, swaps = drops.tolist(), adds.tolist(), list(map(tuple, swaps[:swap_ptr[-1]].tolist()))
+    return adds[:add_ptr[-1]], add_ptr, drops[:drop_ptr[-1]], drop_ptr, swaps[:swap_ptr[-1]], swap_ptr
+
+
+def _walked_moves(P, walked, flat, ptr, live_A, live_b):
+    """The moves ``(adds, drops, swaps)`` (tuples) of each region of ``walked``, by candidate
+    index (:func:`_walked_move_arrays`)."""
+    adds, add_ptr, drops, drop_ptr, swaps, swap_ptr = _walked_move_arrays(P, walked, flat, ptr, live_A, live_b)
+    drops, adds, swaps = drops.tolist(), adds.tolist(), list(map(tuple, swaps.tolist()))
     drop_ptr, add_ptr, swap_ptr = drop_ptr.tolist(), add_ptr.tolist(), swap_ptr.tolist()
     return {c: (tuple(adds[add_ptr[i]:add_ptr[i + 1]]), tuple(drops[drop_ptr[i]:drop_ptr[i + 1]]),
                 tuple(swaps[swap_ptr[i]:swap_ptr[i + 1]]))
             for i, c in enumerate(walked.cands.tolist())}
 
 
+#: The kinds of :class:`Kind`, by their codes in :class:`PackedOutcomes`.
+KINDS = tuple(Kind)
+_CODE = {kind: code for code, kind in enumerate(KINDS)}
+
+
+class PackedOutcomes(NamedTuple):
+    """The :class:`Outcome` of each of a batch's ``n`` candidates as arrays, without their
+    regions: what a worker sends back with the batch's
+    :class:`~empc._critical_region.RegionBatch`, and :func:`with_regions` turns into
+    outcomes.  On coupled_masses(N=10), pickling its 15,142 outcomes as objects took 27 ms
+    and loading them 24 ms.
+
+    Candidate ``c`` is of kind ``KINDS[kinds[c]]``; its adds are
+    ``adds[add_ptr[c]:add_ptr[c + 1]]``, its drops and swaps (rows ``(j, q)``) likewise.
+    ``keys`` maps a full-dimensional candidate to its key where that is not the candidate.
+    """
+
+    kinds: np.ndarray  # (n,) int8
+    by_daqp: np.ndarray  # (n,) bool
+    adds: np.ndarray  # (·,) int64
+    add_ptr: np.ndarray  # (n + 1,)
+    drops: np.ndarray  # (·,) int64
+    drop_ptr: np.ndarray  # (n + 1,)
+    swaps: np.ndarray  # (·, 2) int64
+    swap_ptr: np.ndarray  # (n + 1,)
+    keys: dict
+
+
+def _segments(n, parts, width=()):
+    """One flat array of ``n`` candidates' segments, and its pointers, shape (n + 1,), from
+    ``parts``: ``(cands, counts, values)``, ``values`` the segments (rows of shape ``width``)
+    of the distinct candidates ``cands``, ascending, one after another."""
+    counts = np.zeros(n, dtype=np.int64)
+    for cands, c, _ in parts:
+        counts[cands] = c
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    flat = np.zeros((int(ptr[-1]), *width), dtype=np.int64)
+    for cands, c, values in parts:
+        if len(values):  # entry t of values is entry t - (its segment's start in values) of its segment
+            flat[np.arange(len(values)) + np.repeat(ptr[cands] - (np.cumsum(c) - c), c)] = \
+                np.reshape(values, (-1, *width))
+    return flat, ptr
+
+
 def evaluate(problem, mpqp, candidates, region_radius, exhaustive):
     """:class:`Outcome` of each candidate in ``candidates`` (a list of sorted tuples), in order,
     with its :class:`~empc.Region` where it is full-dimensional (:func:`evaluate_packed`)."""
-    outcomes, batch = evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive)
-    return with_regions(outcomes, batch.regions(problem.row_sources, mpqp.nu))
+    packed, batch = evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive)
+    return with_regions(packed, batch.regions(problem.row_sources, mpqp.nu), candidates)
 
 
-def with_regions(outcomes, regions):
-    """``outcomes`` with the regions of their full-dimensional ones (in order) filled in."""
-    regions = iter(regions)  # a new Outcome: _replace costs twice as much
-    return [Outcome(o.kind, o.adds, o.drops, next(regions), o.key, o.by_daqp, o.swaps) if o.kind is Kind.REGION
-            else o for o in outcomes]
+def with_regions(packed, regions, candidates):
+    """The :class:`Outcome` of each of ``candidates`` from ``packed``
+    (:class:`PackedOutcomes`), with the regions of the full-dimensional ones (in order)."""
+    regions = iter(regions)
+    adds, drops = packed.adds.tolist(), packed.drops.tolist()
+    swaps = list(map(tuple, packed.swaps.tolist()))
+    a, d, w = packed.add_ptr.tolist(), packed.drop_ptr.tolist(), packed.swap_ptr.tolist()
+    keys, region_kind = packed.keys, Kind.REGION
+    out = []
+    for c, (kind, by_daqp) in enumerate(zip(packed.kinds.tolist(), packed.by_daqp.tolist())):
+        kind = KINDS[kind]
+        if kind is region_kind:
+            out.append(Outcome(kind, tuple(adds[a[c]:a[c + 1]]), tuple(drops[d[c]:d[c + 1]]), next(regions),
+                               keys.get(c, candidates[c]), by_daqp, tuple(swaps[w[c]:w[c + 1]])))
+        elif a[c] == a[c + 1] and d[c] == d[c + 1] and not by_daqp:
+            out.append(INFEASIBLE if kind is Kind.INFEASIBLE else Outcome(kind, (), (), None))
+        else:
+            out.append(Outcome(kind, tuple(adds[a[c]:a[c + 1]]), tuple(drops[d[c]:d[c + 1]]), None, None, by_daqp,
+                               tuple(swaps[w[c]:w[c + 1]])))
+    return out
 
 
 def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):
@@ -514,35 +583,52 @@ def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):
                    T_MAX, exhaustive, flat, ptr, kinds, flags, thetas, radii, moves, n_adds, n_drops, live_A, live_b)
     walked, failed = _walked_regions(P, candidates, np.flatnonzero(kinds == KIND_REGION), live_A, live_b, flags,
                                      thetas, radii, region_radius)
-    moves_of = {} if exhaustive else _walked_moves(P, walked, flat, ptr, live_A, live_b)
-    kinds, n_adds, n_ends = kinds.tolist(), n_adds.tolist(), (n_adds + n_drops).tolist()
-    out, found = [], []  # the outcomes; the regions' (active, rows), in order
-    for c, active in enumerate(candidates):
-        kind = kinds[c]
-        if kind == KIND_INFEASIBLE:
-            out.append(INFEASIBLE)
-            continue
-        if kind == KIND_DEPENDENT or kind == KIND_THIN:
-            row = moves[c, :n_ends[c]].tolist()
-            out.append(Outcome(Kind.DEPENDENT if kind == KIND_DEPENDENT else Kind.THIN, tuple(row[:n_adds[c]]),
-                               tuple(row[n_adds[c]:]), None))
-            continue
-        if c in moves_of:
-            adds, drops, swaps = moves_of[c]
-            out.append(Outcome(Kind.REGION, adds, drops, None, active, swaps=swaps))
-            found.append((active, walked.rows[c]))
-            continue
+    adds, drops, swaps = [], [], []  # (candidates, counts, values) of each source of moves
+    codes = np.full(n, _CODE[Kind.INFEASIBLE], dtype=np.int8)
+    by_daqp = np.zeros(n, dtype=bool)
+    # dead ends, lower-dimensional and dependent sets: the compiled batch's moves
+    codes[kinds == KIND_DEPENDENT], codes[kinds == KIND_THIN] = _CODE[Kind.DEPENDENT], _CODE[Kind.THIN]
+    moved = np.flatnonzero((kinds == KIND_DEPENDENT) | (kinds == KIND_THIN))
+    column = np.arange(m)
+    adds.append((moved, n_adds[moved], moves[moved][column < n_adds[moved, None]]))
+    drops.append((moved, n_drops[moved], moves[moved][(column >= n_adds[moved, None])
+                                                      & (column < (n_adds + n_drops)[moved, None])]))
+    found = {}  # candidate index -> the region's (active, rows), or its region
+    if not exhaustive and len(walked.cands):  # regions the batch walk decided, with their moves
+        w_adds, w_add_ptr, w_drops, w_drop_ptr, w_swaps, w_swap_ptr = _walked_move_arrays(P, walked, flat, ptr,
+                                                                                           live_A, live_b)
+        codes[walked.cands] = _CODE[Kind.REGION]
+        adds.append((walked.cands, np.diff(w_add_ptr), w_adds))
+        drops.append((walked.cands, np.diff(w_drop_ptr), w_drops))
+        swaps.append((walked.cands, np.diff(w_swap_ptr), w_swaps))
+        found.update((c, (candidates[c], walked.rows[c])) for c in walked.cands.tolist())
+    keys, rest, rest_adds, rest_drops, rest_swaps = {}, [], [], [], []
+    for c in np.flatnonzero((kinds != KIND_INFEASIBLE) & (codes == _CODE[Kind.INFEASIBLE])).tolist():
+        active = candidates[c]  # what the batch did not decide alone, one by one
         if c in walked.rows:  # an exhaustive search: every move
             rows = walked.rows[c]
             outcome = ws._region_outcome(active, np.array(active, dtype=np.int64), rows.row_ids, live_A[c],
                                          live_b[c], (active, rows), active)
-        elif kind == KIND_REGION:
+        elif kinds[c] == KIND_REGION:
             ws.A_lp[:m], ws.b_lp[:m], ws.flags[:] = live_A[c], live_b[c], flags[c]
             outcome = ws._region(active, np.array(active, dtype=np.int64), thetas[c], radii[c], c in failed)
         else:
             outcome = ws.test(active)._replace(by_daqp=True)
+        codes[c], by_daqp[c] = _CODE[outcome.kind], outcome.by_daqp
         if outcome.kind is Kind.REGION:
-            found.append(outcome.region)
-            outcome = outcome._replace(region=None)
-        out.append(outcome)
-    return out, region_batch(P, mpqp, found)
+            found[c] = outcome.region
+            if outcome.key != active:
+                keys[c] = outcome.key
+        rest.append(c)
+        rest_adds.append(outcome.adds)
+        rest_drops.append(outcome.drops)
+        rest_swaps.append(outcome.swaps)
+    rest = np.array(rest, dtype=np.int64)
+    for parts, moves_of in ((adds, rest_adds), (drops, rest_drops), (swaps, rest_swaps)):
+        parts.append((rest, np.array([len(x) for x in moves_of], dtype=np.int64),
+                      np.array([v for x in moves_of for v in x], dtype=np.int64)))
+    adds, add_ptr = _segments(n, adds)
+    drops, drop_ptr = _segments(n, drops)
+    swaps, swap_ptr = _segments(n, swaps, (2,))
+    packed = PackedOutcomes(codes, by_daqp, adds, add_ptr, drops, drop_ptr, swaps, swap_ptr, keys)
+    return packed, region_batch(P, mpqp, [found[c] for c in sorted(found)])

@@ -448,10 +448,11 @@ def _serial_outcomes(P, mpqp, queue, region_radius, exhaustive, blocks):
     start, size = 0, SERIAL_CHUNK
     while start < len(queue):
         t = time.perf_counter()
-        outcomes, batch = evaluate_packed(P, mpqp, queue[start:start + size], region_radius, exhaustive)
+        chunk = queue[start:start + size]
+        packed, batch = evaluate_packed(P, mpqp, chunk, region_radius, exhaustive)
         regions = batch.regions(P.row_sources, mpqp.nu)
         blocks.append((batch, regions))
         if time.perf_counter() - t < CHUNK_SECONDS and size < MAX_CHUNK:
             size *= 2
-        start += len(outcomes)
-        yield from with_regions(outcomes, regions)
+        start += len(chunk)
+        yield from with_regions(packed, regions, chunk)

@@ -88,23 +88,24 @@ def executor_outcomes(executor, P, mpqp, queue, region_radius, exhaustive, stats
             else:
                 return
             chunk = queue[sent:sent + size]
-            in_flight.append(executor.submit(evaluate_task, token, problem, chunk, region_radius, exhaustive))
+            in_flight.append((executor.submit(evaluate_task, token, problem, chunk, region_radius, exhaustive), chunk))
             sent += len(chunk)
             stats["tasks"] += 1
 
     try:
         send()
         while in_flight:
-            outcomes, batch = in_flight.popleft().result()
+            future, chunk = in_flight.popleft()
+            packed, batch = future.result()
             regions = batch.regions(P.row_sources, mpqp.nu)
             blocks.append((batch, regions))
-            for outcome in with_regions(outcomes, regions):
+            for outcome in with_regions(packed, regions, chunk):
                 yield outcome
                 if len(in_flight) < depth and len(queue) - sent >= SHORT_CHUNK:  # children were added
                     send()
             send()
     finally:  # the search stopped (a limit), or an error: nothing more is needed
-        for future in in_flight:
+        for future, _ in in_flight:
             future.cancel()
 
 

@@ -485,30 +485,36 @@ def test_the_six_state_feasible_set_is_the_same_on_a_pool():
     np.testing.assert_array_equal(parallel.feasible_set.b, serial.feasible_set.b)
 
 
-def test_a_candidates_outcome_does_not_depend_on_its_batch(small):
+@pytest.mark.parametrize("problem", ["random_nx3_seed1", "degenerate seed 1"])
+def test_a_candidates_outcome_does_not_depend_on_its_batch(problem, small):
     # the serial search and an executor cut the queue into different chunks: every candidate
-    # must get the same outcome (moves, swaps filtered by the region's vertices) in any
+    # must get the same outcome (moves, swaps filtered by the region's vertices, key) in any,
+    # whatever the mix of kinds that the batch's packed outcomes interleave
     import time
 
-    from empc._candidates import evaluate_packed
+    from empc._candidates import Kind, evaluate
     from empc._combinatorial import search_regions
     from empc._mpldp import to_mpldp
 
-    q = small("random_nx3_seed1")[0]
+    q = degenerate_mpqp(1) if problem.startswith("degenerate") else small(problem)[0]
     P = to_mpldp(q)
     search = search_regions(q, P, 2e-8, 10_000, np.inf, False, False, time.perf_counter)
     queue = search.candidates + [c + (j,) for c in search.candidates[:20] for j in range(P.m) if j not in c][:200]
-    queue = [tuple(sorted(c)) for c in queue]
+    queue = list(dict.fromkeys(tuple(sorted(c)) for c in queue))
 
     def moves(size):
         out = []
         for start in range(0, len(queue), size):
-            out += [(o.kind, o.adds, o.drops, o.swaps) for o in evaluate_packed(P, q, queue[start:start + size],
-                                                                                2e-8, False)[0]]
+            out += [(o.kind, o.adds, o.drops, o.swaps, o.key, o.by_daqp, o.region is None)
+                    for o in evaluate(P, q, queue[start:start + size], 2e-8, False)]
         return out
 
     whole = moves(len(queue))
-    assert any(kind.name == "REGION" and swaps for kind, _, _, swaps in whole)
+    assert any(kind is Kind.REGION and swaps for kind, _, _, swaps, *_ in whole)
+    assert {kind for kind, *_ in whole} >= {Kind.REGION, Kind.INFEASIBLE}
+    if problem.startswith("degenerate"):  # keys that are not the candidate, dependent sets
+        assert any(kind is Kind.REGION and key != c for (kind, *_, key, _, _), c in zip(whole, queue))
+        assert any(kind is Kind.DEPENDENT and (adds or drops) for kind, adds, drops, *_ in whole)
     for size in (1, 7, 64):
         assert moves(size) == whole
 
@@ -597,10 +603,10 @@ def test_region_batches_travel_whole():
     search = search_regions(q, P, 2e-8, 10_000, np.inf, False, False, time.perf_counter)
     outcomes, batch = evaluate_packed(P, q, search.candidates, 2e-8, False)
     assert 0 < len(batch.special) < len(search.candidates)  # some regions are built apart
-    here = with_regions(outcomes, batch.regions(P.row_sources, q.nu))
-    there = with_regions(*(lambda o, b: (o, b.regions(P.row_sources, q.nu)))(*pickle.loads(pickle.dumps(
-        (outcomes, batch), protocol=4))))
-    assert [o.kind for o in here] == [o.kind for o in there]
+    here = with_regions(outcomes, batch.regions(P.row_sources, q.nu), search.candidates)
+    loaded, loaded_batch = pickle.loads(pickle.dumps((outcomes, batch), protocol=4))
+    there = with_regions(loaded, loaded_batch.regions(P.row_sources, q.nu), search.candidates)
+    assert [o[:3] + o[4:] for o in here] == [o[:3] + o[4:] for o in there]  # all but the regions
     for a, b in ((a.region, b.region) for a, b in zip(here, there) if a.region is not None):
         # made without Region.trusted's checks: exactly its fields, C-contiguous rows
         assert vars(b).keys() == {f.name for f in fields(type(b))} and vars(b.polytope).keys() == {"A", "b"}
