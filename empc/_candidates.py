@@ -1,8 +1,10 @@
 """Testing candidate active sets: what the search learns from one candidate (worker side).
 
 :func:`evaluate_packed` runs on the driver or on a worker process; it needs only the
-:class:`~empc._mpldp.MPLDP`, the mpQP and a list of candidates, and returns one
-:class:`Outcome` each and their regions as arrays (:func:`evaluate` joins the two).  The
+:class:`~empc._mpldp.MPLDP`, the mpQP and a list of candidates, and returns their outcomes and
+their regions as arrays (:class:`PackedOutcomes`, a
+:class:`~empc._critical_region.RegionBatch`), which :func:`with_regions` turns into one
+:class:`Outcome` each (:func:`evaluate` does both).  The
 compiled batch (:func:`empc._candidate.evaluate_batch`) decides nearly every candidate with no
 DAQP call, and gives each full-dimensional one its Chebyshev ball; one it cannot certify costs
 a DAQP Chebyshev LP (and cddlib's certified LP near zero radius).  A full-dimensional set also
@@ -557,8 +559,8 @@ def with_regions(packed, regions, candidates):
 
 
 def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):
-    """The :class:`Outcome` of each candidate in ``candidates`` (a list of sorted tuples), in
-    order, the full-dimensional ones without their region, and those regions, in order, as a
+    """The outcomes of the candidates in ``candidates`` (a list of sorted tuples), in order, as
+    :class:`PackedOutcomes`, and the regions of the full-dimensional ones, in order, as a
     :class:`~empc._critical_region.RegionBatch`: what a worker sends back.
 
     The compiled batch (:func:`empc._candidate.evaluate_batch`) decides every candidate whose

@@ -11,8 +11,9 @@ serial search, and the chunks still in flight when it stops are cancelled.
 
 A task (:func:`evaluate_task`) gets the problem as pickled bytes and a token, and unpickles
 it once a worker process (the last problem seen is kept); it sends back the outcomes and the
-regions as stacked arrays (:class:`~empc._critical_region.RegionBatch`), which the driver
-turns into :class:`~empc.Region` objects while the workers go on.  The driver's own work is
+regions as arrays (:class:`~empc._candidates.PackedOutcomes`,
+:class:`~empc._critical_region.RegionBatch`), which the driver turns into outcomes and
+:class:`~empc.Region` objects while the workers go on.  The driver's own work is
 then the search's bookkeeping, those objects and the feasible set at the end (its support
 LPs, and the redundancy LPs where Qhull fails, on the workers too).  On a 2-core machine,
 where that work competes with two workers for the cores, two processes ran
