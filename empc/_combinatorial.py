@@ -122,7 +122,8 @@ class _Progress:
 
 
 def _feasible_set(mpqp, regions, scale, executor=None, blocks=()):
-    """The feasible parameter set from the regions' facets (their union is convex).
+    """The feasible parameter set from the regions' facets (their union is convex; their rows
+    stacked from ``blocks``, the batches they were made from, :func:`empc._critical_region.stacked_rows`).
 
     A facet hyperplane with regions on both sides cuts the union.  The others support it:
     a domain or parameter row by definition; a primal or dual facet if an LP over the
