@@ -550,8 +550,8 @@ def with_regions(packed, regions, candidates):
         if kind is region_kind:
             out.append(Outcome(kind, tuple(adds[a[c]:a[c + 1]]), tuple(drops[d[c]:d[c + 1]]), next(regions),
                                keys.get(c, candidates[c]), by_daqp, tuple(swaps[w[c]:w[c + 1]])))
-        elif a[c] == a[c + 1] and d[c] == d[c + 1] and not by_daqp:
-            out.append(INFEASIBLE if kind is Kind.INFEASIBLE else Outcome(kind, (), (), None))
+        elif kind is Kind.INFEASIBLE and not by_daqp and a[c] == a[c + 1] and d[c] == d[c + 1]:
+            out.append(INFEASIBLE)  # a dead end, most candidates: one shared outcome
         else:
             out.append(Outcome(kind, tuple(adds[a[c]:a[c + 1]]), tuple(drops[d[c]:d[c + 1]]), None, None, by_daqp,
                                tuple(swaps[w[c]:w[c + 1]])))
@@ -626,9 +626,9 @@ def evaluate_packed(problem, mpqp, candidates, region_radius, exhaustive):
         rest_drops.append(outcome.drops)
         rest_swaps.append(outcome.swaps)
     rest = np.array(rest, dtype=np.int64)
-    for parts, moves_of in ((adds, rest_adds), (drops, rest_drops), (swaps, rest_swaps)):
-        parts.append((rest, np.array([len(x) for x in moves_of], dtype=np.int64),
-                      np.array([v for x in moves_of for v in x], dtype=np.int64)))
+    for parts, of_rest in ((adds, rest_adds), (drops, rest_drops), (swaps, rest_swaps)):
+        parts.append((rest, np.array([len(x) for x in of_rest], dtype=np.int64),
+                      np.array([v for x in of_rest for v in x], dtype=np.int64)))
     adds, add_ptr = _segments(n, adds)
     drops, drop_ptr = _segments(n, drops)
     swaps, swap_ptr = _segments(n, swaps, (2,))

@@ -145,7 +145,7 @@ def stacked_rows(regions, blocks):
     regions in order, less some (the search drops duplicates), each batch gives its rows in
     one gather (a batch with regions built apart, region by region): on
     coupled_masses(N=10), whose 14,623 regions have 122,086 rows, stacking them one region
-    at a time took 31 ms, 7 ms so.  Other ``regions`` are stacked one by one.
+    at a time took 31 ms, 5–10 ms so.  Other ``regions`` are stacked one by one.
     """
     kept = [region for _, made in blocks for region in made]
     if len(kept) == len(regions):

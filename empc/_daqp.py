@@ -162,8 +162,8 @@ def lp_min_bounds(C, A, b, radius):
     ``A x ≤ b``: a list of ``(value, bound)`` or None, one a row.
 
     The same arithmetic as k calls of :func:`lp_min_bound`, with the arrays DAQP takes and
-    the absolute values of the bound made once: on the 1,212 support LPs of
-    coupled_masses(N=10)'s feasible set they had taken a third of each LP's 90 µs.
+    the absolute values of the bound made once: the 1,212 support LPs of
+    coupled_masses(N=10)'s feasible set took 0.073 s so, 0.090 s by single calls.
     """
     A, b = _buffer(A), _buffer(b)
     abs_A, abs_b = np.abs(A), np.abs(b)
@@ -171,12 +171,9 @@ def lp_min_bounds(C, A, b, radius):
     out = []
     for c in C:
         c = _buffer(c)
-        _, fval, flag, info = daqp.solve(None, c, A, b, lower, sense, iter_limit=LP_ITERATIONS)
-        if flag not in _SOLVED:
-            out.append(None)
-            continue
-        lam = np.maximum(np.asarray(info["lam"]), 0.0)
-        out.append((float(fval), _dual_bound(c, A, abs_A, b, abs_b, lam, radius)))
+        answer = _lp_on(c, A, b, lower, sense)
+        out.append(None if answer is None else
+                   (answer[1], _dual_bound(c, A, abs_A, b, abs_b, np.maximum(answer[2], 0.0), radius)))
     return out
 
 
@@ -209,8 +206,13 @@ def extent_bounds(A, b):
 
 def _lp(c, A, b):
     """DAQP's minimizer, optimal value and multipliers of ``min cᵀx  s.t.  A x ≤ b``, or None."""
-    x, fval, flag, info = daqp.solve(None, _buffer(c), _buffer(A), _buffer(b), np.full(len(b), -1e30),
-                                     np.zeros(len(b), dtype=np.int32), iter_limit=LP_ITERATIONS)
+    return _lp_on(_buffer(c), _buffer(A), _buffer(b), np.full(len(b), -1e30), np.zeros(len(b), dtype=np.int32))
+
+
+def _lp_on(c, A, b, lower, sense):
+    """:func:`_lp` on arrays as DAQP takes them (:func:`_buffer`), with the lower bounds and
+    constraint types of its rows."""
+    x, fval, flag, info = daqp.solve(None, c, A, b, lower, sense, iter_limit=LP_ITERATIONS)
     return (np.asarray(x), float(fval), np.asarray(info["lam"])) if flag in _SOLVED else None
 
 
