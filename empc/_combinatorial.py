@@ -44,7 +44,7 @@ import numpy as np
 from . import _daqp
 from ._candidates import Kind, evaluate_packed, with_regions
 from ._critical_region import reaches, stacked_rows
-from ._hrep import minimal_rows, quantize, quantized_unique, row_hashes, twin_groups
+from ._hrep import minimal_rows, plane_table, quantize, quantized_unique, row_hashes, twin_groups
 from ._mpldp import to_mpldp
 from .exceptions import InfeasibleError, SolverError, UnboundedError
 from .partition import EnumerationStatus, FacetKind, Partition
@@ -224,19 +224,18 @@ def _distinct_planes(keys):
     """The first row of each distinct row of ``keys`` (integer-valued floats, :func:`quantize`),
     in row order, shape (k,), and whether its negation is a row too (a mirror facet), (k,).
 
-    By 64-bit hashes (:func:`empc._hrep.row_hashes`), every match checked on the keys
-    themselves; where a check fails (two keys with one hash), by sorting the keys.  On the
-    122,086 facet rows of coupled_masses(N=10), 21 ms against 78 ms by sorting.
+    By 64-bit hashes (:func:`empc._hrep.row_hashes`) in a hash table
+    (:func:`empc._hrep.plane_table`), every match checked on the keys themselves; where a
+    check fails (two keys with one hash), by sorting the keys.  On the 122,086 facet rows of
+    coupled_masses(N=10): 4.2 ms, against 30 ms by sorting the hashes (``numpy.unique``) and
+    78 ms by sorting the keys.
     """
     hashes = row_hashes(keys)
     if hashes is not None:
-        distinct, first, inverse = np.unique(hashes, return_index=True, return_inverse=True)
-        mirror = np.minimum(np.searchsorted(distinct, np.uint64(0) - distinct), len(distinct) - 1)
-        mirrored = distinct[mirror] == np.uint64(0) - distinct
-        if np.array_equal(keys, keys[first[inverse]]) and np.array_equal(
-                keys[first[mirror[mirrored]]], 0.0 - keys[first[mirrored]]):  # 0.0 - k: no -0.0 key
-            order = np.argsort(first)
-            return first[order], mirrored[order]
+        first, mirrored, exact = plane_table(keys, hashes)
+        if exact:
+            rows = np.flatnonzero(first)
+            return rows, mirrored[rows]
     first, _ = quantized_unique(keys, 0.5)  # integer keys: a quantum of 0.5 keeps them apart
     first = np.sort(first)
     return first, _rows_in(0.0 - keys[first], keys[first])

@@ -13,6 +13,7 @@ rows through :func:`balanced` first: the squares of entries above about 1.3e154 
 norm, those below about 1e-154 underflow, and LP solvers work to absolute tolerances.
 """
 
+import numba
 import numpy as np
 import scipy.linalg
 import scipy.sparse
@@ -23,7 +24,7 @@ from .exceptions import InfeasibleError, SolverError
 from .solvers import LPStatus, solve_lp
 
 __all__ = ["DEFAULT_TOL", "balanced", "chebyshev_ball", "eliminate", "facet_ball", "fourier_motzkin", "hull_rows",
-           "minimal_rows", "quantize", "quantized_unique", "row_hashes", "unit_rows", "vertices"]
+           "minimal_rows", "plane_table", "quantize", "quantized_unique", "row_hashes", "unit_rows", "vertices"]
 
 #: Default tolerance, in units of distance (rows are normalized before it is applied).
 DEFAULT_TOL = 1e-9
@@ -124,10 +125,82 @@ def row_hashes(keys):
     None where an entry's size reaches 2⁶² or there are more than 64 columns.
     """
     m, d = keys.shape
-    if d > len(_HASH_MULTIPLIERS) or (keys.size and np.abs(keys).max() >= 2.0**62):
+    if d > len(_HASH_MULTIPLIERS):
         return None
-    with np.errstate(over="ignore"):
-        return (keys.astype(np.int64).view(np.uint64) * _HASH_MULTIPLIERS[:d]).sum(axis=1, dtype=np.uint64)
+    hashes, exact = _hashes(np.ascontiguousarray(keys, dtype=float), _HASH_MULTIPLIERS[:d])
+    return hashes if exact else None
+
+
+@numba.njit(cache=True)
+def _hashes(keys, multipliers):
+    """:func:`row_hashes` in one pass (no temporary arrays: a third of numpy's time on
+    coupled_masses(N=10)'s 122,086 facet rows); False where an entry reaches 2⁶² in size."""
+    m, d = keys.shape
+    out = np.empty(m, dtype=np.uint64)
+    for i in range(m):
+        h = np.uint64(0)
+        for c in range(d):
+            k = keys[i, c]
+            if not abs(k) < 2.0**62:  # also NaN
+                return out, False
+            h += np.uint64(np.int64(k)) * multipliers[c]  # two's complement: wraps modulo 2⁶⁴
+        out[i] = h
+    return out, True
+
+
+#: Fibonacci hashing's multiplier, 2⁶⁴ over the golden ratio: the slot of a hash is the top
+#: bits of their product (Knuth, *TAOCP* vol. 3, §6.4).
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+@numba.njit(cache=True)
+def plane_table(keys, hashes):
+    """Distinct rows of ``keys`` (m, d) and their mirrors through a hash table of ``hashes`` (m,).
+
+    Returns ``first`` (m,), true on the first row of each distinct key; ``mirrored`` (m,),
+    true on such a row whose negation ``0 - key`` is a row too; and whether every match of
+    two hashes was a match of the keys (False: two keys share a hash, and the caller must
+    sort instead).  Linear probing in a table of at least ``2m`` slots.
+    """
+    m, d = keys.shape
+    bits = 1
+    while (1 << bits) < 2 * m:
+        bits += 1
+    shift = np.uint64(64 - bits)
+    mask = (1 << bits) - 1
+    table = np.full(1 << bits, -1, dtype=np.int64)
+    first = np.zeros(m, dtype=np.bool_)
+    mirrored = np.zeros(m, dtype=np.bool_)
+    for i in range(m):
+        h = hashes[i]
+        slot = np.int64((h * _GOLDEN) >> shift)
+        while True:
+            j = table[slot]
+            if j < 0:
+                table[slot] = i
+                first[i] = True
+                break
+            if hashes[j] == h:
+                for c in range(d):
+                    if keys[i, c] != keys[j, c]:
+                        return first, mirrored, False
+                break
+            slot = (slot + 1) & mask
+    for i in range(m):
+        if not first[i]:
+            continue
+        h = np.uint64(0) - hashes[i]  # the hash is linear: the negated key's hash
+        slot = np.int64((h * _GOLDEN) >> shift)
+        while table[slot] >= 0:
+            j = table[slot]
+            if hashes[j] == h:
+                for c in range(d):
+                    if keys[j, c] != 0.0 - keys[i, c]:
+                        return first, mirrored, False
+                mirrored[i] = True
+                break
+            slot = (slot + 1) & mask
+    return first, mirrored, True
 
 
 def quantized_unique(rows, quantum, prefer=None):

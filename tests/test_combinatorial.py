@@ -212,9 +212,26 @@ def test_weakly_active_row_on_a_whole_region_gives_one_region():
     assert part.verify(n=300).ok
 
 
-@pytest.mark.parametrize("hashes", ["real", "colliding", "too large"])
+def test_row_hashes_are_linear_modulo_2_64_and_refuse_what_they_cannot_hash():
+    from empc._hrep import _HASH_MULTIPLIERS, row_hashes
+
+    rng = np.random.default_rng(3)
+    keys = rng.integers(-2**61, 2**61, (200, 5)).astype(float)
+    expected = [sum(int(k) * int(c) for k, c in zip(row, _HASH_MULTIPLIERS)) % 2**64 for row in keys]
+    assert row_hashes(keys).tolist() == expected
+    assert np.array_equal(row_hashes(0.0 - keys), np.uint64(0) - row_hashes(keys))
+    assert row_hashes(keys[:, :0]).tolist() == [0] * 200
+    for bad in (2.0**62, -2.0**62, np.nan, np.inf):
+        spoiled = keys.copy()
+        spoiled[7, 2] = bad
+        assert row_hashes(spoiled) is None
+    assert row_hashes(np.zeros((2, 65))) is None
+
+
+@pytest.mark.parametrize("hashes", ["real", "colliding", "mirrors colliding", "too large"])
 def test_distinct_planes_and_their_mirrors(hashes, monkeypatch):
     from empc import _combinatorial
+    from empc._hrep import plane_table
 
     if hashes == "colliding":  # every key one hash: the exact check must notice
         monkeypatch.setattr(_combinatorial, "row_hashes", lambda keys: np.zeros(len(keys), dtype=np.uint64))
@@ -222,6 +239,12 @@ def test_distinct_planes_and_their_mirrors(hashes, monkeypatch):
     keys = rng.integers(-3, 4, (300, 3)).astype(float)
     if hashes == "too large":
         keys[0, 0] = 2.0**63
+    if hashes == "mirrors colliding":  # the first column alone, distinct but for one key whose
+        # hash is the negation of row 99's although the key is not: only the mirror check sees it
+        monkeypatch.setattr(_combinatorial, "row_hashes", lambda keys: keys[:, 0].astype(np.int64).view(np.uint64))
+        keys[:, 0] = np.arange(1, 301)
+        keys = np.vstack([keys, [[-100.0, -keys[99, 1] + 1, -keys[99, 2]]]])
+        assert not plane_table(keys, _combinatorial.row_hashes(keys))[2]
     keys = np.vstack([keys, -keys[:40]]) + 0.0
     first, mirrored = _combinatorial._distinct_planes(keys)
     rows = [tuple(k) for k in keys]
