@@ -227,8 +227,8 @@ def _n(r):
     return str(len(r[1]) if hasattr(r[1], "__len__") else r[1]) if isinstance(r, tuple) else "–"
 
 
-def _ratio(num, r):
-    return f"{num / r[0]:.1f}×" if isinstance(r, tuple) and np.isfinite(num) else "–"
+def _ratio(num, r, digits=1):
+    return f"{num / r[0]:.{digits}f}×" if isinstance(r, tuple) and np.isfinite(num) else "–"
 
 
 def main():
@@ -291,8 +291,9 @@ def main():
                        if cand else f"{cand} | – | –")
             else:
                 per = "– | – | –"
-            speedup = _ratio(comb[0], par) if isinstance(comb, tuple) else "–"
-            ceiling = _ratio(2 * one[0], pair) if isinstance(one, tuple) else "–"
+            # two decimals: the target (1.6x) lies within a tenth of what 2 cores give
+            speedup = _ratio(comb[0], par, 2) if isinstance(comb, tuple) else "–"
+            ceiling = _ratio(2 * one[0], pair, 2) if isinstance(one, tuple) else "–"
             results, timed_out, skipped = ppopt_peer(name, algorithms, args.timeout, args.ppopt_budget)
             cold_n = f" ({cold[1]})" if isinstance(cold, tuple) else ""
             head = (f"| {name} | {_n(comb)} / {_n(geom)} / {_n(par)} | {_s(cold)}{cold_n} | {_s(comb)} | {per} "

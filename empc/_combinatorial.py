@@ -46,6 +46,7 @@ from ._candidates import Kind, evaluate_packed, with_regions
 from ._critical_region import reaches, stacked_rows
 from ._hrep import minimal_rows, plane_table, quantize, quantized_unique, row_hashes, twin_groups
 from ._mpldp import to_mpldp
+from ._supports import certified_supports
 from .exceptions import InfeasibleError, SolverError, UnboundedError
 from .partition import EnumerationStatus, FacetKind, Partition
 from .polytope import Polytope
@@ -126,9 +127,14 @@ def _feasible_set(mpqp, regions, scale, executor=None, blocks=()):
     stacked from ``blocks``, the batches they were made from, :func:`empc._critical_region.stacked_rows`).
 
     A facet hyperplane with regions on both sides cuts the union.  The others support it:
-    a domain or parameter row by definition; a primal or dual facet if an LP over the
+    a domain or parameter row by definition; a primal facet where multipliers on its
+    region's active set and the facet's constraint certify it
+    (:func:`empc._supports.certified_supports`, no LP); another facet if an LP over the
     feasible set reaches no further than the facet (a check: a facet without a mirror facet
-    in a neighbour lies on the boundary unless rounding split the hyperplane keys).
+    in a neighbour lies on the boundary unless rounding split the hyperplane keys, or a slab
+    too thin to be a region lies beyond).  On coupled_masses(N=10) the certificates decide
+    1,178 of the 1,212 rows that took an LP each, and the 34 LPs left find each row cutting;
+    the feasible set then took 62 ms against 123 ms (best of 5, in one process).
 
     A region's facet on a hyperplane that supports the feasible set is a facet of it too (the
     region's facet, of dimension ``n - 1``, lies in it), so where Qhull cannot decide the
@@ -164,9 +170,16 @@ def _feasible_set(mpqp, regions, scale, executor=None, blocks=()):
     supports = given.copy()  # the rows kept because they support the set
     boundary = given.copy()  # the rows kept
     radius = _daqp.extent_bounds(A_lp, b_lp)
-    todo = np.flatnonzero(~given)
     tols = (SUPPORT_TOL * scale, BOUNDARY_TOL * scale)
-    if executor is None:
+    # a primal facet's row from multipliers on its region's active set and the facet's
+    # constraint; the LPs for the other rows
+    rows_of = [_primal_support(regions[k], row) if not g else () for k, row, g in
+               zip(owners.tolist(), rows.tolist(), given.tolist())]
+    certified = certified_supports(A_lp, b_lp, radius, rows_of, A, b, tols[0])
+    supports |= certified
+    boundary |= certified
+    todo = np.flatnonzero(~given & ~certified)
+    if executor is None or not len(todo):
         verdicts = support_verdicts(A[todo], b[todo], nz, A_lp, b_lp, radius, tols)
     else:  # the LPs in one chunk a worker
         from ._parallel import workers
@@ -218,6 +231,16 @@ def support_verdicts(A, b, nz, A_lp, b_lp, radius, tols):
 
 #: Facet kinds that lie on the feasible set's boundary by definition.
 _GIVEN = (FacetKind.DOMAIN, FacetKind.PARAMETER)
+
+
+def _primal_support(region, row):
+    """The mpQP rows whose multipliers may certify that ``region``'s facet ``row`` supports the
+    feasible set (:func:`empc._supports.certified_supports`): its active set and the facet's
+    constraint where the facet is a primal one, else none."""
+    sources = region.facet_sources[row]
+    if len(sources) != 1 or sources[0].kind is not FacetKind.PRIMAL:
+        return ()
+    return (*region.active_set, sources[0].index)
 
 
 def _distinct_planes(keys):

@@ -262,6 +262,59 @@ def test_the_feasible_set_is_in_minimal_representation(name, example, small):
     assert domain.minimal().n_constraints == domain.n_constraints
 
 
+@pytest.mark.parametrize("problem", ["coupled_masses_N5", "random_nx3_seed1", "degenerate_4", "degenerate_7",
+                                     "degenerate_30"])
+def test_support_certificates_hold_and_certify_nothing_false(problem, monkeypatch):
+    # a lone facet row certified by multipliers on its region's active set and the facet's
+    # constraint needs no LP: each such row must be one the LPs find supporting, a lowered
+    # row or multipliers on the wrong rows must not pass, and on the plain problems most
+    # primal rows must pass (degenerate_4's one primal row is not certified)
+    from empc import _combinatorial
+    from empc._supports import certified_supports
+
+    q = {"coupled_masses_N5": lambda: empc.examples.coupled_masses(N=5).to_mpqp(),
+         "random_nx3_seed1": lambda: empc.examples.random_mpc(1, nx=3).to_mpqp()}.get(
+        problem, lambda: degenerate_mpqp(int(problem.split("_")[1])))()
+    calls = []
+
+    def spy(*args):
+        calls.append((args, certified_supports(*args)))
+        return calls[-1][1]
+
+    monkeypatch.setattr(_combinatorial, "certified_supports", spy)
+    empc.solve_explicit(q)
+    (A_lp, b_lp, radius, rows_of, A, b, tol), certified = calls[0]
+    tried = np.array([len(rows) > 0 for rows in rows_of])
+    assert tried.any()
+    if not problem.startswith("degenerate"):
+        assert certified.sum() >= 0.9 * tried.sum()
+    nz = A_lp.shape[1] - A.shape[1]
+    verdicts = _combinatorial.support_verdicts(A[certified], b[certified], nz, A_lp, b_lp, radius, (tol, 1e-5))
+    assert np.all(verdicts == _combinatorial.SUPPORTS)
+    assert not certified_supports(A_lp, b_lp, radius, rows_of, A, b - 10 * tol, tol).any()
+    rng = np.random.default_rng(0)
+    wrong = [tuple(sorted(rng.choice(len(b_lp), size=min(len(rows), len(b_lp)), replace=False))) if len(rows) else ()
+             for rows in rows_of]
+    chance = certified_supports(A_lp, b_lp, radius, wrong, A, b, tol)
+    lp = _combinatorial.support_verdicts(A[chance], b[chance], nz, A_lp, b_lp, radius, (tol, 1e-5))
+    assert np.all(lp == _combinatorial.SUPPORTS)
+    assert not certified_supports(A_lp, b_lp, None, rows_of, A, b, tol).any()
+
+
+def test_a_support_certificate_charges_its_residual():
+    # {x : ∃z, z - x ≤ 1, -z ≤ 0, |x| ≤ 5} = [-1, 5]: rows 0 and 1 combine into -x ≤ 1 exactly;
+    # row 0 alone fits -x ≤ 0.5 only in least squares (λ = 1/2, residual (1/2, -1/2)), whose
+    # λᵀw = 1/2 would pass without the residual's charge although the row cuts [-1, -1/2]
+    from empc._supports import certified_supports
+
+    A_lp = np.array([[1.0, -1.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    w = np.array([1.0, 0.0, 5.0, 5.0])
+    radius = np.array([10.0, 10.0])
+    a = np.array([[-1.0], [-1.0], [-1.0]])
+    got = certified_supports(A_lp, w, radius, [(0, 1), (0,), (0, 1)], a, np.array([1.0, 0.5, 1.0 - 1e-6]), 1e-9)
+    assert got.tolist() == [True, False, False]
+
+
 @pytest.mark.parametrize("seed", range(0, 40, 3))
 def test_the_feasible_set_of_a_degenerate_problem_is_minimal(seed):
     domain = empc.solve_explicit(degenerate_mpqp(seed)).domain
