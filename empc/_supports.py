@@ -11,9 +11,9 @@ it, whatever the least squares' accuracy: the residual of the combination, times
 the lifted variables, and a margin for the rounding of the sums are charged against it
 (the bound of :func:`empc._daqp.lp_min_bound`, from other multipliers).
 
-On coupled_masses(N=10), these certified 1,172 of the 1,212 rows that the support LPs
-otherwise test; the others (a dual facet, rows near a slab too thin to be a region, rounding
-splits of a plane) still get their LP.
+On coupled_masses(N=10) these certify 1,178 of the 1,212 rows that took a support LP each;
+the 34 left (one a dual facet) all cut the feasible set, which no multipliers can certify,
+and their LPs find so.
 """
 
 import numba
