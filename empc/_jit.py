@@ -15,7 +15,7 @@ import pathlib
 import numba
 
 #: The modules whose kernels call each other: a change to any recompiles all.
-CHAIN = ("_linalg", "_feasibility", "_candidate", "_critical_region", "_vertices", "_facets")
+CHAIN = ("_linalg", "_feasibility", "_candidate", "_critical_region", "_vertices", "_facets", "_supports")
 #: The hash of the chain's sources, in the cache directory.
 STAMP = "kernel-chain.sha256"
 

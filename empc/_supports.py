@@ -3,10 +3,10 @@
 The feasible set is the projection ``{x : ∃z, G z - S x ≤ w}`` (with the domain's rows).  A
 row ``aᵀx ≤ β`` holds on all of it when multipliers ``λ ≥ 0`` combine the lifted rows into it:
 with ``Gᵀλ = 0`` and ``-Sᵀλ = a``, ``λᵀ(G z - S x) ≤ λᵀw`` reads ``aᵀx ≤ λᵀw`` (weak
-duality of the LP ``max aᵀx`` over the lifted set).  On a facet of the feasible set that is a primal facet of
-a region with active set ``A``, crossing the facet's constraint ``j`` leaves the feasible set:
-the rows ``A ∪ {j}`` are the ones active at the LP's optimum there, so the multipliers are
-found on them by least squares, with no LP.  Their bound is taken only as weak duality gives
+duality of the LP ``max aᵀx`` over the lifted set).  On a facet of the feasible set that is
+a primal facet of a region with active set ``A``, crossing the facet's constraint ``j``
+leaves the feasible set: the rows ``A ∪ {j}`` are the ones active at the LP's optimum there,
+so the multipliers are found on them by least squares, with no LP.  Their bound is taken only as weak duality gives
 it, whatever the least squares' accuracy: the residual of the combination, times bounds on
 the lifted variables, and a margin for the rounding of the sums are charged against it
 (the bound of :func:`empc._daqp.lp_min_bound`, from other multipliers).
@@ -14,20 +14,24 @@ the lifted variables, and a margin for the rounding of the sums are charged agai
 On coupled_masses(N=10) these certify 1,178 of the 1,212 rows that took a support LP each;
 the 34 left (one a dual facet) all cut the feasible set, which no multipliers can certify,
 and their LPs find so.
+
+Part of one call chain of cached kernels (:mod:`empc._jit`).
 """
 
-import numba
 import numpy as np
 
+from ._jit import kernel
+from ._linalg import _cholesky, _cholesky_solve
 
-@numba.njit(cache=True)
+
+@kernel
 def _certified(A_lp, w, radius, flat, ptr, targets, betas, tol):
     """Whether the multipliers on rows ``flat[ptr[i]:ptr[i + 1]]`` of ``A_lp`` (m, n) certify
     ``targets[i] · x ≤ betas[i] + tol`` on the lifted set ``{p : A_lp p ≤ w}``, for each ``i``.
 
     ``targets`` (k, nx) are the rows in ``x``, the last ``nx`` of the ``n`` lifted variables;
     ``radius`` (n,) bounds ``|p|``.  The multipliers solve the normal equations of
-    ``A_Tᵀ λ = (0, a)`` (a Cholesky of ``A_T A_Tᵀ``; False where it is singular), clipped at
+    ``A_Tᵀ λ = (0, a)`` (a Cholesky of ``A_T A_Tᵀ``; none where it is singular), clipped at
     zero; the bound is :func:`empc._daqp._dual_bound`'s.
     """
     m, n = A_lp.shape
@@ -43,60 +47,38 @@ def _certified(A_lp, w, radius, flat, ptr, targets, betas, tol):
         c = np.zeros(n)  # the LP's objective: min cᵀp with c = (0, -a)
         for col in range(nx):
             c[nz + col] = -targets[i, col]
-        # normal equations C λ = A_T (-c), C = A_T A_Tᵀ, by Cholesky in place
-        C = np.empty((k, k))
-        lam = np.empty(k)
+        gram = np.empty((k, k))
+        lam = np.empty((k, 1))
+        largest = 1.0
         for a in range(k):
             v = 0.0
             for col in range(n):
                 v -= A_lp[T[a], col] * c[col]
-            lam[a] = v
-            for b_ in range(a + 1):
+            lam[a, 0] = v
+            for b_ in range(k):
                 v = 0.0
                 for col in range(n):
                     v += A_lp[T[a], col] * A_lp[T[b_], col]
-                C[a, b_] = v
-        singular = False
-        for a in range(k):
-            for b_ in range(a + 1):
-                s = C[a, b_]
-                for q in range(b_):
-                    s -= C[a, q] * C[b_, q]
-                if a == b_:
-                    if s <= 1e-12 * max(1.0, C[a, a]):
-                        singular = True
-                        break
-                    C[a, a] = np.sqrt(s)
-                else:
-                    C[a, b_] = s / C[b_, b_]
-            if singular:
-                break
-        if singular:
-            continue
-        for a in range(k):
-            s = lam[a]
-            for q in range(a):
-                s -= C[a, q] * lam[q]
-            lam[a] = s / C[a, a]
-        for a in range(k - 1, -1, -1):
-            s = lam[a]
-            for q in range(a + 1, k):
-                s -= C[q, a] * lam[q]
-            lam[a] = s / C[a, a]
+                gram[a, b_] = v
+            largest = max(largest, gram[a, a])
+        C = np.zeros((k, k))
+        if _cholesky(gram, np.arange(k), C, 1e-12 * largest, k) >= 0:
+            continue  # dependent rows: the LP decides
+        _cholesky_solve(C, lam)
         # weak duality: cᵀp ≥ -λᵀw - |c + A_Tᵀλ|ᵀradius - rounding for every feasible p
         lam_w = 0.0
         size = 0.0
         for a in range(k):
-            lam[a] = max(lam[a], 0.0)
-            lam_w += lam[a] * w[T[a]]
-            size += lam[a] * abs(w[T[a]])
+            lam[a, 0] = max(lam[a, 0], 0.0)
+            lam_w += lam[a, 0] * w[T[a]]
+            size += lam[a, 0] * abs(w[T[a]])
         residual = 0.0
         for col in range(n):
             v = c[col]
             s = abs(c[col])
             for a in range(k):
-                v += A_lp[T[a], col] * lam[a]
-                s += lam[a] * abs(A_lp[T[a], col])
+                v += A_lp[T[a], col] * lam[a, 0]
+                s += lam[a, 0] * abs(A_lp[T[a], col])
             residual += abs(v) * radius[col]
             size += s * radius[col]
         bound = -lam_w - residual - (m + n) * eps * size
