@@ -374,3 +374,24 @@ def test_errors_that_are_not_about_shapes_are_not_dimension_errors(call, exc):
     with pytest.raises(exc) as info:
         call()
     assert not isinstance(info.value, DimensionError)
+
+
+@pytest.mark.xfail(strict=True, reason="float cddlib's dual simplex corrupts its heap on this bounded LP and the "
+                                       "interpreter dies when the LP is freed: a known bug, not yet worked around")
+def test_a_bounded_lp_that_crashes_float_cddlib_is_solved():
+    # 19 rows in 6 variables, found by a prototype of redundancy LPs on row subsets (session
+    # 18): the objective is minus the last row, which bounds the LP; cddlib reports an
+    # "optimum" of nan at infinity and aborts in free() (other row orders: the right value,
+    # a wrong one, or "dual inconsistent").  HiGHS: optimal, -4.79953.  Run apart, since the
+    # crash takes its process with it
+    import pathlib
+    import subprocess
+    import sys
+
+    data = pathlib.Path(__file__).parent / "data" / "cdd_dual_simplex_crash.npz"
+    code = ("import sys, numpy as np; from empc.solvers import solve_lp; d = np.load(sys.argv[1]); "
+            "r = solve_lp(d['c'], d['A'], d['b']); print(r.status.name, repr(r.fun))")
+    run = subprocess.run([sys.executable, "-c", code, str(data)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-500:]
+    status, fun = run.stdout.split()
+    assert status == "OPTIMAL" and abs(float(fun) + 4.79953) < 1e-4
