@@ -380,10 +380,11 @@ def test_errors_that_are_not_about_shapes_are_not_dimension_errors(call, exc):
                                        "interpreter dies when the LP is freed: a known bug, not yet worked around")
 def test_a_bounded_lp_that_crashes_float_cddlib_is_solved():
     # 19 rows in 6 variables, found by a prototype of redundancy LPs on row subsets (session
-    # 18): the objective is minus the last row, which bounds the LP; cddlib reports an
-    # "optimum" of nan at infinity and aborts in free() (other row orders: the right value,
-    # a wrong one, or "dual inconsistent").  HiGHS: optimal, -4.79953.  Run apart, since the
-    # crash takes its process with it
+    # 18): the objective is minus the last row, which bounds the LP, and the rows' smallest
+    # singular value is 1.6e-10, so the optimum lies at |x| ≈ 8.7e9 (HiGHS's simplex and
+    # interior point: -4.79953).  cddlib reports an "optimum" of nan at infinity and dies
+    # when the LP is freed (other row orders: the right value, a wrong one, or "dual
+    # inconsistent").  Run apart, since the crash takes its process with it
     import pathlib
     import subprocess
     import sys
