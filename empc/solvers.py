@@ -9,7 +9,8 @@ Two problem classes are needed:
   and the polytope operations solve thousands of these, so the fast path is cddlib's simplex
   (about 70 µs per call from Python, against about 1.3 ms for HiGHS through scipy); any status
   other than "optimal" is re-decided by HiGHS, whose infeasible/unbounded report is
-  unambiguous.
+  unambiguous, and HiGHS alone takes the LPs with nearly rank-deficient rows, on which float
+  cddlib crashed the interpreter.
 """
 
 from dataclasses import dataclass
@@ -91,7 +92,9 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
     method : {"cdd", "highs"}
         ``"cdd"`` tries cddlib's dual simplex first; HiGHS decides any non-optimal status
         and any claimed optimum whose primal-dual certificate fails (relative tolerance
-        ``1e-9``), which float cddlib produces on degenerate LPs.  (cddlib's criss-cross
+        ``1e-9``), which float cddlib produces on degenerate LPs, and every LP whose rows
+        are nearly but not exactly rank deficient (:func:`_nearly_rank_deficient`), on
+        which float cddlib corrupts its memory.  (cddlib's criss-cross
         method, tried in between until session 9, certified 12 of 291 such LPs on the 6-state
         random_mpc(0, nx=6, N=3), ran up to 8,000 pivots on the others and printed a line to
         the terminal each time it gave up);
@@ -109,12 +112,36 @@ def solve_lp(c, A_ub, b_ub, A_eq=None, b_eq=None, *, method="cdd"):
         If ``method`` is not one of the two.
     """
     if method == "cdd":
-        res = _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq)
+        res = None if _nearly_rank_deficient(A_ub, A_eq) else _cdd.solve_lp(c, A_ub, b_ub, A_eq, b_eq)
         if res is not None and _certified(c, A_ub, b_ub, A_eq, b_eq, *res):
             return LPResult(LPStatus.OPTIMAL, res[0], res[1], res[2][:len(b_ub)])
     elif method != "highs":
         raise InvalidValueError(f"method must be 'cdd' or 'highs', got {method!r}")
     return _solve_lp_highs(c, A_ub, b_ub, A_eq, b_eq)
+
+
+#: Float cddlib's dual simplex is not given rows whose smallest singular value, relative to the
+#: largest (unit rows), lies in this band: on random LPs of 5-39 unit rows in 2-7 variables,
+#: bounded only by a row parallel to the objective, with one direction squashed to a relative
+#: size ``e``, it corrupted its heap and took the interpreter down (segfault, bus error or
+#: ``free(): invalid size``) in batches of 4,000 LPs for ``e`` = 1e-9, 1e-8 and 1e-7, and in none
+#: for ``e`` = 0, 1e-14 to 1e-10, 3e-7 and 1e-6 to 1e-3, nor in 15,000 LPs without squashing.
+#: Of 651 LPs that came here in the solves of two benchmark problems and 40 degenerate ones,
+#: none lay in the band (6 had rows of exactly lower rank, ratios near 1e-16).
+NEAR_RANK_DEFICIENT = (1e-13, 1e-5)
+
+
+def _nearly_rank_deficient(A_ub, A_eq=None):
+    """Whether the LP's rows (those of ``A_ub`` and ``A_eq``, scaled to unit length) have a
+    smallest singular value within :data:`NEAR_RANK_DEFICIENT` of their largest."""
+    A = A_ub if A_eq is None or not len(A_eq) else np.vstack([A_ub, A_eq])
+    norms = np.linalg.norm(A, axis=1)
+    A = A[norms > 0] / norms[norms > 0, None]
+    if A.shape[0] < A.shape[1] or not A.size:
+        return False  # of lower rank by its shape
+    s = np.linalg.svd(A, compute_uv=False)
+    low, high = NEAR_RANK_DEFICIENT
+    return bool(low * s[0] < s[-1] < high * s[0])
 
 
 def _certified(c, A_ub, b_ub, A_eq, b_eq, x, fun, y, rtol=1e-9):

@@ -376,23 +376,50 @@ def test_errors_that_are_not_about_shapes_are_not_dimension_errors(call, exc):
     assert not isinstance(info.value, DimensionError)
 
 
-@pytest.mark.xfail(strict=True, reason="float cddlib's dual simplex corrupts its heap on this bounded LP and the "
-                                       "interpreter dies when the LP is freed: a known bug, not yet worked around")
-def test_a_bounded_lp_that_crashes_float_cddlib_is_solved():
-    # 19 rows in 6 variables, found by a prototype of redundancy LPs on row subsets (session
-    # 18): the objective is minus the last row, which bounds the LP, and the rows' smallest
-    # singular value is 1.6e-10, so the optimum lies at |x| ≈ 8.7e9 (HiGHS's simplex and
-    # interior point: -4.79953).  cddlib reports an "optimum" of nan at infinity and dies
-    # when the LP is freed (other row orders: the right value, a wrong one, or "dual
-    # inconsistent").  Run apart, since the crash takes its process with it
+def _squashed_lp(seed, squash):
+    """A random LP of 5-39 unit rows in 2-7 variables with one direction squashed to the
+    relative size ``squash``, bounded only by its last row, which the objective is minus."""
+    rng = np.random.default_rng(seed)
+    m, n = rng.integers(5, 40), rng.integers(2, 8)
+    A = rng.standard_normal((m, n))
+    A /= np.linalg.norm(A, axis=1)[:, None]
+    b = 1.0 + rng.random(m)
+    d = rng.standard_normal(n)
+    d /= np.linalg.norm(d)
+    A = A - (1 - squash) * np.outer(A @ d, d)
+    b[-1] += 1.0
+    return -A[-1], A, b
+
+
+def test_lps_that_crash_float_cddlib_go_to_highs():
+    # float cddlib's dual simplex corrupts its heap on nearly rank-deficient rows, and the
+    # interpreter dies when the LP is freed (segfault, bus error, "free(): invalid size"):
+    # the 19 x 6 LP found in session 18 (smallest singular value 1.6e-10, optimum at |x| about
+    # 8.7e9, HiGHS -4.79953), and seed 320 of the squashed LPs at 1e-8 each did so alone.
+    # solve_lp must send such LPs to HiGHS; run apart, since a crash takes its process along
     import pathlib
     import subprocess
     import sys
 
+    from empc.solvers import _nearly_rank_deficient, solve_lp
+
     data = pathlib.Path(__file__).parent / "data" / "cdd_dual_simplex_crash.npz"
-    code = ("import sys, numpy as np; from empc.solvers import solve_lp; d = np.load(sys.argv[1]); "
-            "r = solve_lp(d['c'], d['A'], d['b']); print(r.status.name, repr(r.fun))")
-    run = subprocess.run([sys.executable, "-c", code, str(data)], capture_output=True, text=True, timeout=120)
+    cases = [(seed, squash) for squash in (1e-9, 1e-8, 1e-7) for seed in range(310, 330)]
+    code = ("import sys, numpy as np; from empc.solvers import solve_lp; import test_hostile_inputs as t; "
+            "d = np.load(sys.argv[1]); r = solve_lp(d['c'], d['A'], d['b']); print(r.status.name, repr(r.fun)); "
+            f"[print(solve_lp(*t._squashed_lp(s, e)).fun) for s, e in {cases!r}]")
+    run = subprocess.run([sys.executable, "-c", code, str(data)], capture_output=True, text=True, timeout=300,
+                         cwd=pathlib.Path(__file__).parent)
     assert run.returncode == 0, run.stderr[-500:]
-    status, fun = run.stdout.split()
+    lines = run.stdout.split("\n")
+    status, fun = lines[0].split()
     assert status == "OPTIMAL" and abs(float(fun) + 4.79953) < 1e-4
+    expected = [solve_lp(*_squashed_lp(seed, squash), method="highs").fun for seed, squash in cases]
+    np.testing.assert_allclose([float(v) for v in lines[1:1 + len(cases)]], expected, rtol=1e-9)
+    # the guard: nearly, not exactly, rank deficient rows
+    d = np.load(data)
+    assert _nearly_rank_deficient(d["A"])
+    assert not _nearly_rank_deficient(np.vstack([np.eye(3), -np.eye(3)]))
+    flat = np.random.default_rng(0).standard_normal((8, 3)) @ np.diag([1.0, 1.0, 0.0])
+    assert not _nearly_rank_deficient(flat)  # exactly of rank 2: cddlib's, as before
+    assert not _nearly_rank_deficient(flat[:2])  # fewer rows than variables
