@@ -17,9 +17,9 @@ regions as arrays (:class:`~empc._candidates.PackedOutcomes`,
 then the search's bookkeeping, those objects and the feasible set at the end (its support
 LPs that no certificate settles, and the redundancy LPs where Qhull fails, on the workers
 too).  On a 2-core machine, where that work competes with two workers for the cores, two
-processes ran coupled_masses(N=10) 1.67–1.69 times and random_mpc(0, nx=6, N=3) 1.75–1.86
+processes ran coupled_masses(N=10) 1.67–1.70 times and random_mpc(0, nx=6, N=3) 1.75–1.89
 times as fast as one, where two independent serial solves at once reached 1.87–2.10 times
-the throughput of one (``benchmarks/RESULTS.md``, session 18's four runs).
+the throughput of one (``benchmarks/RESULTS.md``, session 18's five runs).
 
 A first design cut the parameter set into one box per worker and searched the boxes apart:
 on coupled_masses(N=10) the cut crossed 16 % of the regions, which both boxes then found
