@@ -547,14 +547,12 @@ def with_regions(packed, regions, candidates):
     out = []
     for c, (kind, by_daqp) in enumerate(zip(packed.kinds.tolist(), packed.by_daqp.tolist())):
         kind = KINDS[kind]
-        if kind is region_kind:
-            out.append(Outcome(kind, tuple(adds[a[c]:a[c + 1]]), tuple(drops[d[c]:d[c + 1]]), next(regions),
-                               keys.get(c, candidates[c]), by_daqp, tuple(swaps[w[c]:w[c + 1]])))
-        elif kind is Kind.INFEASIBLE and not by_daqp and a[c] == a[c + 1] and d[c] == d[c + 1]:
+        if kind is Kind.INFEASIBLE and not by_daqp and a[c] == a[c + 1] and d[c] == d[c + 1]:
             out.append(INFEASIBLE)  # a dead end, most candidates: one shared outcome
-        else:
-            out.append(Outcome(kind, tuple(adds[a[c]:a[c + 1]]), tuple(drops[d[c]:d[c + 1]]), None, None, by_daqp,
-                               tuple(swaps[w[c]:w[c + 1]])))
+            continue
+        region, key = (next(regions), keys.get(c, candidates[c])) if kind is region_kind else (None, None)
+        out.append(Outcome(kind, tuple(adds[a[c]:a[c + 1]]), tuple(drops[d[c]:d[c + 1]]), region, key, by_daqp,
+                           tuple(swaps[w[c]:w[c + 1]])))
     return out
 
 

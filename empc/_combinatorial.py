@@ -160,8 +160,8 @@ def _feasible_set(mpqp, regions, scale, executor=None, blocks=()):
     ends = np.cumsum(counts)
     owners = np.searchsorted(ends, lone, side="right")  # the region of each row, and its row there
     rows = lone - (ends[owners] - counts[owners])
-    given = np.array([any(s.kind in _GIVEN for s in regions[k].facet_sources[row])
-                      for k, row in zip(owners.tolist(), rows.tolist())], dtype=bool)
+    sources = [regions[k].facet_sources[row] for k, row in zip(owners.tolist(), rows.tolist())]
+    given = np.array([any(s.kind in _GIVEN for s in row) for row in sources], dtype=bool)
     nz, dom = mpqp.nz, mpqp.domain
     A_lp, b_lp = np.hstack([mpqp.G, -mpqp.S]), mpqp.w
     if dom is not None:
@@ -173,8 +173,7 @@ def _feasible_set(mpqp, regions, scale, executor=None, blocks=()):
     tols = (SUPPORT_TOL * scale, BOUNDARY_TOL * scale)
     # a primal facet's row from multipliers on its region's active set and the facet's
     # constraint; the LPs for the other rows
-    rows_of = [_primal_support(regions[k], row) if not g else () for k, row, g in
-               zip(owners.tolist(), rows.tolist(), given.tolist())]
+    rows_of = [_primal_support(regions[k], row) for k, row in zip(owners.tolist(), sources)]
     certified = certified_supports(A_lp, b_lp, radius, rows_of, A, b, tols[0])
     supports |= certified
     boundary |= certified
@@ -233,11 +232,11 @@ def support_verdicts(A, b, nz, A_lp, b_lp, radius, tols):
 _GIVEN = (FacetKind.DOMAIN, FacetKind.PARAMETER)
 
 
-def _primal_support(region, row):
-    """The mpQP rows whose multipliers may certify that ``region``'s facet ``row`` supports the
-    feasible set (:func:`empc._supports.certified_supports`): its active set and the facet's
-    constraint where the facet is a primal one, else none."""
-    sources = region.facet_sources[row]
+def _primal_support(region, sources):
+    """The mpQP rows whose multipliers may certify that the facet of ``region`` with the
+    :class:`~empc.FacetSource` s ``sources`` supports the feasible set
+    (:func:`empc._supports.certified_supports`): its active set and the facet's constraint
+    where the facet is a primal one, else none (a domain or parameter row needs none)."""
     if len(sources) != 1 or sources[0].kind is not FacetKind.PRIMAL:
         return ()
     return (*region.active_set, sources[0].index)

@@ -55,7 +55,7 @@ def _certified(A_lp, w, radius, flat, ptr, targets, betas, tol):
             for col in range(n):
                 v -= A_lp[T[a], col] * c[col]
             lam[a, 0] = v
-            for b_ in range(k):
+            for b_ in range(a + 1):  # the lower triangle: all that the factorization reads
                 v = 0.0
                 for col in range(n):
                     v += A_lp[T[a], col] * A_lp[T[b_], col]
